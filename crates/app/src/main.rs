@@ -1,0 +1,226 @@
+//! The `myoface` command-line program.
+//!
+//! Exit codes: 0 ok, 1 the work failed, 2 bad usage (including invalid activation values).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use myoface::tissue::cpu::{CpuSim, Threads};
+use myoface::tissue::gpu::GpuSim;
+use myoface::tissue::{Simulator, glb, muscles, solve_equilibrium};
+use myoface::{Activations, FaceModel, GpuContext, TissueParams};
+
+#[derive(Parser)]
+#[command(
+    name = "myoface",
+    version,
+    about = "Facial expressions on a biomechanical face"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Solve the face to equilibrium for a set of muscle activations and write it as glTF (.glb).
+    ///
+    /// Activations start neutral (all muscles relaxed, jaw closed and centred). A JSON file
+    /// (`--activations`) is applied first, then `--muscle` and the jaw options. Names are
+    /// muscle pairs (both sides), `{pair}_left` / `{pair}_right`, or the jaw controls; see
+    /// `--list-muscles`.
+    Sim(SimArgs),
+}
+
+#[derive(clap::Args)]
+struct SimArgs {
+    /// JSON file: an array of the 56 values, or an object mapping names to values.
+    #[arg(long, value_name = "FILE.json")]
+    activations: Option<PathBuf>,
+    /// A muscle activation in [0, 1], e.g. `zygomaticus_major=0.8`; may be repeated.
+    #[arg(long = "muscle", value_name = "NAME=VALUE")]
+    muscles: Vec<String>,
+    /// Jaw opening in [0, 1] (1 = 26 degrees).
+    #[arg(long)]
+    jaw_rotation: Option<f32>,
+    /// Jaw protrusion in [0, 1], 0.5 neutral.
+    #[arg(long)]
+    jaw_slide: Option<f32>,
+    /// Jaw lateral deviation in [0, 1], 0.5 neutral.
+    #[arg(long)]
+    jaw_twist: Option<f32>,
+    /// Loop subdivision level of the face, 0 to 3 (default 1).
+    #[arg(long)]
+    subdivision: Option<u32>,
+    /// Solve with the CPU twin instead of the GPU kernel.
+    #[arg(long)]
+    cpu: bool,
+    /// Output file.
+    #[arg(short, long, default_value = "face.glb")]
+    output: PathBuf,
+    /// Print the names of the 56 activations and exit.
+    #[arg(long)]
+    list_muscles: bool,
+}
+
+/// An error that is the user's input, not the program's work: exit code 2.
+#[derive(Debug)]
+struct UsageError(String);
+impl std::fmt::Display for UsageError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+impl std::error::Error for UsageError {}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Sim(args) => sim(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            if e.downcast_ref::<UsageError>().is_some() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+    }
+}
+
+fn usage(e: impl std::fmt::Display) -> anyhow::Error {
+    UsageError(e.to_string()).into()
+}
+
+fn activations_from(args: &SimArgs) -> Result<Activations> {
+    let mut a = Activations::neutral();
+    if let Some(path) = &args.activations {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("could not read the activations file {}", path.display()))?;
+        let json: serde_json::Value = serde_json::from_str(&text)
+            .map_err(|e| usage(format!("{} is not valid JSON: {e}", path.display())))?;
+        match json {
+            serde_json::Value::Array(values) => {
+                let v: Vec<f32> = values
+                    .iter()
+                    .map(|x| x.as_f64().map(|f| f as f32).unwrap_or(f32::NAN))
+                    .collect();
+                a = Activations::from_slice(&v)
+                    .map_err(|e| usage(format!("{}: {e}", path.display())))?;
+            }
+            serde_json::Value::Object(map) => {
+                for (name, value) in map {
+                    let v = value.as_f64().ok_or_else(|| {
+                        usage(format!(
+                            "{}: value of `{name}` is not a number",
+                            path.display()
+                        ))
+                    })?;
+                    a.set(&name, v as f32)
+                        .map_err(|e| usage(format!("{}: {e}", path.display())))?;
+                }
+            }
+            _ => {
+                return Err(usage(format!(
+                    "{}: expected an array of 56 numbers or an object of name: value",
+                    path.display()
+                )));
+            }
+        }
+    }
+    for m in &args.muscles {
+        let (name, value) = m
+            .split_once('=')
+            .ok_or_else(|| usage(format!("--muscle {m}: expected NAME=VALUE")))?;
+        let value: f32 = value
+            .trim()
+            .parse()
+            .map_err(|_| usage(format!("--muscle {m}: `{value}` is not a number")))?;
+        a.set(name.trim(), value).map_err(usage)?;
+    }
+    for (name, v) in [
+        ("jaw_rotation", args.jaw_rotation),
+        ("jaw_slide", args.jaw_slide),
+        ("jaw_twist", args.jaw_twist),
+    ] {
+        if let Some(v) = v {
+            a.set(name, v).map_err(usage)?;
+        }
+    }
+    Ok(a)
+}
+
+fn sim(args: SimArgs) -> Result<()> {
+    if args.list_muscles {
+        for (i, name) in muscles::activation_names().iter().enumerate() {
+            let aus = muscles::MUSCLES
+                .get(i / 2)
+                .filter(|_| i < muscles::MUSCLE_COUNT)
+                .map(|m| format!("  AU {:?}", m.action_units))
+                .unwrap_or_default();
+            println!("{i:2} {name}{aus}");
+        }
+        return Ok(());
+    }
+    let activations = activations_from(&args)?;
+    let mut params = TissueParams::default();
+    if let Some(level) = args.subdivision {
+        params.subdivision = level;
+    }
+    params.validate().map_err(usage)?;
+    let t = Instant::now();
+    let model = FaceModel::load_default(&params)?;
+    eprintln!(
+        "myoface: face model at subdivision {}: {} vertices, {} nodes, {} springs ({:.0?})",
+        params.subdivision,
+        model.vertex_count(),
+        model.node_count(),
+        model.unique_springs,
+        t.elapsed()
+    );
+    let t = Instant::now();
+    let (eq, state, device) = if args.cpu {
+        let mut sim = CpuSim::new(&model, Threads::All);
+        let eq = solve_equilibrium(&mut sim, &activations)?;
+        (eq, sim.state()?, "CPU twin".to_string())
+    } else {
+        let gpu = GpuContext::new().context(
+            "no GPU device; run with --cpu to use the CPU twin, or install a Vulkan driver",
+        )?;
+        let name = gpu.adapter_info.name.clone();
+        let mut sim = GpuSim::new(&gpu, &model)?;
+        let eq = solve_equilibrium(&mut sim, &activations)?;
+        (eq, sim.state()?, format!("GPU ({name})"))
+    };
+    eprintln!(
+        "myoface: equilibrium on {device}: {} iterations, residual {:.2e} mm, {:.0?}",
+        eq.iterations,
+        eq.residual_mm,
+        t.elapsed()
+    );
+    if !eq.converged {
+        bail!(
+            "the solve did not converge within {} iterations (residual {:.2e} mm, tolerance \
+             {:.2e} mm); nothing was written",
+            params.max_iterations,
+            eq.residual_mm,
+            params.residual_tolerance_mm
+        );
+    }
+    glb::write_glb(&model, &state, activations.jaw(), &args.output)?;
+    println!("{}", args.output.display());
+    Ok(())
+}

@@ -1,0 +1,362 @@
+//! The CPU twin of `shaders/tissue_step.wgsl`: the same step, node by node, in the same order of
+//! operations, so that the two can be compared number for number. It runs on one thread or on
+//! all (rayon), and is a complete simulator in its own right.
+
+use crate::error::Result;
+use crate::layout::{MODE_RELAX, MuscleRecord, NO_SKULL, StepUniforms};
+use crate::model::{FaceModel, SHAPE_ROW_SUM};
+use crate::muscles::Activations;
+use crate::sim::{Simulator, StepMode};
+
+/// Within this distance (mm) of its target a sphincter's pull fades out linearly.
+const SPHINCTER_SOFT_MM: f32 = 1.0;
+/// A fascia node this close to the bone (mm) counts as touching it.
+const CONTACT_TOLERANCE_MM: f32 = 0.01;
+
+type V3 = [f32; 3];
+
+#[inline]
+fn sub(a: V3, b: V3) -> V3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+#[inline]
+fn add(a: V3, b: V3) -> V3 {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+#[inline]
+fn scale(a: V3, s: f32) -> V3 {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+#[inline]
+fn dot(a: V3, b: V3) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+#[inline]
+fn cross(a: V3, b: V3) -> V3 {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+#[inline]
+fn length(a: V3) -> f32 {
+    dot(a, a).sqrt()
+}
+#[inline]
+fn xyz(a: [f32; 4]) -> V3 {
+    [a[0], a[1], a[2]]
+}
+
+fn tet_det(a: V3, b: V3, c: V3, d: V3) -> f32 {
+    dot(cross(sub(b, a), sub(c, a)), sub(d, a)) / 6.0
+}
+
+fn tet_grad(a: V3, b: V3, c: V3, d: V3, k: u32) -> V3 {
+    let g1 = scale(cross(sub(c, a), sub(d, a)), 1.0 / 6.0);
+    let g2 = scale(cross(sub(d, a), sub(b, a)), 1.0 / 6.0);
+    let g3 = scale(cross(sub(b, a), sub(c, a)), 1.0 / 6.0);
+    match k {
+        0 => scale(add(add(g1, g2), g3), -1.0),
+        1 => g1,
+        2 => g2,
+        _ => g3,
+    }
+}
+
+/// The read-only inputs of one step.
+pub struct StepInputs<'a> {
+    /// Dispatch constants.
+    pub uniforms: StepUniforms,
+    /// Positions then velocities.
+    pub state_in: &'a [[f32; 4]],
+    /// Posed rest positions then bone normals.
+    pub pose: &'a [[f32; 4]],
+    /// The model's CSR arrays.
+    pub model: &'a FaceModel,
+    /// Posed, activated muscles.
+    pub muscles: &'a [MuscleRecord],
+}
+
+/// The step of node `i`: its new position and velocity, and its residual (the node's Jacobi
+/// correction length, mm).
+pub fn step_node(inp: &StepInputs<'_>, i: usize) -> ([f32; 4], [f32; 4], f32) {
+    let u = &inp.uniforms;
+    let n = u.node_count as usize;
+    let m = inp.model;
+    let state_in = inp.state_in;
+    let pose = inp.pose;
+    let node = m.nodes[i];
+    let next = m.nodes[i + 1];
+    let x = xyz(state_in[i]);
+    let mut v = xyz(state_in[n + i]);
+    if node.inv_mass == 0.0 {
+        return (state_in[i], [0.0; 4], 0.0);
+    }
+    let mut f = [0.0f32; 3];
+    let mut diag = 0.0f32;
+
+    for sp in &m.springs[node.spring_start as usize..next.spring_start as usize] {
+        let d = sub(xyz(state_in[sp.other as usize]), x);
+        let len = length(d);
+        if len > 1e-9 {
+            let stretch = len - sp.rest;
+            let mut mag = sp.alpha * stretch;
+            let mut k = sp.alpha;
+            if stretch > u.critical_strain * sp.rest {
+                mag = sp.alpha * u.critical_strain * sp.rest
+                    + sp.beta * (stretch - u.critical_strain * sp.rest);
+                k = sp.beta;
+            }
+            f = add(f, scale(d, mag / len));
+            diag += k;
+        }
+    }
+
+    for r in &m.element_refs[node.element_start as usize..next.element_start as usize] {
+        let pr = m.prisms[r.element as usize];
+        let mut p = [[0.0f32; 3]; 6];
+        let mut centroid = [0.0f32; 3];
+        let mut rest_centroid = [0.0f32; 3];
+        for k in 0..6 {
+            let id = pr.nodes[k] as usize;
+            p[k] = xyz(state_in[id]);
+            centroid = add(centroid, p[k]);
+            rest_centroid = add(rest_centroid, xyz(pose[id]));
+        }
+        centroid = scale(centroid, 1.0 / 6.0);
+        rest_centroid = scale(rest_centroid, 1.0 / 6.0);
+        let volume = -(tet_det(p[0], p[1], p[2], p[3])
+            + tet_det(p[1], p[2], p[3], p[4])
+            + tet_det(p[2], p[3], p[4], p[5]));
+        let mut g = [0.0f32; 3];
+        let c = r.corner;
+        if c <= 3 {
+            g = sub(g, tet_grad(p[0], p[1], p[2], p[3], c));
+        }
+        if (1..=4).contains(&c) {
+            g = sub(g, tet_grad(p[1], p[2], p[3], p[4], c - 1));
+        }
+        if c >= 2 {
+            g = sub(g, tet_grad(p[2], p[3], p[4], p[5], c - 2));
+        }
+        f = sub(f, scale(g, pr.k1 * (volume / pr.rest_volume - 1.0)));
+        let rest_offset = sub(xyz(pose[i]), rest_centroid);
+        f = add(f, scale(sub(rest_offset, sub(x, centroid)), pr.k2));
+        diag += pr.k1 * length(g) * pr.gradient_sum / pr.rest_volume + SHAPE_ROW_SUM * pr.k2;
+    }
+
+    f = add(f, scale(sub(xyz(pose[i]), x), node.restore_k));
+    diag += node.restore_k;
+
+    for r in &m.muscle_refs[node.muscle_start as usize..next.muscle_start as usize] {
+        let mu = inp.muscles[r.muscle as usize];
+        let force = mu.force[0] * r.weight;
+        if force == 0.0 {
+            continue;
+        }
+        if mu.point[3] == 0.0 {
+            let d = sub(xyz(mu.point), x);
+            let len = length(d);
+            if len > 1e-6 {
+                f = add(f, scale(d, force / len));
+            }
+        } else {
+            let q = sub(x, xyz(mu.point));
+            let qu = dot(q, xyz(mu.axis_major)) * mu.force[1];
+            let qv = dot(q, xyz(mu.axis_minor));
+            let inplane = (qu * qu + qv * qv).sqrt();
+            let dir = scale(
+                add(scale(xyz(mu.axis_major), qu), scale(xyz(mu.axis_minor), qv)),
+                -1.0 / inplane.max(SPHINCTER_SOFT_MM),
+            );
+            f = add(
+                f,
+                scale(sub(dir, scale(xyz(mu.normal), mu.normal[3])), force),
+            );
+        }
+    }
+
+    let mut bone_point = [0.0f32; 3];
+    let mut bone_normal = [0.0f32; 3];
+    if node.skull != NO_SKULL {
+        bone_point = xyz(state_in[node.skull as usize]);
+        bone_normal = xyz(pose[n + node.skull as usize]);
+        if dot(sub(x, bone_point), bone_normal) <= CONTACT_TOLERANCE_MM {
+            let fn_ = dot(f, bone_normal);
+            if fn_ < 0.0 {
+                f = sub(f, scale(bone_normal, fn_));
+            }
+            let vn = dot(v, bone_normal);
+            if vn < 0.0 {
+                v = sub(v, scale(bone_normal, vn));
+            }
+        }
+    }
+
+    let residual = length(f) / diag;
+    let mut inv_m = node.inv_mass;
+    if u.mode == MODE_RELAX {
+        inv_m = 1.0 / diag;
+    }
+    v = add(scale(v, u.velocity_keep), scale(f, u.dt * inv_m));
+    let mut x_new = add(x, scale(v, u.dt));
+    if node.skull != NO_SKULL {
+        let depth = dot(sub(x_new, bone_point), bone_normal);
+        if depth < 0.0 {
+            x_new = sub(x_new, scale(bone_normal, depth));
+        }
+    }
+    (
+        [x_new[0], x_new[1], x_new[2], 0.0],
+        [v[0], v[1], v[2], 0.0],
+        residual,
+    )
+}
+
+/// How many threads the CPU twin uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Threads {
+    /// The calling thread only.
+    One,
+    /// Rayon's global pool.
+    All,
+}
+
+/// The CPU simulator.
+pub struct CpuSim<'m> {
+    model: &'m FaceModel,
+    state: Vec<[f32; 4]>,
+    next: Vec<[f32; 4]>,
+    pose: Vec<[f32; 4]>,
+    muscles: Vec<MuscleRecord>,
+    residuals: Vec<f32>,
+    threads: Threads,
+    jaw: crate::jaw::JawPose,
+}
+
+impl<'m> CpuSim<'m> {
+    /// A simulator at rest with neutral activations.
+    pub fn new(model: &'m FaceModel, threads: Threads) -> Self {
+        let state = model.rest_state();
+        let a = Activations::neutral();
+        let (rest, normals) = model.pose(a.jaw());
+        let mut pose = rest;
+        pose.extend(normals);
+        Self {
+            model,
+            next: state.clone(),
+            state,
+            pose,
+            muscles: model.muscle_records(&a),
+            residuals: vec![0.0; model.node_count()],
+            threads,
+            jaw: a.jaw(),
+        }
+    }
+
+    fn step_once(&mut self, uniforms: StepUniforms) -> f32 {
+        let n = self.model.node_count();
+        let inputs = StepInputs {
+            uniforms,
+            state_in: &self.state,
+            pose: &self.pose,
+            model: self.model,
+            muscles: &self.muscles,
+        };
+        let (pos_out, vel_out) = self.next.split_at_mut(n);
+        match self.threads {
+            Threads::One => {
+                for i in 0..n {
+                    let (p, v, r) = step_node(&inputs, i);
+                    pos_out[i] = p;
+                    vel_out[i] = v;
+                    self.residuals[i] = r;
+                }
+            }
+            Threads::All => {
+                use rayon::prelude::*;
+                const CHUNK: usize = 256;
+                pos_out
+                    .par_chunks_mut(CHUNK)
+                    .zip(vel_out.par_chunks_mut(CHUNK))
+                    .zip(self.residuals.par_chunks_mut(CHUNK))
+                    .enumerate()
+                    .for_each(|(c, ((p, v), r))| {
+                        for k in 0..p.len() {
+                            let (pp, vv, rr) = step_node(&inputs, c * CHUNK + k);
+                            p[k] = pp;
+                            v[k] = vv;
+                            r[k] = rr;
+                        }
+                    });
+            }
+        }
+        std::mem::swap(&mut self.state, &mut self.next);
+        // NaN wins, as the GPU's atomic maximum over the bit patterns does.
+        self.residuals.iter().fold(0.0f32, |a, &b| {
+            if b.is_nan() || a.is_nan() {
+                f32::NAN
+            } else {
+                a.max(b)
+            }
+        })
+    }
+}
+
+impl Simulator for CpuSim<'_> {
+    fn model(&self) -> &FaceModel {
+        self.model
+    }
+
+    fn set_activations(&mut self, activations: &Activations) -> Result<()> {
+        let m = self.model;
+        let n = m.node_count();
+        if activations.jaw() != self.jaw {
+            // As shaders/tissue_shift.wgsl.
+            let shift = m.jaw_shift(self.jaw, activations.jaw());
+            for (s, d) in self.state[..n].iter_mut().zip(&shift) {
+                *s = [s[0] + d[0], s[1] + d[1], s[2] + d[2], 0.0];
+            }
+            self.jaw = activations.jaw();
+        }
+        let (rest, normals) = m.pose(activations.jaw());
+        let bone_start = m.node(crate::model::BONE, 0);
+        for i in bone_start..n {
+            self.state[i] = rest[i];
+        }
+        self.pose[..n].copy_from_slice(&rest);
+        self.pose[n..].copy_from_slice(&normals);
+        self.muscles = m.muscle_records(activations);
+        Ok(())
+    }
+
+    fn run(&mut self, steps: u32, mode: StepMode) -> Result<f32> {
+        let uniforms = mode.uniforms(self.model);
+        let mut residual = 0.0;
+        for _ in 0..steps {
+            residual = self.step_once(uniforms);
+        }
+        Ok(residual)
+    }
+
+    fn state(&mut self) -> Result<Vec<[f32; 4]>> {
+        Ok(self.state.clone())
+    }
+
+    fn set_state(&mut self, state: &[[f32; 4]]) -> Result<()> {
+        crate::sim::check_state_len(self.model, state)?;
+        self.state.copy_from_slice(state);
+        Ok(())
+    }
+
+    fn jaw(&self) -> Option<crate::jaw::JawPose> {
+        Some(self.jaw)
+    }
+
+    fn zero_velocities(&mut self) -> Result<()> {
+        let n = self.model.node_count();
+        self.state[n..].fill([0.0; 4]);
+        Ok(())
+    }
+}

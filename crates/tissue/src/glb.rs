@@ -1,0 +1,194 @@
+//! glTF 2.0 binary (`.glb`) export of the deformed face with normals and UVs, and the rigid
+//! parts. glTF's unit is the metre, so millimetres are scaled by 1/1000; +y is up and the face
+//! looks down +z, as glTF expects.
+
+use std::path::Path;
+
+use glam::Vec3;
+use serde_json::{Value, json};
+
+use crate::error::{Result, TissueError};
+use crate::jaw::JawPose;
+use crate::model::FaceModel;
+use crate::muscles::Bone;
+use crate::surface::vertex_normals;
+
+/// Name of the skin's mesh and node in the exported file.
+pub const FACE_NODE: &str = "face";
+
+struct Builder {
+    bin: Vec<u8>,
+    views: Vec<Value>,
+    accessors: Vec<Value>,
+}
+
+impl Builder {
+    fn push(&mut self, bytes: &[u8], target: u32) -> usize {
+        while self.bin.len() % 4 != 0 {
+            self.bin.push(0);
+        }
+        let offset = self.bin.len();
+        self.bin.extend_from_slice(bytes);
+        self.views.push(json!({
+            "buffer": 0, "byteOffset": offset, "byteLength": bytes.len(), "target": target
+        }));
+        self.views.len() - 1
+    }
+
+    fn vec3(&mut self, data: &[[f32; 3]], with_bounds: bool) -> usize {
+        let view = self.push(bytemuck::cast_slice(data), 34962);
+        let mut acc = json!({
+            "bufferView": view, "componentType": 5126, "count": data.len(), "type": "VEC3"
+        });
+        if with_bounds {
+            let mut lo = [f32::MAX; 3];
+            let mut hi = [f32::MIN; 3];
+            for p in data {
+                for k in 0..3 {
+                    lo[k] = lo[k].min(p[k]);
+                    hi[k] = hi[k].max(p[k]);
+                }
+            }
+            acc["min"] = json!(lo);
+            acc["max"] = json!(hi);
+        }
+        self.accessors.push(acc);
+        self.accessors.len() - 1
+    }
+
+    fn vec2(&mut self, data: &[[f32; 2]]) -> usize {
+        let view = self.push(bytemuck::cast_slice(data), 34962);
+        self.accessors.push(json!({
+            "bufferView": view, "componentType": 5126, "count": data.len(), "type": "VEC2"
+        }));
+        self.accessors.len() - 1
+    }
+
+    fn indices(&mut self, tris: &[[u32; 3]]) -> usize {
+        let view = self.push(bytemuck::cast_slice(tris), 34963);
+        self.accessors.push(json!({
+            "bufferView": view, "componentType": 5125, "count": tris.len() * 3, "type": "SCALAR"
+        }));
+        self.accessors.len() - 1
+    }
+}
+
+/// The skin positions (mm) of a simulator state: the epidermis nodes.
+pub fn skin_positions(model: &FaceModel, state: &[[f32; 4]]) -> Vec<[f32; 3]> {
+    state[..model.vertex_count()]
+        .iter()
+        .map(|p| [p[0], p[1], p[2]])
+        .collect()
+}
+
+/// Builds the `.glb` bytes for a state and jaw pose.
+pub fn to_glb(model: &FaceModel, state: &[[f32; 4]], jaw: JawPose) -> Result<Vec<u8>> {
+    let to_m = |p: [f32; 3]| [p[0] * 1e-3, p[1] * 1e-3, p[2] * 1e-3];
+    let skin = skin_positions(model, state);
+    if skin.iter().flatten().any(|v| !v.is_finite()) {
+        return Err(TissueError::Unstable(
+            "the face state has non-finite positions".into(),
+        ));
+    }
+    let mut b = Builder {
+        bin: Vec::new(),
+        views: Vec::new(),
+        accessors: Vec::new(),
+    };
+    let mut meshes = Vec::new();
+    let mut materials = Vec::new();
+    let mut nodes = Vec::new();
+    // The skin.
+    let normals = vertex_normals(&skin, &model.surface.triangles);
+    let pos = b.vec3(&skin.iter().map(|&p| to_m(p)).collect::<Vec<_>>(), true);
+    let nrm = b.vec3(&normals, false);
+    let uv = b.vec2(&model.surface.uvs);
+    let idx = b.indices(&model.surface.triangles);
+    materials.push(json!({
+        "name": "skin",
+        "pbrMetallicRoughness": {"baseColorFactor": [0.80, 0.57, 0.47, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.55},
+        "doubleSided": true
+    }));
+    meshes.push(json!({"name": FACE_NODE, "primitives": [{
+        "attributes": {"POSITION": pos, "NORMAL": nrm, "TEXCOORD_0": uv}, "indices": idx, "material": 0
+    }]}));
+    nodes.push(json!({"name": FACE_NODE, "mesh": 0}));
+    // The rigid parts; the lower teeth follow the jaw.
+    let motion = model.jaw.motion(jaw);
+    for part in &model.rigid.meshes {
+        let (positions, normals): (Vec<[f32; 3]>, Vec<[f32; 3]>) = part
+            .positions
+            .iter()
+            .zip(&part.normals)
+            .map(|(&p, &n)| {
+                if part.bone == Bone::Mandible {
+                    (
+                        motion.point(Vec3::from(p)).to_array(),
+                        (motion.rotation * Vec3::from(n)).to_array(),
+                    )
+                } else {
+                    (p, n)
+                }
+            })
+            .unzip();
+        let pos = b.vec3(
+            &positions.iter().map(|&p| to_m(p)).collect::<Vec<_>>(),
+            true,
+        );
+        let nrm = b.vec3(&normals, false);
+        let idx = b.indices(&part.triangles);
+        materials.push(json!({
+            "name": part.name,
+            "pbrMetallicRoughness": {"baseColorFactor": part.color, "metallicFactor": 0.0, "roughnessFactor": 0.6}
+        }));
+        let material = materials.len() - 1;
+        meshes.push(json!({"name": part.name, "primitives": [{
+            "attributes": {"POSITION": pos, "NORMAL": nrm}, "indices": idx, "material": material
+        }]}));
+        nodes.push(json!({"name": part.name, "mesh": meshes.len() - 1}));
+    }
+    while b.bin.len() % 4 != 0 {
+        b.bin.push(0);
+    }
+    let root = json!({
+        "asset": {"version": "2.0", "generator": concat!("myoface-tissue ", env!("CARGO_PKG_VERSION"))},
+        "scene": 0,
+        "scenes": [{"name": "myoface", "nodes": (0..nodes.len()).collect::<Vec<_>>()}],
+        "nodes": nodes,
+        "meshes": meshes,
+        "materials": materials,
+        "buffers": [{"byteLength": b.bin.len()}],
+        "bufferViews": b.views,
+        "accessors": b.accessors,
+    });
+    let json_bytes = serde_json::to_vec(&root).map_err(|e| TissueError::Export {
+        path: "<memory>".into(),
+        detail: e.to_string(),
+    })?;
+    let glb = gltf::binary::Glb {
+        header: gltf::binary::Header {
+            magic: *b"glTF",
+            version: 2,
+            length: 0,
+        },
+        json: std::borrow::Cow::Owned(json_bytes),
+        bin: Some(std::borrow::Cow::Owned(b.bin)),
+    };
+    glb.to_vec().map_err(|e| TissueError::Export {
+        path: "<memory>".into(),
+        detail: e.to_string(),
+    })
+}
+
+/// Writes the `.glb` to `path` through a temporary file, so an existing file is never left
+/// half-written.
+pub fn write_glb(model: &FaceModel, state: &[[f32; 4]], jaw: JawPose, path: &Path) -> Result<()> {
+    let bytes = to_glb(model, state, jaw)?;
+    let tmp = path.with_extension("glb.partial");
+    let err = |e: std::io::Error| TissueError::Export {
+        path: path.to_owned(),
+        detail: e.to_string(),
+    };
+    std::fs::write(&tmp, &bytes).map_err(err)?;
+    std::fs::rename(&tmp, path).map_err(err)
+}

@@ -1,0 +1,439 @@
+//! The GPU: one `wgpu` device shared by simulation and rendering, and the tissue kernel on it.
+//!
+//! The simulation state lives in two storage buffers that the kernel ping-pongs between; a
+//! renderer can draw straight from [`GpuSim::current_state_buffer`]. Nothing is read back per
+//! step: only the equilibrium solve reads one `u32` (the residual) every
+//! [`crate::sim::CHECK_EVERY`] iterations.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use wgpu::util::DeviceExt;
+
+use crate::error::{Result, TissueError};
+use crate::layout::{MuscleRecord, StepUniforms};
+use crate::model::{BONE, FaceModel};
+use crate::muscles::Activations;
+use crate::sim::{Simulator, StepMode};
+
+/// How long a wait on the GPU may take before it is an error.
+pub const GPU_TIMEOUT: Duration = Duration::from_secs(120);
+
+/// Storage buffers the tissue kernel binds at once; the adapter must allow this many.
+pub const STORAGE_BUFFERS_NEEDED: u32 = 10;
+
+/// The shared GPU device and queue.
+#[derive(Clone, Debug)]
+pub struct GpuContext {
+    /// The device.
+    pub device: Arc<wgpu::Device>,
+    /// Its queue.
+    pub queue: Arc<wgpu::Queue>,
+    /// What the adapter is.
+    pub adapter_info: wgpu::AdapterInfo,
+}
+
+impl GpuContext {
+    /// The adapter from `WGPU_BACKEND` / `WGPU_ADAPTER_NAME`, or the system's default.
+    pub fn new() -> Result<Self> {
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = pollster::block_on(wgpu::util::initialize_adapter_from_env_or_default(
+            &instance, None,
+        ))
+        .map_err(|e| no_adapter(&e.to_string()))?;
+        Self::from_adapter(adapter)
+    }
+
+    /// The fallback (CPU) adapter, e.g. Mesa lavapipe: what tests use, so that their numbers
+    /// and images do not depend on the machine's GPU.
+    pub fn new_fallback() -> Result<Self> {
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            force_fallback_adapter: true,
+            ..Default::default()
+        }))
+        .map_err(|e| no_adapter(&e.to_string()))?;
+        Self::from_adapter(adapter)
+    }
+
+    fn from_adapter(adapter: wgpu::Adapter) -> Result<Self> {
+        let info = adapter.get_info();
+        let have = adapter.limits();
+        if have.max_storage_buffers_per_shader_stage < STORAGE_BUFFERS_NEEDED {
+            return Err(TissueError::Gpu(format!(
+                "adapter {} allows {} storage buffers per shader stage; the tissue kernel needs {}",
+                info.name, have.max_storage_buffers_per_shader_stage, STORAGE_BUFFERS_NEEDED
+            )));
+        }
+        let limits = wgpu::Limits {
+            max_storage_buffers_per_shader_stage: STORAGE_BUFFERS_NEEDED,
+            max_storage_buffer_binding_size: have.max_storage_buffer_binding_size,
+            max_buffer_size: have.max_buffer_size,
+            ..wgpu::Limits::default().using_resolution(have.clone())
+        };
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("myoface"),
+            required_limits: limits,
+            ..Default::default()
+        }))
+        .map_err(|e| TissueError::Gpu(format!("could not open a device on {}: {e}", info.name)))?;
+        tracing::info!(adapter = %info.name, backend = ?info.backend, "GPU device ready");
+        Ok(Self {
+            device: Arc::new(device),
+            queue: Arc::new(queue),
+            adapter_info: info,
+        })
+    }
+
+    /// Waits for all submitted work, at most [`GPU_TIMEOUT`].
+    pub fn wait(&self) -> Result<()> {
+        self.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: Some(GPU_TIMEOUT),
+            })
+            .map(|_| ())
+            .map_err(|e| TissueError::Gpu(format!("waiting for the GPU failed: {e}")))
+    }
+
+    /// Copies a buffer back to the CPU (for tests, export and the residual).
+    pub fn read_buffer(&self, buffer: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
+        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(buffer, 0, &staging, 0, size);
+        self.queue.submit([enc.finish()]);
+        let slice = staging.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.wait()?;
+        rx.recv_timeout(GPU_TIMEOUT)
+            .map_err(|_| TissueError::Gpu("the read-back never completed".into()))?
+            .map_err(|e| TissueError::Gpu(format!("mapping the read-back failed: {e}")))?;
+        let out = slice
+            .get_mapped_range()
+            .map_err(|e| TissueError::Gpu(format!("reading the mapped buffer failed: {e}")))?
+            .to_vec();
+        staging.unmap();
+        Ok(out)
+    }
+}
+
+fn no_adapter(detail: &str) -> TissueError {
+    TissueError::Gpu(format!(
+        "no GPU adapter ({detail}). On Debian install the software Vulkan driver with \
+         `apt-get install mesa-vulkan-drivers libvulkan1` and run with WGPU_BACKEND=vulkan"
+    ))
+}
+
+/// The WGSL source of the tissue step.
+pub const TISSUE_STEP_WGSL: &str = include_str!("../../../shaders/tissue_step.wgsl");
+
+/// The tissue simulation on the GPU.
+pub struct GpuSim<'m> {
+    model: &'m FaceModel,
+    gpu: GpuContext,
+    pipeline: wgpu::ComputePipeline,
+    states: [wgpu::Buffer; 2],
+    /// Bind group reading `states[k]` and writing `states[1 - k]`.
+    bind_groups: [wgpu::BindGroup; 2],
+    current: usize,
+    uniforms: wgpu::Buffer,
+    pose: wgpu::Buffer,
+    muscles: wgpu::Buffer,
+    residual: wgpu::Buffer,
+    shift_pipeline: wgpu::ComputePipeline,
+    jaw: crate::jaw::JawPose,
+}
+
+/// The WGSL source of the jaw shift.
+pub const TISSUE_SHIFT_WGSL: &str = include_str!("../../../shaders/tissue_shift.wgsl");
+
+fn storage(
+    device: &wgpu::Device,
+    label: &str,
+    contents: &[u8],
+    extra: wgpu::BufferUsages,
+) -> wgpu::Buffer {
+    // wgpu rejects empty bindings; pad to at least 16 bytes.
+    let mut data = contents.to_vec();
+    if data.len() < 16 {
+        data.resize(16, 0);
+    }
+    device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some(label),
+        contents: &data,
+        usage: wgpu::BufferUsages::STORAGE | extra,
+    })
+}
+
+impl<'m> GpuSim<'m> {
+    /// Uploads the model; the state starts at rest with neutral activations.
+    pub fn new(gpu: &GpuContext, model: &'m FaceModel) -> Result<Self> {
+        let device = &gpu.device;
+        let copy = wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC;
+        let rest = model.rest_state();
+        let bytes = bytemuck::cast_slice::<_, u8>(&rest);
+        let limit = device.limits().max_storage_buffer_binding_size as usize;
+        if bytes.len() > limit {
+            return Err(TissueError::Gpu(format!(
+                "the state needs {} bytes, more than the adapter's {} byte storage binding limit; \
+                 use a lower subdivision level",
+                bytes.len(),
+                limit
+            )));
+        }
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let states = [
+            storage(device, "state 0", bytes, copy | wgpu::BufferUsages::VERTEX),
+            storage(device, "state 1", bytes, copy | wgpu::BufferUsages::VERTEX),
+        ];
+        let a = Activations::neutral();
+        let (posed, normals) = model.pose(a.jaw());
+        let mut pose_data = posed;
+        pose_data.extend(normals);
+        let pose = storage(device, "pose", bytemuck::cast_slice(&pose_data), copy);
+        let nodes = storage(device, "nodes", bytemuck::cast_slice(&model.nodes), copy);
+        let springs = storage(
+            device,
+            "springs",
+            bytemuck::cast_slice(&model.springs),
+            copy,
+        );
+        let element_refs = storage(
+            device,
+            "element refs",
+            bytemuck::cast_slice(&model.element_refs),
+            copy,
+        );
+        let prisms = storage(device, "prisms", bytemuck::cast_slice(&model.prisms), copy);
+        let muscle_refs = storage(
+            device,
+            "muscle refs",
+            bytemuck::cast_slice(&model.muscle_refs),
+            copy,
+        );
+        let muscles = storage(
+            device,
+            "muscles",
+            bytemuck::cast_slice(&model.muscle_records(&a)),
+            copy,
+        );
+        let residual = storage(device, "residual", &[0u8; 16], copy);
+        let uniforms = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("step uniforms"),
+            contents: bytemuck::bytes_of(&StepMode::Dynamics.uniforms(model)),
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        });
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("tissue_step.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(TISSUE_STEP_WGSL.into()),
+        });
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("tissue step"),
+            layout: None,
+            module: &module,
+            entry_point: Some("step"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        let shift_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("tissue_shift.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(TISSUE_SHIFT_WGSL.into()),
+        });
+        let shift_pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("tissue shift"),
+            layout: None,
+            module: &shift_module,
+            entry_point: Some("shift"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        let layout = pipeline.get_bind_group_layout(0);
+        let make = |k: usize, uniform: &wgpu::Buffer| {
+            let entries = [
+                uniform.as_entire_binding(),
+                states[k].as_entire_binding(),
+                states[1 - k].as_entire_binding(),
+                pose.as_entire_binding(),
+                nodes.as_entire_binding(),
+                springs.as_entire_binding(),
+                element_refs.as_entire_binding(),
+                prisms.as_entire_binding(),
+                muscle_refs.as_entire_binding(),
+                muscles.as_entire_binding(),
+                residual.as_entire_binding(),
+            ];
+            let entries: Vec<wgpu::BindGroupEntry> = entries
+                .into_iter()
+                .enumerate()
+                .map(|(b, resource)| wgpu::BindGroupEntry {
+                    binding: b as u32,
+                    resource,
+                })
+                .collect();
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("tissue step"),
+                layout: &layout,
+                entries: &entries,
+            })
+        };
+        // The uniforms are rewritten by every run, before its dispatches.
+        let bind_groups = [make(0, &uniforms), make(1, &uniforms)];
+        if let Some(err) = pollster::block_on(scope.pop()) {
+            return Err(TissueError::Gpu(format!(
+                "creating the tissue kernel failed: {err}"
+            )));
+        }
+        Ok(Self {
+            model,
+            gpu: gpu.clone(),
+            pipeline,
+            states,
+            bind_groups,
+            current: 0,
+            uniforms,
+            pose,
+            muscles,
+            residual,
+            shift_pipeline,
+            jaw: a.jaw(),
+        })
+    }
+
+    /// The storage buffer holding the current positions (`vec4<f32>` per node, nodes in
+    /// [`FaceModel`] order) then velocities: a renderer draws from it directly.
+    pub fn current_state_buffer(&self) -> &wgpu::Buffer {
+        &self.states[self.current]
+    }
+
+    /// The shared GPU context.
+    pub fn context(&self) -> &GpuContext {
+        &self.gpu
+    }
+}
+
+impl Simulator for GpuSim<'_> {
+    fn model(&self) -> &FaceModel {
+        self.model
+    }
+
+    fn set_activations(&mut self, activations: &Activations) -> Result<()> {
+        let m = self.model;
+        let n = m.node_count();
+        if activations.jaw() != self.jaw {
+            let shift = m.jaw_shift(self.jaw, activations.jaw());
+            let device = &self.gpu.device;
+            let offsets = storage(
+                device,
+                "jaw shift",
+                bytemuck::cast_slice(&shift),
+                wgpu::BufferUsages::empty(),
+            );
+            let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("tissue shift"),
+                layout: &self.shift_pipeline.get_bind_group_layout(0),
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: offsets.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: self.states[self.current].as_entire_binding(),
+                    },
+                ],
+            });
+            let mut enc = device.create_command_encoder(&Default::default());
+            {
+                let mut pass = enc.begin_compute_pass(&Default::default());
+                pass.set_pipeline(&self.shift_pipeline);
+                pass.set_bind_group(0, &bind, &[]);
+                pass.dispatch_workgroups((n as u32).div_ceil(64), 1, 1);
+            }
+            self.gpu.queue.submit([enc.finish()]);
+            self.jaw = activations.jaw();
+        }
+        let (rest, normals) = m.pose(activations.jaw());
+        let q = &self.gpu.queue;
+        let bone = m.node(BONE, 0);
+        q.write_buffer(&self.pose, 0, bytemuck::cast_slice(&rest));
+        q.write_buffer(&self.pose, (n * 16) as u64, bytemuck::cast_slice(&normals));
+        q.write_buffer(
+            &self.states[self.current],
+            (bone * 16) as u64,
+            bytemuck::cast_slice(&rest[bone..n]),
+        );
+        let records: Vec<MuscleRecord> = m.muscle_records(activations);
+        q.write_buffer(&self.muscles, 0, bytemuck::cast_slice(&records));
+        Ok(())
+    }
+
+    fn run(&mut self, steps: u32, mode: StepMode) -> Result<f32> {
+        if steps == 0 {
+            return Ok(0.0);
+        }
+        let u: StepUniforms = mode.uniforms(self.model);
+        self.gpu
+            .queue
+            .write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
+        let groups = (self.model.node_count() as u32).div_ceil(64);
+        let mut enc = self.gpu.device.create_command_encoder(&Default::default());
+        let dispatch = |enc: &mut wgpu::CommandEncoder, count: u32, current: &mut usize| {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("tissue steps"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(&self.pipeline);
+            for _ in 0..count {
+                pass.set_bind_group(0, &self.bind_groups[*current], &[]);
+                pass.dispatch_workgroups(groups, 1, 1);
+                *current = 1 - *current;
+            }
+        };
+        let mut current = self.current;
+        dispatch(&mut enc, steps - 1, &mut current);
+        enc.clear_buffer(&self.residual, 0, None);
+        dispatch(&mut enc, 1, &mut current);
+        self.gpu.queue.submit([enc.finish()]);
+        self.current = current;
+        let bits = self.gpu.read_buffer(&self.residual, 16)?;
+        Ok(f32::from_bits(u32::from_le_bytes([
+            bits[0], bits[1], bits[2], bits[3],
+        ])))
+    }
+
+    fn state(&mut self) -> Result<Vec<[f32; 4]>> {
+        let size = (self.model.node_count() * 2 * 16) as u64;
+        let bytes = self.gpu.read_buffer(&self.states[self.current], size)?;
+        Ok(bytemuck::pod_collect_to_vec(&bytes))
+    }
+
+    fn set_state(&mut self, state: &[[f32; 4]]) -> Result<()> {
+        crate::sim::check_state_len(self.model, state)?;
+        self.gpu
+            .queue
+            .write_buffer(&self.states[self.current], 0, bytemuck::cast_slice(state));
+        Ok(())
+    }
+
+    fn jaw(&self) -> Option<crate::jaw::JawPose> {
+        Some(self.jaw)
+    }
+
+    fn zero_velocities(&mut self) -> Result<()> {
+        let n = self.model.node_count() as u64;
+        let mut enc = self.gpu.device.create_command_encoder(&Default::default());
+        enc.clear_buffer(&self.states[self.current], n * 16, Some(n * 16));
+        self.gpu.queue.submit([enc.finish()]);
+        Ok(())
+    }
+}

@@ -1,0 +1,116 @@
+//! The jaw: a hinge about the temporomandibular axis, protrusion and lateral deviation, and which
+//! part of the skull surface moves with it.
+
+use glam::{Mat3, Vec3};
+
+/// Jaw pose, each value in [0, 1] as in the activation vector.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JawPose {
+    /// Opening: 0 closed, 1 rotated by [`JawGeometry::max_rotation_deg`].
+    pub rotation: f32,
+    /// Protrusion: 0.5 neutral, 0 / 1 moved back / forward by [`JawGeometry::max_slide_mm`].
+    pub slide: f32,
+    /// Lateral deviation: 0.5 neutral, 0 / 1 turned to the subject's right / left by
+    /// [`JawGeometry::max_twist_deg`].
+    pub twist: f32,
+}
+
+impl Default for JawPose {
+    fn default() -> Self {
+        Self {
+            rotation: 0.0,
+            slide: 0.5,
+            twist: 0.5,
+        }
+    }
+}
+
+/// Where the jaw hinges and how far it moves.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JawGeometry {
+    /// A point on the hinge axis (between the condyles), mm. The axis is the x axis through it.
+    pub hinge: [f32; 3],
+    /// Opening angle at rotation 1, degrees. Default 26.
+    pub max_rotation_deg: f32,
+    /// Protrusion at slide 0 or 1, mm. Default 6.
+    pub max_slide_mm: f32,
+    /// Lateral turn at twist 0 or 1, degrees. Default 8.
+    pub max_twist_deg: f32,
+    /// Height of the inner-lip corners, mm: the mandible starts below it in front and below the
+    /// line from it to the hinge further back.
+    pub mouth_corner: [f32; 3],
+    /// Width of the blend from skull to mandible, mm. Default 12.
+    pub blend_mm: f32,
+}
+
+/// A rigid motion `p -> rotation * p + translation`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RigidMotion {
+    /// Rotation matrix.
+    pub rotation: Mat3,
+    /// Translation, mm.
+    pub translation: Vec3,
+}
+
+impl RigidMotion {
+    /// Applies the motion to a point.
+    pub fn point(&self, p: Vec3) -> Vec3 {
+        self.rotation * p + self.translation
+    }
+}
+
+impl JawGeometry {
+    /// The default hinge for the canonical face: between the condyles, 5 mm below the
+    /// eye-to-nose-base midline and 35 mm behind the face's outline at the ears.
+    pub fn for_canonical(mouth_corner: [f32; 3]) -> Self {
+        Self {
+            hinge: [0.0, -5.0, -35.0],
+            max_rotation_deg: 26.0,
+            max_slide_mm: 6.0,
+            max_twist_deg: 8.0,
+            mouth_corner,
+            blend_mm: 12.0,
+        }
+    }
+
+    /// The motion of the mandible for a pose.
+    pub fn motion(&self, pose: JawPose) -> RigidMotion {
+        let h = Vec3::from(self.hinge);
+        let open = Mat3::from_rotation_x(
+            pose.rotation.clamp(0.0, 1.0) * self.max_rotation_deg.to_radians(),
+        );
+        let twist = Mat3::from_rotation_y(
+            (pose.twist.clamp(0.0, 1.0) - 0.5) * 2.0 * self.max_twist_deg.to_radians(),
+        );
+        let slide = Vec3::Z * (pose.slide.clamp(0.0, 1.0) - 0.5) * 2.0 * self.max_slide_mm;
+        let rotation = twist * open;
+        RigidMotion {
+            rotation,
+            translation: h - rotation * h + slide,
+        }
+    }
+
+    /// How much a rest point belongs to the mandible, 0 to 1.
+    pub fn mandible_weight(&self, p: [f32; 3]) -> f32 {
+        let c = self.mouth_corner;
+        let h = self.hinge;
+        let line_y = if p[2] >= c[2] {
+            c[1]
+        } else {
+            let t = ((c[2] - p[2]) / (c[2] - h[2])).clamp(0.0, 1.0);
+            c[1] + t * (h[1] - c[1])
+        };
+        let below = (line_y - p[1]) / self.blend_mm;
+        let t = below.clamp(0.0, 1.0);
+        t * t * (3.0 - 2.0 * t)
+    }
+}
+
+/// Blends a point between its rest place and the mandible's motion by weight `w`.
+pub fn blend(p: Vec3, w: f32, motion: &RigidMotion) -> Vec3 {
+    if w <= 0.0 {
+        p
+    } else {
+        p + (motion.point(p) - p) * w
+    }
+}

@@ -1,0 +1,156 @@
+//! Every mechanical parameter of the face in one struct, with its unit and default.
+//!
+//! Units: lengths in millimetres, masses in grams, time in milliseconds. In this system force
+//! comes out in newtons (1 g mm / ms^2 = 1 N), stiffness in N/mm and pressure in N/mm^2 (MPa).
+
+use crate::error::{Result, TissueError};
+
+/// Mechanical and numerical parameters of the soft tissue (Lee, Terzopoulos, Waters 1995).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct TissueParams {
+    /// Loop subdivision level of the skin surface, 0 to 3. Level 0 is the 468-vertex canonical
+    /// mesh. Default 1 (1,806 vertices): the level that keeps a new expression's equilibrium
+    /// interactive on a laptop CPU.
+    pub subdivision: u32,
+    /// Thickness of the dermis layer as a fraction of the local soft-tissue depth. Default 0.2.
+    pub dermis_fraction: f32,
+    /// Largest dermis thickness, mm. Default 2.0.
+    pub dermis_max_mm: f32,
+    /// Thickness of the muscle layer (fascia to bone) as a fraction of the depth. Default 0.3.
+    pub muscle_fraction: f32,
+    /// Young's modulus of the dermis, low-strain branch, N/mm^2. Default 0.05 (50 kPa).
+    pub dermis_modulus: f32,
+    /// Young's modulus of the subcutaneous fat, N/mm^2. Default 0.004 (4 kPa).
+    pub fat_modulus: f32,
+    /// Young's modulus of the muscle layer, N/mm^2. Default 0.02 (20 kPa).
+    pub muscle_modulus: f32,
+    /// Strain above which springs stiffen (the biphasic knee), dimensionless. Default 0.15.
+    pub critical_strain: f32,
+    /// Ratio beta / alpha of the stiff to the soft branch. Default 6.
+    pub stiffening_ratio: f32,
+    /// Volume preservation stiffness k1, as a multiple of each layer's modulus. Default 2.
+    pub volume_stiffness: f32,
+    /// Shape term k2 of the volume force (pull of each element node toward its rest offset from
+    /// the element centroid), as a multiple of the layer's modulus times the element's mean edge
+    /// length, N/mm. Default 0.05.
+    pub shape_stiffness: f32,
+    /// Weak restoring force toward the (jaw-posed) rest shape, N/mm per mm^2 of surface.
+    /// Default 2e-5.
+    pub restore_stiffness: f32,
+    /// Tissue density, g/mm^3. Default 1.0e-3 (water).
+    pub density: f32,
+    /// Mass-proportional damping, 1/ms. Default 0.05 (a 20 ms time constant).
+    pub damping: f32,
+    /// Time step of the dynamic simulation, ms. Default 0.2. Node masses are scaled up where
+    /// needed so that the step is stable (mass scaling, as explicit finite-element codes do);
+    /// the equilibrium does not depend on mass.
+    pub time_step_ms: f32,
+    /// Stability margin of the mass scaling: the step is this fraction of the critical step.
+    /// Default 0.5.
+    pub stability_margin: f32,
+    /// Momentum of the equilibrium solver (heavy-ball Jacobi relaxation), in [0, 1). Default 0.92.
+    pub relax_momentum: f32,
+    /// Converged when the largest Jacobi correction of any node is below this, mm.
+    /// Default 1e-3.
+    pub residual_tolerance_mm: f32,
+    /// Iteration budget of one equilibrium solve. Default 6000.
+    pub max_iterations: u32,
+    /// Scale applied to every muscle's maximum force, dimensionless. Default 1.
+    pub muscle_force_scale: f32,
+}
+
+impl Default for TissueParams {
+    fn default() -> Self {
+        Self {
+            subdivision: 1,
+            dermis_fraction: 0.2,
+            dermis_max_mm: 2.0,
+            muscle_fraction: 0.3,
+            dermis_modulus: 0.05,
+            fat_modulus: 0.004,
+            muscle_modulus: 0.02,
+            critical_strain: 0.15,
+            stiffening_ratio: 6.0,
+            volume_stiffness: 2.0,
+            shape_stiffness: 0.05,
+            restore_stiffness: 2e-5,
+            density: 1.0e-3,
+            damping: 0.05,
+            time_step_ms: 0.2,
+            stability_margin: 0.5,
+            relax_momentum: 0.92,
+            residual_tolerance_mm: 1e-3,
+            max_iterations: 6000,
+            muscle_force_scale: 1.0,
+        }
+    }
+}
+
+impl TissueParams {
+    /// Checks every field's range; the error names the field.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |name: &str, detail: String| {
+            Err(TissueError::InvalidParameter {
+                name: name.to_string(),
+                detail,
+            })
+        };
+        if self.subdivision > 3 {
+            return bad("subdivision", format!("{} is above 3", self.subdivision));
+        }
+        let positive = [
+            ("dermis_fraction", self.dermis_fraction),
+            ("dermis_max_mm", self.dermis_max_mm),
+            ("muscle_fraction", self.muscle_fraction),
+            ("dermis_modulus", self.dermis_modulus),
+            ("fat_modulus", self.fat_modulus),
+            ("muscle_modulus", self.muscle_modulus),
+            ("critical_strain", self.critical_strain),
+            ("stiffening_ratio", self.stiffening_ratio),
+            ("density", self.density),
+            ("time_step_ms", self.time_step_ms),
+            ("stability_margin", self.stability_margin),
+            ("residual_tolerance_mm", self.residual_tolerance_mm),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(name, format!("{v} must be finite and positive"));
+            }
+        }
+        let non_negative = [
+            ("volume_stiffness", self.volume_stiffness),
+            ("shape_stiffness", self.shape_stiffness),
+            ("restore_stiffness", self.restore_stiffness),
+            ("damping", self.damping),
+            ("muscle_force_scale", self.muscle_force_scale),
+        ];
+        for (name, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(name, format!("{v} must be finite and not negative"));
+            }
+        }
+        if self.dermis_fraction + self.muscle_fraction >= 0.95 {
+            return bad(
+                "muscle_fraction",
+                "dermis_fraction + muscle_fraction must leave room for the fat layer".into(),
+            );
+        }
+        if self.stiffening_ratio < 1.0 {
+            return bad("stiffening_ratio", "must be at least 1".into());
+        }
+        if !(0.0..1.0).contains(&self.relax_momentum) {
+            return bad(
+                "relax_momentum",
+                format!("{} is not in [0, 1)", self.relax_momentum),
+            );
+        }
+        if self.stability_margin > 1.0 {
+            return bad("stability_margin", "must be at most 1".into());
+        }
+        if self.max_iterations == 0 {
+            return bad("max_iterations", "must be at least 1".into());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,219 @@
+//! What the CPU twin and the GPU simulator have in common: stepping, and the equilibrium solve
+//! built on it.
+
+use crate::error::{Result, TissueError};
+use crate::layout::{MODE_DYNAMICS, MODE_RELAX, StepUniforms};
+use crate::model::FaceModel;
+use crate::muscles::Activations;
+
+/// Which update a step applies.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum StepMode {
+    /// Semi-implicit Euler with the model's time step, masses and damping.
+    Dynamics,
+    /// One iteration of the equilibrium solver: Jacobi relaxation (each node moves by its force
+    /// over its current stiffness) with heavy-ball momentum `relax_momentum`.
+    Relax,
+}
+
+impl StepMode {
+    /// The kernel constants of this mode.
+    pub fn uniforms(self, model: &FaceModel) -> StepUniforms {
+        let p = &model.params;
+        match self {
+            Self::Dynamics => StepUniforms {
+                node_count: model.node_count() as u32,
+                mode: MODE_DYNAMICS,
+                critical_strain: p.critical_strain,
+                velocity_keep: 1.0 - p.time_step_ms * p.damping,
+                dt: p.time_step_ms,
+                pad: [0.0; 3],
+            },
+            Self::Relax => StepUniforms {
+                node_count: model.node_count() as u32,
+                mode: MODE_RELAX,
+                critical_strain: p.critical_strain,
+                velocity_keep: p.relax_momentum,
+                dt: 1.0,
+                pad: [0.0; 3],
+            },
+        }
+    }
+}
+
+/// A face simulator: the CPU twin or the GPU kernel.
+pub trait Simulator {
+    /// The model simulated.
+    fn model(&self) -> &FaceModel;
+    /// Sets muscle activations and the jaw pose (the bone nodes move at once).
+    fn set_activations(&mut self, activations: &Activations) -> Result<()>;
+    /// Runs `steps` steps; returns the largest node residual (mm) of the last one.
+    fn run(&mut self, steps: u32, mode: StepMode) -> Result<f32>;
+    /// Positions then velocities (reads back from the GPU).
+    fn state(&mut self) -> Result<Vec<[f32; 4]>>;
+    /// Replaces the state.
+    fn set_state(&mut self, state: &[[f32; 4]]) -> Result<()>;
+    /// Sets every velocity to zero.
+    fn zero_velocities(&mut self) -> Result<()>;
+    /// The jaw pose of the last activations set.
+    fn jaw(&self) -> Option<crate::jaw::JawPose>;
+
+    /// Runs `steps` dynamic steps toward `target`. Muscle activations apply at once; the jaw,
+    /// which the model moves kinematically, travels toward its target at most
+    /// [`JAW_SPEED_PER_MS`] (every [`JAW_CHUNK_STEPS`] steps), as a real jaw does not jump.
+    /// Returns the residual of the last step.
+    fn run_dynamics(&mut self, steps: u32, target: &Activations) -> Result<f32> {
+        let dt = self.model().params.time_step_ms;
+        let goal = target.jaw();
+        let mut done = 0;
+        let mut residual = 0.0;
+        while done < steps {
+            let chunk = JAW_CHUNK_STEPS.min(steps - done);
+            let from = self.jaw().unwrap_or(goal);
+            let max = JAW_SPEED_PER_MS * dt * chunk as f32;
+            let toward = |a: f32, b: f32| a + (b - a).clamp(-max, max);
+            let mut a = target.clone();
+            a.set("jaw_rotation", toward(from.rotation, goal.rotation))?;
+            a.set("jaw_slide", toward(from.slide, goal.slide))?;
+            a.set("jaw_twist", toward(from.twist, goal.twist))?;
+            self.set_activations(&a)?;
+            residual = self.run(chunk, StepMode::Dynamics)?;
+            done += chunk;
+        }
+        Ok(residual)
+    }
+}
+
+/// Fastest jaw travel in dynamics, activation units per ms (the full opening in 150 ms).
+pub const JAW_SPEED_PER_MS: f32 = 1.0 / 150.0;
+/// Steps between two jaw updates in [`Simulator::run_dynamics`].
+pub const JAW_CHUNK_STEPS: u32 = 10;
+
+pub(crate) fn check_state_len(model: &FaceModel, state: &[[f32; 4]]) -> Result<()> {
+    if state.len() != 2 * model.node_count() {
+        return Err(TissueError::InvalidParameter {
+            name: "state".into(),
+            detail: format!(
+                "{} entries, expected {} (positions then velocities)",
+                state.len(),
+                2 * model.node_count()
+            ),
+        });
+    }
+    if state.iter().flatten().any(|v| !v.is_finite()) {
+        return Err(TissueError::InvalidParameter {
+            name: "state".into(),
+            detail: "contains NaN or infinity".into(),
+        });
+    }
+    Ok(())
+}
+
+/// How an equilibrium solve ended.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Equilibrium {
+    /// Iterations used.
+    pub iterations: u32,
+    /// Largest node correction of the last iteration, mm.
+    pub residual_mm: f32,
+    /// Whether it fell below [`crate::TissueParams::residual_tolerance_mm`] within
+    /// [`crate::TissueParams::max_iterations`].
+    pub converged: bool,
+}
+
+/// The largest jaw change (in activation units) applied at once by [`solve_equilibrium`].
+pub const JAW_INCREMENT: f32 = 0.1;
+/// Relaxation iterations after each jaw increment.
+pub const JAW_INCREMENT_ITERATIONS: u32 = 100;
+
+/// Iterations between two residual checks of [`solve_equilibrium`].
+pub const CHECK_EVERY: u32 = 50;
+
+/// Solves the face to equilibrium for `activations`, starting from the simulator's current state
+/// (so consecutive video frames warm-start each other). Velocities are zeroed first. If the
+/// state becomes non-finite, the state before the solve is restored and an error returned.
+pub fn solve_equilibrium(
+    sim: &mut dyn Simulator,
+    activations: &Activations,
+) -> Result<Equilibrium> {
+    let before = sim.state()?;
+    let p = sim.model().params.clone();
+    let mut iterations = 0;
+    // Large jaw moves are taken in increments, each relaxed before the next.
+    if let Some(last) = sim.jaw() {
+        let target = activations.jaw();
+        let span = (target.rotation - last.rotation)
+            .abs()
+            .max((target.slide - last.slide).abs())
+            .max((target.twist - last.twist).abs());
+        let pieces = (span / JAW_INCREMENT).ceil() as u32;
+        for k in 1..pieces {
+            let t = k as f32 / pieces as f32;
+            let mut a = activations.clone();
+            a.set(
+                "jaw_rotation",
+                last.rotation + (target.rotation - last.rotation) * t,
+            )?;
+            a.set("jaw_slide", last.slide + (target.slide - last.slide) * t)?;
+            a.set("jaw_twist", last.twist + (target.twist - last.twist) * t)?;
+            sim.set_activations(&a)?;
+            sim.zero_velocities()?;
+            let r = sim.run(JAW_INCREMENT_ITERATIONS, StepMode::Relax)?;
+            iterations += JAW_INCREMENT_ITERATIONS;
+            if !r.is_finite() {
+                sim.set_state(&before)?;
+                return Err(TissueError::Unstable(format!(
+                    "residual {r} while moving the jaw"
+                )));
+            }
+        }
+    }
+    sim.set_activations(activations)?;
+    sim.zero_velocities()?;
+    let mut residual = f32::INFINITY;
+    while iterations < p.max_iterations {
+        let batch = CHECK_EVERY.min(p.max_iterations - iterations);
+        residual = sim.run(batch, StepMode::Relax)?;
+        iterations += batch;
+        if !residual.is_finite() {
+            sim.set_state(&before)?;
+            return Err(TissueError::Unstable(format!(
+                "residual {residual} after {iterations} iterations"
+            )));
+        }
+        if residual < p.residual_tolerance_mm {
+            break;
+        }
+    }
+    sim.zero_velocities()?;
+    Ok(Equilibrium {
+        iterations,
+        residual_mm: residual,
+        converged: residual < p.residual_tolerance_mm,
+    })
+}
+
+/// Runs the dynamics toward `activations` for `duration_ms` of simulated time; fails (keeping
+/// the state before) if the state becomes non-finite. Returns the number of steps.
+pub fn simulate(
+    sim: &mut dyn Simulator,
+    activations: &Activations,
+    duration_ms: f32,
+) -> Result<u32> {
+    let dt = sim.model().params.time_step_ms;
+    let steps = (duration_ms / dt).round().max(0.0) as u32;
+    let before = sim.state()?;
+    let mut done = 0;
+    while done < steps {
+        let batch = 500.min(steps - done);
+        let r = sim.run_dynamics(batch, activations)?;
+        done += batch;
+        if !r.is_finite() {
+            sim.set_state(&before)?;
+            return Err(TissueError::Unstable(format!(
+                "non-finite force after {done} steps"
+            )));
+        }
+    }
+    Ok(steps)
+}

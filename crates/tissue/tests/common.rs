@@ -1,0 +1,39 @@
+//! Shared by the tissue tests: building models once per level and random activations.
+#![allow(dead_code)]
+
+use std::sync::{Mutex, OnceLock};
+
+use myoface_tissue::{ACTIVATION_LEN, Activations, FaceModel, TissueParams};
+use rand::{RngExt, SeedableRng};
+
+/// The model at a subdivision level with default parameters, built once per test binary.
+pub fn model(level: u32) -> &'static FaceModel {
+    static MODELS: OnceLock<Mutex<Vec<(u32, &'static FaceModel)>>> = OnceLock::new();
+    let mut models = MODELS.get_or_init(Default::default).lock().unwrap();
+    if let Some((_, m)) = models.iter().find(|(l, _)| *l == level) {
+        return m;
+    }
+    let params = TissueParams {
+        subdivision: level,
+        ..TissueParams::default()
+    };
+    let m: &'static FaceModel = Box::leak(Box::new(
+        FaceModel::load_default(&params).unwrap_or_else(|e| panic!("{e}")),
+    ));
+    models.push((level, m));
+    m
+}
+
+/// A random activation vector in [0, 1]^56, reproducible from `seed`.
+pub fn random_activations(seed: u64) -> Activations {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let v: Vec<f32> = (0..ACTIVATION_LEN)
+        .map(|_| rng.random_range(0.0..=1.0))
+        .collect();
+    Activations::from_slice(&v).unwrap()
+}
+
+/// Distance between two points.
+pub fn dist(a: [f32; 4], b: [f32; 4]) -> f32 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}

@@ -1,0 +1,80 @@
+//! The GPU kernel and its CPU twin compute the same face (issue: "GPU and CPU twin agree").
+//!
+//! Needs a Vulkan (or other) adapter with 10 storage buffers per shader stage; CI runs it on
+//! Mesa lavapipe, the fallback adapter.
+
+mod common;
+
+use myoface_tissue::cpu::{CpuSim, Threads};
+use myoface_tissue::gpu::{GpuContext, GpuSim};
+use myoface_tissue::{Simulator, StepMode};
+
+fn gpu() -> GpuContext {
+    GpuContext::new_fallback().unwrap_or_else(|e| panic!("this test needs a GPU adapter: {e}"))
+}
+
+fn compare(level: u32, steps: u32) {
+    let model = common::model(level);
+    let a = common::random_activations(7 + level as u64);
+    let mut cpu = CpuSim::new(model, Threads::All);
+    let ctx = gpu();
+    let mut gpu = GpuSim::new(&ctx, model).unwrap();
+    let rc = cpu.run_dynamics(steps, &a).unwrap();
+    let rg = gpu.run_dynamics(steps, &a).unwrap();
+    let sc = cpu.state().unwrap();
+    let sg = gpu.state().unwrap();
+    let n = model.node_count();
+    let (mut worst, mut at) = (0.0f32, 0);
+    for i in 0..n {
+        let d = common::dist(sc[i], sg[i]);
+        if d > worst || d.is_nan() {
+            worst = d;
+            at = i;
+        }
+    }
+    let moved = (0..n)
+        .map(|i| common::dist(sc[i], model.rest_state()[i]))
+        .fold(0.0f32, f32::max);
+    let limit = 1e-4 * model.face_width;
+    println!(
+        "level {level}: {n} nodes, {steps} steps on {}: largest CPU-GPU difference {worst:.3e} mm \
+         at node {at} (limit {limit:.3e} mm); largest movement {moved:.3} mm; residuals {rc:.3e} / {rg:.3e}",
+        ctx.adapter_info.name
+    );
+    assert!(moved > 0.01, "the activation should move the face");
+    assert!(
+        worst <= limit,
+        "CPU and GPU differ by {worst} mm at node {at}"
+    );
+}
+
+#[test]
+fn gpu_matches_cpu_twin_level_0() {
+    compare(0, 500);
+}
+
+#[test]
+fn gpu_matches_cpu_twin_level_2() {
+    compare(2, 500);
+}
+
+#[test]
+fn gpu_relaxation_matches_cpu_twin() {
+    let model = common::model(0);
+    let a = common::random_activations(99);
+    let mut cpu = CpuSim::new(model, Threads::One);
+    let ctx = gpu();
+    let mut gpu = GpuSim::new(&ctx, model).unwrap();
+    cpu.set_activations(&a).unwrap();
+    gpu.set_activations(&a).unwrap();
+    cpu.run(300, StepMode::Relax).unwrap();
+    gpu.run(300, StepMode::Relax).unwrap();
+    let (sc, sg) = (cpu.state().unwrap(), gpu.state().unwrap());
+    let worst = (0..model.node_count())
+        .map(|i| common::dist(sc[i], sg[i]))
+        .fold(0.0f32, f32::max);
+    assert!(
+        worst <= 1e-4 * model.face_width,
+        "relaxation differs by {worst} mm"
+    );
+}

@@ -1,0 +1,230 @@
+// One step of the layered soft-tissue face (Lee, Terzopoulos, Waters 1995), one invocation per
+// node. Every force is gathered from the node's own lists (CSR), so nothing is accumulated with
+// atomics. The CPU twin is `crates/tissue/src/cpu.rs`; keep the two line for line alike.
+
+struct Node {
+    spring_start: u32,
+    element_start: u32,
+    muscle_start: u32,
+    skull: u32,
+    inv_mass: f32,
+    restore_k: f32,
+    pad0: f32,
+    pad1: f32,
+}
+
+struct Spring {
+    other: u32,
+    rest: f32,
+    alpha: f32,
+    beta: f32,
+}
+
+struct Prism {
+    n0: u32, n1: u32, n2: u32, n3: u32, n4: u32, n5: u32,
+    rest_volume: f32,
+    k1: f32,
+    k2: f32,
+    gradient_sum: f32,
+    pad0: u32, pad1: u32,
+}
+
+struct Muscle {
+    point: vec4<f32>,
+    axis_major: vec4<f32>,
+    axis_minor: vec4<f32>,
+    normal: vec4<f32>,
+    force: vec4<f32>,
+}
+
+struct Uniforms {
+    node_count: u32,
+    mode: u32,
+    critical_strain: f32,
+    velocity_keep: f32,
+    dt: f32,
+    pad0: f32, pad1: f32, pad2: f32,
+}
+
+const NO_SKULL: u32 = 0xffffffffu;
+const MODE_RELAX: u32 = 1u;
+// Row sum of the shape term's stiffness in units of k2 (see model.rs).
+const SHAPE_ROW_SUM: f32 = 5.0 / 3.0;
+// Within this distance (mm) of its target a sphincter's pull fades out linearly.
+const SPHINCTER_SOFT_MM: f32 = 1.0;
+// A fascia node this close to the bone (mm) counts as touching it.
+const CONTACT_TOLERANCE_MM: f32 = 0.01;
+
+@group(0) @binding(0) var<uniform> u: Uniforms;
+// Positions (xyz) in [0, n), velocities in [n, 2n).
+@group(0) @binding(1) var<storage, read> state_in: array<vec4<f32>>;
+@group(0) @binding(2) var<storage, read_write> state_out: array<vec4<f32>>;
+// Posed rest positions in [0, n), bone normals in [n, 2n).
+@group(0) @binding(3) var<storage, read> pose: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read> nodes: array<Node>;
+@group(0) @binding(5) var<storage, read> springs: array<Spring>;
+@group(0) @binding(6) var<storage, read> element_refs: array<vec2<u32>>;
+@group(0) @binding(7) var<storage, read> prisms: array<Prism>;
+@group(0) @binding(8) var<storage, read> muscle_refs: array<vec2<u32>>;
+@group(0) @binding(9) var<storage, read> muscles: array<Muscle>;
+@group(0) @binding(10) var<storage, read_write> residual_bits: atomic<u32>;
+
+fn corner_id(p: Prism, k: u32) -> u32 {
+    switch k {
+        case 0u: { return p.n0; }
+        case 1u: { return p.n1; }
+        case 2u: { return p.n2; }
+        case 3u: { return p.n3; }
+        case 4u: { return p.n4; }
+        default: { return p.n5; }
+    }
+}
+
+fn tet_det(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, d: vec3<f32>) -> f32 {
+    return dot(cross(b - a, c - a), d - a) / 6.0;
+}
+
+// Gradient of one tetrahedron's determinant volume with respect to its local vertex `k`.
+fn tet_grad(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, d: vec3<f32>, k: u32) -> vec3<f32> {
+    let g1 = cross(c - a, d - a) / 6.0;
+    let g2 = cross(d - a, b - a) / 6.0;
+    let g3 = cross(b - a, c - a) / 6.0;
+    switch k {
+        case 0u: { return -(g1 + g2 + g3); }
+        case 1u: { return g1; }
+        case 2u: { return g2; }
+        default: { return g3; }
+    }
+}
+
+@compute @workgroup_size(64)
+fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    let n = u.node_count;
+    if i >= n {
+        return;
+    }
+    let node = nodes[i];
+    let next = nodes[i + 1u];
+    let x = state_in[i].xyz;
+    var v = state_in[n + i].xyz;
+    if node.inv_mass == 0.0 {
+        // Bone: placed by the jaw, not integrated.
+        state_out[i] = state_in[i];
+        state_out[n + i] = vec4<f32>(0.0);
+        return;
+    }
+    var f = vec3<f32>(0.0);
+    var diag = 0.0;
+
+    // Biphasic springs.
+    for (var s = node.spring_start; s < next.spring_start; s++) {
+        let sp = springs[s];
+        let d = state_in[sp.other].xyz - x;
+        let len = length(d);
+        if len > 1e-9 {
+            let stretch = len - sp.rest;
+            var mag = sp.alpha * stretch;
+            var k = sp.alpha;
+            if stretch > u.critical_strain * sp.rest {
+                mag = sp.alpha * u.critical_strain * sp.rest + sp.beta * (stretch - u.critical_strain * sp.rest);
+                k = sp.beta;
+            }
+            f += d * (mag / len);
+            diag += k;
+        }
+    }
+
+    // Volume preservation: k1 (V_rest - V) grad V, and the shape term k2.
+    for (var e = node.element_start; e < next.element_start; e++) {
+        let r = element_refs[e];
+        let pr = prisms[r.x];
+        var p: array<vec3<f32>, 6>;
+        var centroid = vec3<f32>(0.0);
+        var rest_centroid = vec3<f32>(0.0);
+        for (var k = 0u; k < 6u; k++) {
+            let id = corner_id(pr, k);
+            p[k] = state_in[id].xyz;
+            centroid += p[k];
+            rest_centroid += pose[id].xyz;
+        }
+        centroid /= 6.0;
+        rest_centroid /= 6.0;
+        // Tetrahedra (0,1,2,3), (1,2,3,4), (2,3,4,5); the volume is minus their sum.
+        let volume = -(tet_det(p[0], p[1], p[2], p[3]) + tet_det(p[1], p[2], p[3], p[4]) + tet_det(p[2], p[3], p[4], p[5]));
+        var g = vec3<f32>(0.0);
+        let c = r.y;
+        if c <= 3u { g -= tet_grad(p[0], p[1], p[2], p[3], c); }
+        if c >= 1u && c <= 4u { g -= tet_grad(p[1], p[2], p[3], p[4], c - 1u); }
+        if c >= 2u { g -= tet_grad(p[2], p[3], p[4], p[5], c - 2u); }
+        f -= g * (pr.k1 * (volume / pr.rest_volume - 1.0));
+        let rest_offset = pose[i].xyz - rest_centroid;
+        f += (rest_offset - (x - centroid)) * pr.k2;
+        diag += pr.k1 * length(g) * pr.gradient_sum / pr.rest_volume + SHAPE_ROW_SUM * pr.k2;
+    }
+
+    // Weak restoring force toward the posed rest shape.
+    f += (pose[i].xyz - x) * node.restore_k;
+    diag += node.restore_k;
+
+    // Muscles.
+    for (var m = node.muscle_start; m < next.muscle_start; m++) {
+        let r = muscle_refs[m];
+        let mu = muscles[r.x];
+        let force = mu.force.x * bitcast<f32>(r.y);
+        if force == 0.0 {
+            continue;
+        }
+        if mu.point.w == 0.0 {
+            let d = mu.point.xyz - x;
+            let len = length(d);
+            if len > 1e-6 {
+                f += d * (force / len);
+            }
+        } else {
+            let q = x - mu.point.xyz;
+            let qu = dot(q, mu.axis_major.xyz) * mu.force.y;
+            let qv = dot(q, mu.axis_minor.xyz);
+            let inplane = length(vec2<f32>(qu, qv));
+            let dir = -(mu.axis_major.xyz * qu + mu.axis_minor.xyz * qv) / max(inplane, SPHINCTER_SOFT_MM);
+            f += (dir - mu.normal.xyz * mu.normal.w) * force;
+        }
+    }
+
+    // Skull non-penetration: at or inside the bone, the inward parts of force and velocity go.
+    var on_bone = false;
+    var bone_point = vec3<f32>(0.0);
+    var bone_normal = vec3<f32>(0.0);
+    if node.skull != NO_SKULL {
+        bone_point = state_in[node.skull].xyz;
+        bone_normal = pose[n + node.skull].xyz;
+        on_bone = dot(x - bone_point, bone_normal) <= CONTACT_TOLERANCE_MM;
+        if on_bone {
+            let fn_ = dot(f, bone_normal);
+            if fn_ < 0.0 {
+                f -= bone_normal * fn_;
+            }
+            let vn = dot(v, bone_normal);
+            if vn < 0.0 {
+                v -= bone_normal * vn;
+            }
+        }
+    }
+
+    atomicMax(&residual_bits, bitcast<u32>(length(f) / diag));
+
+    var inv_m = node.inv_mass;
+    if u.mode == MODE_RELAX {
+        inv_m = 1.0 / diag;
+    }
+    v = v * u.velocity_keep + f * (u.dt * inv_m);
+    var x_new = x + v * u.dt;
+    if node.skull != NO_SKULL {
+        let depth = dot(x_new - bone_point, bone_normal);
+        if depth < 0.0 {
+            x_new -= bone_normal * depth;
+        }
+    }
+    state_out[i] = vec4<f32>(x_new, 0.0);
+    state_out[n + i] = vec4<f32>(v, 0.0);
+}

@@ -1,0 +1,15 @@
+//! # myoface
+//!
+//! Transfers facial expressions onto a biomechanical face: this is the embeddable library that
+//! ties the component crates together. Today it offers the simulated face
+//! ([`tissue`], re-exported from `myoface-tissue`) on the shared GPU context ([`GpuContext`]);
+//! the neck, the AU-to-muscle network, the AU detector and the renderer join it as their
+//! issues land (see `README.md`).
+
+pub use myoface_au as au_detect;
+pub use myoface_mlp as mlp;
+pub use myoface_neck as neck;
+pub use myoface_tissue as tissue;
+
+pub use myoface_tissue::gpu::GpuContext;
+pub use myoface_tissue::{Activations, FaceModel, TissueError, TissueParams};
