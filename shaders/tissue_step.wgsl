@@ -26,7 +26,8 @@ struct Prism {
     k1: f32,
     k2: f32,
     gradient_sum: f32,
-    pad0: u32, pad1: u32,
+    longest_edge: f32,
+    pad0: u32,
 }
 
 struct Muscle {
@@ -43,13 +44,22 @@ struct Uniforms {
     critical_strain: f32,
     velocity_keep: f32,
     dt: f32,
-    pad0: f32, pad1: f32, pad2: f32,
+    mass_per_stiffness: f32,
+    max_speed: f32,
+    pad0: f32,
 }
 
 const NO_SKULL: u32 = 0xffffffffu;
 const MODE_RELAX: u32 = 1u;
 // Row sum of the shape term's stiffness in units of k2 (see model.rs).
 const SHAPE_ROW_SUM: f32 = 5.0 / 3.0;
+// The volume barrier (see model.rs): where it starts (J = V / V_rest), its gain in units of k1,
+// and the J below which it stops growing.
+const BARRIER_START: f32 = 0.5;
+const BARRIER_GAIN: f32 = 4.0;
+const BARRIER_FLOOR: f32 = 0.02;
+// Row-sum bound of the volume's second derivative, in units of the longest edge (model.rs).
+const VOLUME_CURVATURE_ROW_SUM: f32 = 3.0;
 // Within this distance (mm) of its target a sphincter's pull fades out linearly.
 const SPHINCTER_SOFT_MM: f32 = 1.0;
 // A fascia node this close to the bone (mm) counts as touching it.
@@ -82,19 +92,6 @@ fn corner_id(p: Prism, k: u32) -> u32 {
 
 fn tet_det(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, d: vec3<f32>) -> f32 {
     return dot(cross(b - a, c - a), d - a) / 6.0;
-}
-
-// Gradient of one tetrahedron's determinant volume with respect to its local vertex `k`.
-fn tet_grad(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, d: vec3<f32>, k: u32) -> vec3<f32> {
-    let g1 = cross(c - a, d - a) / 6.0;
-    let g2 = cross(d - a, b - a) / 6.0;
-    let g3 = cross(b - a, c - a) / 6.0;
-    switch k {
-        case 0u: { return -(g1 + g2 + g3); }
-        case 1u: { return g1; }
-        case 2u: { return g2; }
-        default: { return g3; }
-    }
 }
 
 @compute @workgroup_size(64)
@@ -131,7 +128,8 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
                 k = sp.beta;
             }
             f += d * (mag / len);
-            diag += k;
+            // A squeezed spring is stiffer across than along (its geometric stiffness).
+            diag += max(k, abs(mag) / len);
         }
     }
 
@@ -150,17 +148,48 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         centroid /= 6.0;
         rest_centroid /= 6.0;
-        // Tetrahedra (0,1,2,3), (1,2,3,4), (2,3,4,5); the volume is minus their sum.
-        let volume = -(tet_det(p[0], p[1], p[2], p[3]) + tet_det(p[1], p[2], p[3], p[4]) + tet_det(p[2], p[3], p[4], p[5]));
-        var g = vec3<f32>(0.0);
-        let c = r.y;
-        if c <= 3u { g -= tet_grad(p[0], p[1], p[2], p[3], c); }
-        if c >= 1u && c <= 4u { g -= tet_grad(p[1], p[2], p[3], p[4], c - 1u); }
-        if c >= 2u { g -= tet_grad(p[2], p[3], p[4], p[5], c - 2u); }
-        f -= g * (pr.k1 * (volume / pr.rest_volume - 1.0));
+        // Tetrahedra (0,1,2,3), (1,2,3,4), (2,3,4,5); the volume is minus their sum, and so is
+        // its gradient. All six corners' gradients are formed: their lengths bound the
+        // element's stiffness (a Gershgorin row sum) in the current shape.
+        var volume = 0.0;
+        var grads: array<vec3<f32>, 6>;
+        for (var t = 0u; t < 3u; t++) {
+            let a = p[t];
+            let b = p[t + 1u];
+            let cc = p[t + 2u];
+            let d = p[t + 3u];
+            volume -= tet_det(a, b, cc, d);
+            let g1 = cross(cc - a, d - a) / 6.0;
+            let g2 = cross(d - a, b - a) / 6.0;
+            let g3 = cross(b - a, cc - a) / 6.0;
+            grads[t] += g1 + g2 + g3;
+            grads[t + 1u] -= g1;
+            grads[t + 2u] -= g2;
+            grads[t + 3u] -= g3;
+        }
+        let g = grads[r.y];
+        var gradient_sum = 0.0;
+        for (var k = 0u; k < 6u; k++) {
+            gradient_sum += length(grads[k]);
+        }
+        // Below half its rest volume an element also meets a barrier that grows as 1 / J and
+        // keeps it from turning inside out.
+        let j = volume / pr.rest_volume;
+        var pressure = pr.k1 * (j - 1.0);
+        var stiffness = pr.k1;
+        if j < BARRIER_START {
+            let jc = max(j, BARRIER_FLOOR);
+            pressure += pr.k1 * BARRIER_GAIN * (1.0 - BARRIER_START / jc);
+            stiffness += pr.k1 * BARRIER_GAIN * BARRIER_START / (jc * jc);
+        }
+        f -= g * pressure;
         let rest_offset = pose[i].xyz - rest_centroid;
         f += (rest_offset - (x - centroid)) * pr.k2;
-        diag += pr.k1 * length(g) * pr.gradient_sum / pr.rest_volume + SHAPE_ROW_SUM * pr.k2;
+        // Edges grow as the square root of the faces' areas.
+        let edge = pr.longest_edge * max(1.0, sqrt(gradient_sum / pr.gradient_sum));
+        diag += stiffness * length(g) * gradient_sum / pr.rest_volume
+            + abs(pressure) * VOLUME_CURVATURE_ROW_SUM * edge
+            + SHAPE_ROW_SUM * pr.k2;
     }
 
     // Weak restoring force toward the posed rest shape.
@@ -208,16 +237,40 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
             if vn < 0.0 {
                 v -= bone_normal * vn;
             }
+            // The solver's momentum would make a node bounce on the bone forever.
+            if u.mode == MODE_RELAX {
+                v = vec3<f32>(0.0);
+            }
         }
     }
 
     atomicMax(&residual_bits, bitcast<u32>(length(f) / diag));
 
-    var inv_m = node.inv_mass;
+    // Mass scaling with the current stiffness: the step stays within half the critical one even
+    // where springs stiffen or the volume barrier engages.
+    var inv_m = min(node.inv_mass, 1.0 / (diag * u.mass_per_stiffness));
+    // The mass of the last step is kept in the velocity's w. When the mass grows, momentum is
+    // kept (the velocity drops); when it shrinks, the velocity is kept: either way the kinetic
+    // energy does not grow, so a changing mass cannot pump energy into the tissue.
+    let last_inv_m = state_in[n + i].w;
+    if u.mode != MODE_RELAX && last_inv_m > 0.0 {
+        v *= min(1.0, inv_m / last_inv_m);
+    }
+    var kept_inv_m = inv_m;
     if u.mode == MODE_RELAX {
+        kept_inv_m = 0.0;
         inv_m = 1.0 / diag;
+        // Restart: a node moving against its force loses its momentum (no limit cycles).
+        if dot(f, v) < 0.0 {
+            v = vec3<f32>(0.0);
+        }
     }
     v = v * u.velocity_keep + f * (u.dt * inv_m);
+    // No tissue moves faster than this; it keeps a jolt of the kinematic jaw from growing.
+    let speed = length(v);
+    if speed > u.max_speed {
+        v *= u.max_speed / speed;
+    }
     var x_new = x + v * u.dt;
     if node.skull != NO_SKULL {
         let depth = dot(x_new - bone_point, bone_normal);
@@ -226,5 +279,5 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
     }
     state_out[i] = vec4<f32>(x_new, 0.0);
-    state_out[n + i] = vec4<f32>(v, 0.0);
+    state_out[n + i] = vec4<f32>(v, kept_inv_m);
 }

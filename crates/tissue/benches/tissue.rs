@@ -1,1 +1,144 @@
-fn main() {}
+//! Throughput of the tissue step: the CPU twin on one thread, on all threads, and the WGSL
+//! kernel, at subdivision levels 1 to 3, in spring evaluations per second (each spring is
+//! evaluated once from each of its two nodes); then the time from rest to equilibrium of a joy
+//! expression (AU6 + AU12) at the default level, on the GPU and on the CPU twin.
+//!
+//! Goals (issue 2): on lavapipe the GPU kernel at least matches the CPU twin on all threads;
+//! a new expression's equilibrium in at most 100 ms at the default level.
+
+use std::time::{Duration, Instant};
+
+use criterion::{Criterion, Throughput};
+use myoface_tissue::cpu::{CpuSim, Threads};
+use myoface_tissue::gpu::{GpuContext, GpuSim};
+use myoface_tissue::{
+    Activations, FaceModel, Simulator, StepMode, TissueParams, solve_equilibrium,
+};
+
+/// Steps per measured batch (one GPU submission, one read-back).
+const BATCH: u32 = 20;
+
+fn joy() -> Activations {
+    let mut a = Activations::neutral();
+    a.set("zygomaticus_major", 0.8).unwrap();
+    a.set("orbicularis_oculi_orbital", 0.5).unwrap();
+    a
+}
+
+fn time_batch(sim: &mut dyn Simulator, rounds: u32) -> Duration {
+    sim.run(BATCH, StepMode::Dynamics).unwrap();
+    let t = Instant::now();
+    for _ in 0..rounds {
+        sim.run(BATCH, StepMode::Dynamics).unwrap();
+    }
+    t.elapsed() / (rounds * BATCH)
+}
+
+fn main() {
+    let mut c = Criterion::default()
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(3))
+        .warm_up_time(Duration::from_millis(500))
+        .configure_from_args();
+    let gpu = GpuContext::new().ok();
+    match &gpu {
+        Some(g) => println!(
+            "GPU: {} ({:?})",
+            g.adapter_info.name, g.adapter_info.backend
+        ),
+        None => println!("GPU: none found; GPU columns are skipped"),
+    }
+    let mut summary = Vec::new();
+    for level in 1..=3u32 {
+        let params = TissueParams {
+            subdivision: level,
+            ..Default::default()
+        };
+        let model = FaceModel::load_default(&params).expect("model");
+        let evals = model.springs.len() as u64;
+        let mut group = c.benchmark_group(format!("tissue_step/level_{level}"));
+        group.throughput(Throughput::Elements(evals * BATCH as u64));
+        let mut cpu1 = CpuSim::new(&model, Threads::One);
+        let mut cpun = CpuSim::new(&model, Threads::All);
+        cpu1.set_activations(&joy()).unwrap();
+        cpun.set_activations(&joy()).unwrap();
+        group.bench_function("cpu_one_thread", |b| {
+            b.iter(|| cpu1.run(BATCH, StepMode::Dynamics).unwrap())
+        });
+        group.bench_function("cpu_all_threads", |b| {
+            b.iter(|| cpun.run(BATCH, StepMode::Dynamics).unwrap())
+        });
+        let mut gsim = gpu.as_ref().map(|g| {
+            let mut s = GpuSim::new(g, &model).unwrap();
+            s.set_activations(&joy()).unwrap();
+            s
+        });
+        if let Some(s) = gsim.as_mut() {
+            group.bench_function("gpu", |b| {
+                b.iter(|| s.run(BATCH, StepMode::Dynamics).unwrap())
+            });
+        }
+        group.finish();
+        // The ratio, timed again side by side in this run.
+        let rounds = if level == 3 { 3 } else { 10 };
+        let t1 = time_batch(&mut cpu1, rounds);
+        let tn = time_batch(&mut cpun, rounds);
+        let tg = gsim.as_mut().map(|s| time_batch(s, rounds));
+        summary.push((
+            level,
+            model.node_count(),
+            model.unique_springs,
+            evals,
+            t1,
+            tn,
+            tg,
+        ));
+    }
+    println!(
+        "\nlevel    nodes  springs | spring evaluations per second: cpu 1 thread  cpu {} threads  gpu | gpu / cpu all",
+        rayon::current_num_threads()
+    );
+    for (level, nodes, springs, evals, t1, tn, tg) in &summary {
+        let rate = |t: &Duration| *evals as f64 / t.as_secs_f64();
+        let g = tg.as_ref().map(rate);
+        println!(
+            "{level:5} {nodes:8} {springs:8} | {:14.3e} {:15.3e} {:>12} | {}",
+            rate(t1),
+            rate(tn),
+            g.map(|g| format!("{g:.3e}")).unwrap_or("-".into()),
+            g.map(|g| format!("{:.2}", g / rate(tn)))
+                .unwrap_or("-".into()),
+        );
+    }
+
+    // Rest to equilibrium of joy at the default level.
+    let params = TissueParams::default();
+    let model = FaceModel::load_default(&params).expect("model");
+    let mut report = |name: &str, sim: &mut dyn Simulator| {
+        let rest = model.rest_state();
+        let mut times = Vec::new();
+        let mut its = 0;
+        for _ in 0..3 {
+            sim.set_activations(&Activations::neutral()).unwrap();
+            sim.set_state(&rest).unwrap();
+            let t = Instant::now();
+            let eq = solve_equilibrium(sim, &joy()).unwrap();
+            times.push(t.elapsed());
+            its = eq.iterations;
+            assert!(eq.converged);
+        }
+        times.sort();
+        println!(
+            "joy from rest to equilibrium, level {} on {name}: {:.0?} (median of 3, {its} iterations; goal 100 ms)",
+            params.subdivision, times[1]
+        );
+    };
+    if let Some(g) = &gpu {
+        report("GPU", &mut GpuSim::new(g, &model).unwrap());
+    }
+    report(
+        "CPU twin, all threads",
+        &mut CpuSim::new(&model, Threads::All),
+    );
+    c.final_summary();
+}

@@ -16,7 +16,19 @@ fn main() -> Result<()> {
     let model = FaceModel::load_default(&params)?;
     let mut sim = CpuSim::new(&model, Threads::All);
     let mut a = Activations::neutral();
-    a.set(&muscle, 1.0)?;
+    if muscle.chars().next().is_some_and(|c| c.is_ascii_digit()) {
+        use rand::{RngExt, SeedableRng};
+        for seed in muscle.split(',').map(|s| s.parse::<u64>().unwrap()) {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let v: Vec<f32> = (0..ACTIVATION_LEN)
+                .map(|_| rng.random_range(0.0..=1.0))
+                .collect();
+            a = Activations::from_slice(&v)?;
+            println!("{seed}: {:?}", solve_equilibrium(&mut sim, &a)?);
+        }
+    } else {
+        a.set(&muscle, 1.0)?;
+    }
     sim.set_activations(&a)?;
     for _ in 0..6 {
         let r = sim.run(500, StepMode::Relax)?;

@@ -4,7 +4,9 @@
 
 use crate::error::Result;
 use crate::layout::{MODE_RELAX, MuscleRecord, NO_SKULL, StepUniforms};
-use crate::model::{FaceModel, SHAPE_ROW_SUM};
+use crate::model::{
+    BARRIER_FLOOR, BARRIER_GAIN, BARRIER_START, FaceModel, SHAPE_ROW_SUM, VOLUME_CURVATURE_ROW_SUM,
+};
 use crate::muscles::Activations;
 use crate::sim::{Simulator, StepMode};
 
@@ -52,18 +54,6 @@ fn tet_det(a: V3, b: V3, c: V3, d: V3) -> f32 {
     dot(cross(sub(b, a), sub(c, a)), sub(d, a)) / 6.0
 }
 
-fn tet_grad(a: V3, b: V3, c: V3, d: V3, k: u32) -> V3 {
-    let g1 = scale(cross(sub(c, a), sub(d, a)), 1.0 / 6.0);
-    let g2 = scale(cross(sub(d, a), sub(b, a)), 1.0 / 6.0);
-    let g3 = scale(cross(sub(b, a), sub(c, a)), 1.0 / 6.0);
-    match k {
-        0 => scale(add(add(g1, g2), g3), -1.0),
-        1 => g1,
-        2 => g2,
-        _ => g3,
-    }
-}
-
 /// The read-only inputs of one step.
 pub struct StepInputs<'a> {
     /// Dispatch constants.
@@ -109,7 +99,7 @@ pub fn step_node(inp: &StepInputs<'_>, i: usize) -> ([f32; 4], [f32; 4], f32) {
                 k = sp.beta;
             }
             f = add(f, scale(d, mag / len));
-            diag += k;
+            diag += k.max(mag.abs() / len);
         }
     }
 
@@ -126,24 +116,39 @@ pub fn step_node(inp: &StepInputs<'_>, i: usize) -> ([f32; 4], [f32; 4], f32) {
         }
         centroid = scale(centroid, 1.0 / 6.0);
         rest_centroid = scale(rest_centroid, 1.0 / 6.0);
-        let volume = -(tet_det(p[0], p[1], p[2], p[3])
-            + tet_det(p[1], p[2], p[3], p[4])
-            + tet_det(p[2], p[3], p[4], p[5]));
-        let mut g = [0.0f32; 3];
-        let c = r.corner;
-        if c <= 3 {
-            g = sub(g, tet_grad(p[0], p[1], p[2], p[3], c));
+        let mut volume = 0.0f32;
+        let mut grads = [[0.0f32; 3]; 6];
+        for t in 0..3 {
+            let (a, b, cc, d) = (p[t], p[t + 1], p[t + 2], p[t + 3]);
+            volume -= tet_det(a, b, cc, d);
+            let g1 = scale(cross(sub(cc, a), sub(d, a)), 1.0 / 6.0);
+            let g2 = scale(cross(sub(d, a), sub(b, a)), 1.0 / 6.0);
+            let g3 = scale(cross(sub(b, a), sub(cc, a)), 1.0 / 6.0);
+            grads[t] = add(grads[t], add(add(g1, g2), g3));
+            grads[t + 1] = sub(grads[t + 1], g1);
+            grads[t + 2] = sub(grads[t + 2], g2);
+            grads[t + 3] = sub(grads[t + 3], g3);
         }
-        if (1..=4).contains(&c) {
-            g = sub(g, tet_grad(p[1], p[2], p[3], p[4], c - 1));
+        let g = grads[r.corner as usize];
+        let mut gradient_sum = 0.0f32;
+        for gk in &grads {
+            gradient_sum += length(*gk);
         }
-        if c >= 2 {
-            g = sub(g, tet_grad(p[2], p[3], p[4], p[5], c - 2));
+        let j = volume / pr.rest_volume;
+        let mut pressure = pr.k1 * (j - 1.0);
+        let mut stiffness = pr.k1;
+        if j < BARRIER_START {
+            let jc = j.max(BARRIER_FLOOR);
+            pressure += pr.k1 * BARRIER_GAIN * (1.0 - BARRIER_START / jc);
+            stiffness += pr.k1 * BARRIER_GAIN * BARRIER_START / (jc * jc);
         }
-        f = sub(f, scale(g, pr.k1 * (volume / pr.rest_volume - 1.0)));
+        f = sub(f, scale(g, pressure));
         let rest_offset = sub(xyz(pose[i]), rest_centroid);
         f = add(f, scale(sub(rest_offset, sub(x, centroid)), pr.k2));
-        diag += pr.k1 * length(g) * pr.gradient_sum / pr.rest_volume + SHAPE_ROW_SUM * pr.k2;
+        let edge = pr.longest_edge * (gradient_sum / pr.gradient_sum).sqrt().max(1.0);
+        diag += stiffness * length(g) * gradient_sum / pr.rest_volume
+            + pressure.abs() * VOLUME_CURVATURE_ROW_SUM * edge
+            + SHAPE_ROW_SUM * pr.k2;
     }
 
     f = add(f, scale(sub(xyz(pose[i]), x), node.restore_k));
@@ -191,15 +196,31 @@ pub fn step_node(inp: &StepInputs<'_>, i: usize) -> ([f32; 4], [f32; 4], f32) {
             if vn < 0.0 {
                 v = sub(v, scale(bone_normal, vn));
             }
+            if u.mode == MODE_RELAX {
+                v = [0.0; 3];
+            }
         }
     }
 
     let residual = length(f) / diag;
-    let mut inv_m = node.inv_mass;
+    let mut inv_m = node.inv_mass.min(1.0 / (diag * u.mass_per_stiffness));
+    let last_inv_m = state_in[n + i][3];
+    if u.mode != MODE_RELAX && last_inv_m > 0.0 {
+        v = scale(v, (inv_m / last_inv_m).min(1.0));
+    }
+    let mut kept_inv_m = inv_m;
     if u.mode == MODE_RELAX {
+        kept_inv_m = 0.0;
         inv_m = 1.0 / diag;
+        if dot(f, v) < 0.0 {
+            v = [0.0; 3];
+        }
     }
     v = add(scale(v, u.velocity_keep), scale(f, u.dt * inv_m));
+    let speed = length(v);
+    if speed > u.max_speed {
+        v = scale(v, u.max_speed / speed);
+    }
     let mut x_new = add(x, scale(v, u.dt));
     if node.skull != NO_SKULL {
         let depth = dot(sub(x_new, bone_point), bone_normal);
@@ -209,7 +230,7 @@ pub fn step_node(inp: &StepInputs<'_>, i: usize) -> ([f32; 4], [f32; 4], f32) {
     }
     (
         [x_new[0], x_new[1], x_new[2], 0.0],
-        [v[0], v[1], v[2], 0.0],
+        [v[0], v[1], v[2], kept_inv_m],
         residual,
     )
 }

@@ -39,7 +39,7 @@ pub struct JawGeometry {
     /// Height of the inner-lip corners, mm: the mandible starts below it in front and below the
     /// line from it to the hinge further back.
     pub mouth_corner: [f32; 3],
-    /// Width of the blend from skull to mandible, mm. Default 12.
+    /// Width of the blend from skull to mandible, centred on the line, mm. Default 6.
     pub blend_mm: f32,
 }
 
@@ -69,7 +69,7 @@ impl JawGeometry {
             max_slide_mm: 6.0,
             max_twist_deg: 8.0,
             mouth_corner,
-            blend_mm: 12.0,
+            blend_mm: 6.0,
         }
     }
 
@@ -100,7 +100,8 @@ impl JawGeometry {
             let t = ((c[2] - p[2]) / (c[2] - h[2])).clamp(0.0, 1.0);
             c[1] + t * (h[1] - c[1])
         };
-        let below = (line_y - p[1]) / self.blend_mm;
+        // Half-way at the line: the mouth corners move half as far as the mandible.
+        let below = (line_y - p[1]) / self.blend_mm + 0.5;
         let t = below.clamp(0.0, 1.0);
         t * t * (3.0 - 2.0 * t)
     }

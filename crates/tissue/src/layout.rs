@@ -67,11 +67,14 @@ pub struct Prism {
     pub k1: f32,
     /// Shape stiffness k2, N/mm.
     pub k2: f32,
-    /// Sum over the six corners of the length of the volume gradient at rest, mm^2: with it the
-    /// solver bounds the element's share of a node's stiffness (a Gershgorin row sum).
+    /// Sum over the six corners of the length of the volume gradient at rest, mm^2 (the kernel
+    /// uses the current sum to bound the element's stiffness; this one scales the edge length).
     pub gradient_sum: f32,
+    /// Longest edge at rest, mm: bounds the stiffness that the volume pressure adds through the
+    /// curvature of the volume (its second derivative).
+    pub longest_edge: f32,
     /// Unused.
-    pub pad: [u32; 2],
+    pub pad: u32,
 }
 
 /// A node's membership in a muscle's zone of influence.
@@ -115,9 +118,21 @@ pub struct StepUniforms {
     pub velocity_keep: f32,
     /// Time step in dynamics, ms (1 in relaxation).
     pub dt: f32,
+    /// `(dt / (2 * stability_margin))^2`, ms^2: a node's mass is at least its current stiffness
+    /// times this, so that every step is stable.
+    pub mass_per_stiffness: f32,
+    /// Largest node speed, mm/ms in dynamics ([`MAX_SPEED_MM_PER_MS`]); mm per iteration in
+    /// relaxation ([`MAX_RELAX_STEP_MM`]).
+    pub max_speed: f32,
     /// Unused.
-    pub pad: [f32; 3],
+    pub pad: f32,
 }
+
+/// Largest node speed in dynamics, mm/ms (5 m/s, far above any facial tissue's): it keeps a
+/// jolt of the kinematic jaw from growing into an instability.
+pub const MAX_SPEED_MM_PER_MS: f32 = 5.0;
+/// Largest move of a node in one relaxation iteration, mm.
+pub const MAX_RELAX_STEP_MM: f32 = 2.0;
 
 /// Modes of [`StepUniforms::mode`].
 pub const MODE_DYNAMICS: u32 = 0;

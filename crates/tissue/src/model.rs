@@ -24,6 +24,22 @@ use crate::{depth, landmarks, rigid};
 /// diagonal and five off-diagonal entries of 1/6.
 pub const SHAPE_ROW_SUM: f32 = 5.0 / 3.0;
 
+/// The volume force of an element is `-k1 (J - 1) grad V` with `J = V / V_rest` (Lee et al.
+/// 1995). Below `J = BARRIER_START` a barrier `-k1 BARRIER_GAIN (1 - BARRIER_START / J) grad V`
+/// is added, which grows without bound as the element flattens (it stops growing at
+/// `J = BARRIER_FLOOR`, so that an element already turned over is pushed back with a finite
+/// force). Fat is nearly incompressible; this keeps the thin lip and lid elements from turning
+/// inside out when the jaw opens wide.
+pub const BARRIER_START: f32 = 0.5;
+/// Bound on the row sum of the volume's second derivative, in units of the longest edge: each
+/// node is in three tetrahedra with three other corners, each entry at most an edge over six,
+/// times two for safety.
+pub const VOLUME_CURVATURE_ROW_SUM: f32 = 3.0;
+/// Gain of the volume barrier, in units of k1.
+pub const BARRIER_GAIN: f32 = 4.0;
+/// Volume ratio below which the barrier stops growing.
+pub const BARRIER_FLOOR: f32 = 0.02;
+
 /// Number of node surfaces.
 pub const LAYERS: usize = 4;
 /// Layer of the skin surface.
@@ -219,7 +235,11 @@ impl FaceModel {
                     k1: params.volume_stiffness * e,
                     k2: params.shape_stiffness * e * edge_mean,
                     gradient_sum,
-                    pad: [0; 2],
+                    longest_edge: (0..6)
+                        .flat_map(|a| (0..6).map(move |b| (a, b)))
+                        .map(|(a, b)| (p[a] - p[b]).length())
+                        .fold(0.0, f32::max),
+                    pad: 0,
                 });
                 for &i in &ids {
                     phys_mass[i as usize] += params.density * vol / 6.0;
@@ -273,9 +293,13 @@ impl FaceModel {
         // Jaw.
         let corner = surface.positions[landmarks::INNER_LIP_UPPER[10] as usize];
         let jaw = JawGeometry::for_canonical(corner);
-        let mandible_weight: Vec<f32> = (0..v_count)
-            .map(|v| jaw.mandible_weight(rest[node(BONE, v as u32) as usize]))
-            .collect();
+        let mandible_weight = smooth_on_surface(
+            &surface,
+            (0..v_count)
+                .map(|v| jaw.mandible_weight(rest[node(BONE, v as u32) as usize]))
+                .collect(),
+            MANDIBLE_SMOOTHING << (2 * params.subdivision),
+        );
 
         // Muscles and their zones (fascia nodes).
         let mut muscle_geo = Vec::with_capacity(MUSCLE_COUNT);
@@ -468,6 +492,40 @@ impl FaceModel {
             })
             .collect()
     }
+}
+
+/// Smoothing passes of the mandible weights at level 0 (four times as many per level).
+const MANDIBLE_SMOOTHING: u32 = 3;
+
+/// Averages a per-vertex field with its neighbours over the surface's edges, `iterations`
+/// times. Over the mesh, not through space: the mouth opening has no edges across it, so the
+/// upper lip stays on the skull and the lower lip on the mandible while the transition spreads
+/// around the mouth corners and over the cheeks.
+fn smooth_on_surface(surface: &Surface, mut field: Vec<f32>, iterations: u32) -> Vec<f32> {
+    let neighbours = surface_neighbours(surface);
+    for _ in 0..iterations {
+        field = (0..field.len())
+            .map(|v| {
+                let s: f32 = neighbours[v].iter().map(|&w| field[w as usize]).sum();
+                (field[v] + s) / (1 + neighbours[v].len()) as f32
+            })
+            .collect();
+    }
+    field
+}
+
+fn surface_neighbours(surface: &Surface) -> Vec<Vec<u32>> {
+    let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); surface.vertex_count()];
+    for t in &surface.triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            if !neighbours[a as usize].contains(&b) {
+                neighbours[a as usize].push(b);
+                neighbours[b as usize].push(a);
+            }
+        }
+    }
+    neighbours
 }
 
 /// Vertex normals averaged with their neighbours' `iterations` times: the directions in which the

@@ -12,7 +12,10 @@ pub enum StepMode {
     /// Semi-implicit Euler with the model's time step, masses and damping.
     Dynamics,
     /// One iteration of the equilibrium solver: Jacobi relaxation (each node moves by its force
-    /// over its current stiffness) with heavy-ball momentum `relax_momentum`.
+    /// over its current stiffness) with heavy-ball momentum `relax_momentum`; a node whose
+    /// velocity points against its force, or that touches the bone, starts again from rest (an
+    /// adaptive restart, as in FIRE), which keeps the non-smooth parts (contact, the biphasic
+    /// knee, the volume barrier) from holding the solver in a limit cycle.
     Relax,
 }
 
@@ -27,7 +30,9 @@ impl StepMode {
                 critical_strain: p.critical_strain,
                 velocity_keep: 1.0 - p.time_step_ms * p.damping,
                 dt: p.time_step_ms,
-                pad: [0.0; 3],
+                mass_per_stiffness: (p.time_step_ms / (2.0 * p.stability_margin)).powi(2),
+                max_speed: crate::layout::MAX_SPEED_MM_PER_MS,
+                pad: 0.0,
             },
             Self::Relax => StepUniforms {
                 node_count: model.node_count() as u32,
@@ -35,7 +40,9 @@ impl StepMode {
                 critical_strain: p.critical_strain,
                 velocity_keep: p.relax_momentum,
                 dt: 1.0,
-                pad: [0.0; 3],
+                mass_per_stiffness: 1.0,
+                max_speed: crate::layout::MAX_RELAX_STEP_MM,
+                pad: 0.0,
             },
         }
     }
@@ -123,8 +130,9 @@ pub struct Equilibrium {
 
 /// The largest jaw change (in activation units) applied at once by [`solve_equilibrium`].
 pub const JAW_INCREMENT: f32 = 0.1;
-/// Relaxation iterations after each jaw increment.
-pub const JAW_INCREMENT_ITERATIONS: u32 = 100;
+/// Most relaxation iterations after each jaw increment (it stops early once the residual is
+/// within ten times the tolerance).
+pub const JAW_INCREMENT_ITERATIONS: u32 = 500;
 
 /// Iterations between two residual checks of [`solve_equilibrium`].
 pub const CHECK_EVERY: u32 = 50;
@@ -158,14 +166,22 @@ pub fn solve_equilibrium(
             a.set("jaw_twist", last.twist + (target.twist - last.twist) * t)?;
             sim.set_activations(&a)?;
             sim.zero_velocities()?;
-            let r = sim.run(JAW_INCREMENT_ITERATIONS, StepMode::Relax)?;
-            iterations += JAW_INCREMENT_ITERATIONS;
-            if !r.is_finite() {
-                sim.set_state(&before)?;
-                return Err(TissueError::Unstable(format!(
-                    "residual {r} while moving the jaw"
-                )));
+            // Relax each increment most of the way before the next.
+            let mut spent = 0;
+            while spent < JAW_INCREMENT_ITERATIONS {
+                let r = sim.run(CHECK_EVERY, StepMode::Relax)?;
+                spent += CHECK_EVERY;
+                if !r.is_finite() {
+                    sim.set_state(&before)?;
+                    return Err(TissueError::Unstable(format!(
+                        "residual {r} while moving the jaw"
+                    )));
+                }
+                if r < 10.0 * p.residual_tolerance_mm {
+                    break;
+                }
             }
+            iterations += spent;
         }
     }
     sim.set_activations(activations)?;

@@ -1,0 +1,155 @@
+//! Bad input gives a clear error (or a documented clamp), never a panic and never a NaN in the
+//! state.
+
+mod common;
+
+use myoface_tissue::assets::{BUNDLE_SIZE, GEOMETRY_MEMBER, ModelBundle, asset_dir};
+use myoface_tissue::canonical::CanonicalMesh;
+use myoface_tissue::cpu::{CpuSim, Threads};
+use myoface_tissue::{
+    ACTIVATION_LEN, Activations, Simulator, TissueError, TissueParams, solve_equilibrium,
+};
+
+fn bundle_bytes() -> Vec<u8> {
+    std::fs::read(asset_dir().join("face_landmarker.task"))
+        .expect("the model bundle; run `bash scripts/fetch-assets.sh`")
+}
+
+#[test]
+fn truncated_bundle_is_named_corrupt() {
+    let mut b = bundle_bytes();
+    b.truncate(BUNDLE_SIZE / 2);
+    let e = ModelBundle::from_bytes(b, "truncated.task".into()).unwrap_err();
+    assert!(matches!(e, TissueError::AssetCorrupt { .. }), "{e}");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("truncated.task") && msg.contains("fetch-assets.sh"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn flipped_byte_fails_the_checksum() {
+    let mut b = bundle_bytes();
+    b[1000] ^= 0xff;
+    let e = ModelBundle::from_bytes(b, "flipped.task".into()).unwrap_err();
+    assert!(e.to_string().contains("sha256"), "{e}");
+}
+
+#[test]
+fn missing_bundle_names_the_fix() {
+    let e =
+        ModelBundle::open(std::path::Path::new("/nonexistent/face_landmarker.task")).unwrap_err();
+    assert!(matches!(e, TissueError::AssetMissing { .. }));
+    assert!(e.to_string().contains("MYOFACE_ASSETS"), "{e}");
+}
+
+#[test]
+fn truncated_or_garbage_mesh_is_an_error() {
+    let bundle = ModelBundle::open_default().unwrap();
+    let good = bundle.member(GEOMETRY_MEMBER).unwrap();
+    assert!(CanonicalMesh::from_binarypb(&good).is_ok());
+    for cut in [1, 100, good.len() / 2, good.len() - 3] {
+        let e = CanonicalMesh::from_binarypb(&good[..cut]).unwrap_err();
+        assert!(matches!(e, TissueError::MeshMalformed(_)), "cut {cut}: {e}");
+    }
+    assert!(CanonicalMesh::from_binarypb(b"this is not a protobuf at all").is_err());
+    assert!(bundle.member("no_such_member.tflite").is_err());
+}
+
+#[test]
+fn activation_vectors_are_checked() {
+    let e = Activations::from_slice(&[0.0; 55]).unwrap_err();
+    assert!(
+        e.to_string().contains("55 values given, expected 56"),
+        "{e}"
+    );
+    let mut v = vec![0.0f32; ACTIVATION_LEN];
+    v[3] = f32::NAN;
+    let e = Activations::from_slice(&v).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("frontalis_lateral_right (index 3) is NaN"),
+        "{e}"
+    );
+    v[3] = 1.5;
+    assert!(
+        Activations::from_slice(&v)
+            .unwrap_err()
+            .to_string()
+            .contains("outside [0, 1]")
+    );
+    let (a, clamped) = Activations::from_slice_clamped(&v).unwrap();
+    assert_eq!((a.get(3), clamped), (1.0, 1));
+    v[3] = f32::INFINITY;
+    assert!(Activations::from_slice_clamped(&v).is_err());
+    let mut a = Activations::neutral();
+    let e = a.set("zygomatic_major", 0.5).unwrap_err();
+    assert!(e.to_string().contains("unknown muscle"), "{e}");
+    assert!(a.set("zygomaticus_major", -0.1).is_err());
+    assert!(a.set("jaw_rotation", f32::NAN).is_err());
+    assert_eq!(a, Activations::neutral(), "failed sets change nothing");
+}
+
+#[test]
+fn invalid_parameters_are_named() {
+    let p = TissueParams {
+        time_step_ms: f32::NAN,
+        ..Default::default()
+    };
+    assert!(
+        p.validate()
+            .unwrap_err()
+            .to_string()
+            .contains("time_step_ms")
+    );
+    let p = TissueParams {
+        subdivision: 4,
+        ..Default::default()
+    };
+    assert!(
+        p.validate()
+            .unwrap_err()
+            .to_string()
+            .contains("subdivision")
+    );
+    let mesh = CanonicalMesh::from_bundle(&ModelBundle::open_default().unwrap()).unwrap();
+    assert!(myoface_tissue::FaceModel::build(&mesh, &p).is_err());
+}
+
+#[test]
+fn a_bad_state_is_refused_and_the_old_one_kept() {
+    let model = common::model(0);
+    let mut sim = CpuSim::new(model, Threads::One);
+    let before = sim.state().unwrap();
+    let mut bad = before.clone();
+    bad[5][1] = f32::NAN;
+    assert!(sim.set_state(&bad).is_err());
+    assert!(sim.set_state(&before[..10]).is_err());
+    assert_eq!(sim.state().unwrap(), before);
+}
+
+#[test]
+fn an_unstable_solve_restores_the_previous_state() {
+    // Absurd muscle forces overflow the relaxation; the solver reports it and leaves the last
+    // good state.
+    let model = common::model(0);
+    let mut sim = CpuSim::new(model, Threads::One);
+    let mut a = Activations::neutral();
+    a.set("zygomaticus_major", 1.0).unwrap();
+    solve_equilibrium(&mut sim, &a).unwrap();
+    let good = sim.state().unwrap();
+    let mut huge = model.clone();
+    huge.params.muscle_force_scale = 1e30;
+    let mut sim2 = CpuSim::new(&huge, Threads::One);
+    sim2.set_state(&good).unwrap();
+    let r = solve_equilibrium(&mut sim2, &a);
+    let s = sim2.state().unwrap();
+    assert!(
+        s.iter().flatten().all(|v| v.is_finite()),
+        "state must stay finite"
+    );
+    let e = r.expect_err("forces of 1e30 N cannot converge");
+    assert!(matches!(e, TissueError::Unstable(_)), "{e}");
+    assert_eq!(s, good);
+}

@@ -1,0 +1,61 @@
+//! The `.glb` export loads with the `gltf` crate and holds the model.
+
+mod common;
+
+use myoface_tissue::cpu::{CpuSim, Threads};
+use myoface_tissue::{Activations, Simulator, glb, solve_equilibrium};
+
+#[test]
+fn glb_loads_with_the_models_counts_and_bounds() {
+    let model = common::model(1);
+    let mut sim = CpuSim::new(model, Threads::All);
+    let mut a = Activations::neutral();
+    a.set("zygomaticus_major", 0.7).unwrap();
+    a.set("jaw_rotation", 0.4).unwrap();
+    solve_equilibrium(&mut sim, &a).unwrap();
+    let state = sim.state().unwrap();
+    let dir = std::env::temp_dir().join(format!("myoface-export-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("face.glb");
+    glb::write_glb(model, &state, a.jaw(), &path).unwrap();
+
+    let (doc, buffers, _) = gltf::import(&path).expect("gltf can import the file");
+    let face = doc
+        .meshes()
+        .find(|m| m.name() == Some(glb::FACE_NODE))
+        .expect("a face mesh");
+    let prim = face.primitives().next().unwrap();
+    let reader = prim.reader(|b| Some(&buffers[b.index()]));
+    let positions: Vec<[f32; 3]> = reader.read_positions().unwrap().collect();
+    let normals: Vec<[f32; 3]> = reader.read_normals().unwrap().collect();
+    let uvs: Vec<[f32; 2]> = reader.read_tex_coords(0).unwrap().into_f32().collect();
+    let indices: Vec<u32> = reader.read_indices().unwrap().into_u32().collect();
+    assert_eq!(positions.len(), model.vertex_count());
+    assert_eq!(normals.len(), model.vertex_count());
+    assert_eq!(uvs.len(), model.vertex_count());
+    assert_eq!(indices.len(), model.surface.triangles.len() * 3);
+    // Bounds: the accessor's min/max are the deformed skin's, in metres.
+    let skin = glb::skin_positions(model, &state);
+    let bb = prim.bounding_box();
+    for k in 0..3 {
+        let lo = skin.iter().map(|p| p[k]).fold(f32::MAX, f32::min) * 1e-3;
+        let hi = skin.iter().map(|p| p[k]).fold(f32::MIN, f32::max) * 1e-3;
+        assert!((bb.min[k] - lo).abs() < 1e-6 && (bb.max[k] - hi).abs() < 1e-6);
+    }
+    assert!((bb.max[0] - bb.min[0] - model.face_width * 1e-3).abs() < 0.01);
+    // The rigid parts are there too.
+    for name in [
+        "head",
+        "neck",
+        "eye_left_iris",
+        "eye_right_pupil",
+        "teeth_lower",
+        "mouth_cavity",
+    ] {
+        assert!(
+            doc.meshes().any(|m| m.name() == Some(name)),
+            "missing {name}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Installs what myoface needs on Debian when it is missing, saying what it does: the Rust
+# toolchain check, Mesa's software Vulkan driver (lavapipe) so that the GPU code runs without a
+# GPU, Python's numpy (used by tests of later components), and the MediaPipe model bundle.
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+
+need_pkgs=()
+for pkg in mesa-vulkan-drivers libvulkan1; do
+  dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need_pkgs+=("$pkg")
+done
+if [ ${#need_pkgs[@]} -gt 0 ]; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    echo "myoface: installing ${need_pkgs[*]} (the software Vulkan driver the GPU code runs on)"
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need_pkgs[@]}" >/dev/null
+  else
+    echo "myoface: please install ${need_pkgs[*]} (as root: apt-get install ${need_pkgs[*]})" >&2
+    exit 1
+  fi
+else
+  echo "myoface: Vulkan driver present (mesa-vulkan-drivers, libvulkan1)"
+fi
+
+if ! command -v cargo >/dev/null; then
+  echo "myoface: cargo (Rust 1.95 or newer) is needed; install it with rustup" >&2
+  exit 1
+fi
+
+bash "$here/fetch-assets.sh"
