@@ -114,7 +114,7 @@ fn main() {
     // Rest to equilibrium of joy at the default level.
     let params = TissueParams::default();
     let model = FaceModel::load_default(&params).expect("model");
-    let mut report = |name: &str, sim: &mut dyn Simulator| {
+    let report = |name: &str, sim: &mut dyn Simulator| {
         let rest = model.rest_state();
         let mut times = Vec::new();
         let mut its = 0;

@@ -33,10 +33,8 @@ fn main() -> Result<()> {
         .collect();
     controls.push("jaw_rotation".into());
     for name in controls {
-        if let Some(o) = &only {
-            if !name.contains(o.as_str()) {
-                continue;
-            }
+        if only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
+            continue;
         }
         let mut sim = CpuSim::new(&model, Threads::All);
         let mut a = Activations::neutral();

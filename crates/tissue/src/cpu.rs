@@ -108,11 +108,10 @@ pub fn step_node(inp: &StepInputs<'_>, i: usize) -> ([f32; 4], [f32; 4], f32) {
         let mut p = [[0.0f32; 3]; 6];
         let mut centroid = [0.0f32; 3];
         let mut rest_centroid = [0.0f32; 3];
-        for k in 0..6 {
-            let id = pr.nodes[k] as usize;
-            p[k] = xyz(state_in[id]);
-            centroid = add(centroid, p[k]);
-            rest_centroid = add(rest_centroid, xyz(pose[id]));
+        for (pk, &id) in p.iter_mut().zip(&pr.nodes) {
+            *pk = xyz(state_in[id as usize]);
+            centroid = add(centroid, *pk);
+            rest_centroid = add(rest_centroid, xyz(pose[id as usize]));
         }
         centroid = scale(centroid, 1.0 / 6.0);
         rest_centroid = scale(rest_centroid, 1.0 / 6.0);
@@ -343,9 +342,7 @@ impl Simulator for CpuSim<'_> {
         }
         let (rest, normals) = m.pose(activations.jaw());
         let bone_start = m.node(crate::model::BONE, 0);
-        for i in bone_start..n {
-            self.state[i] = rest[i];
-        }
+        self.state[bone_start..n].copy_from_slice(&rest[bone_start..n]);
         self.pose[..n].copy_from_slice(&rest);
         self.pose[n..].copy_from_slice(&normals);
         self.muscles = m.muscle_records(activations);

@@ -24,7 +24,7 @@ struct Builder {
 
 impl Builder {
     fn push(&mut self, bytes: &[u8], target: u32) -> usize {
-        while self.bin.len() % 4 != 0 {
+        while !self.bin.len().is_multiple_of(4) {
             self.bin.push(0);
         }
         let offset = self.bin.len();
@@ -147,7 +147,7 @@ pub fn to_glb(model: &FaceModel, state: &[[f32; 4]], jaw: JawPose) -> Result<Vec
         }]}));
         nodes.push(json!({"name": part.name, "mesh": meshes.len() - 1}));
     }
-    while b.bin.len() % 4 != 0 {
+    while !b.bin.len().is_multiple_of(4) {
         b.bin.push(0);
     }
     let root = json!({

@@ -215,7 +215,7 @@ impl FaceModel {
                 ];
                 let p: [Vec3; 6] = ids.map(|i| Vec3::from(rest[i as usize]));
                 let vol = prism_volume(&p);
-                if !(vol > 0.0) {
+                if vol.is_nan() || vol <= 0.0 {
                     return Err(TissueError::MeshMalformed(format!(
                         "triangle {t_index} gives a prism of volume {vol} mm^3 in layer {layer}; \
                          the soft-tissue depth is too large for the surface's curvature there"
@@ -312,7 +312,7 @@ impl FaceModel {
                 let on_fascia = |a: &Anchor| anchor_point(a, side, fascia, &mirror);
                 let (geo, weights) = muscle_zone(spec, side, on_skin, on_fascia, fascia);
                 let total: f32 = weights.iter().map(|(_, w)| w).sum();
-                if !(total > 0.0) {
+                if total.is_nan() || total <= 0.0 {
                     return Err(TissueError::MeshMalformed(format!(
                         "muscle {} has no fascia node in its zone of influence",
                         muscles::activation_name(m).unwrap_or_default()

@@ -1,0 +1,165 @@
+//! `myoface sim` as a user runs it: output, exit codes and error messages.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn myoface(args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_myoface"));
+    cmd.args(args)
+        .env("WGPU_BACKEND", "vulkan")
+        .env("NODEVICE_SELECT", "1");
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    cmd.output().expect("the binary runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("myoface-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn sim_writes_a_glb_that_gltf_reads() {
+    let dir = scratch("ok");
+    let out = dir.join("smile.glb");
+    let json = dir.join("a.json");
+    std::fs::write(&json, r#"{"zygomaticus_major": 0.6, "jaw_rotation": 0.2}"#).unwrap();
+    let o = myoface(
+        &[
+            "sim",
+            "--subdivision",
+            "0",
+            "--activations",
+            json.to_str().unwrap(),
+            "--muscle",
+            "orbicularis_oculi_orbital_left=0.3",
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("equilibrium on GPU"), "{}", stderr(&o));
+    let (doc, _, _) = gltf::import(&out).expect("valid glTF");
+    let face = doc.meshes().find(|m| m.name() == Some("face")).unwrap();
+    let count = face
+        .primitives()
+        .next()
+        .unwrap()
+        .get(&gltf::Semantic::Positions)
+        .unwrap()
+        .count();
+    assert_eq!(count, 468);
+    // The CPU twin gives the same file size (same topology) through --cpu.
+    let out_cpu = dir.join("cpu.glb");
+    let o = myoface(
+        &[
+            "sim",
+            "--cpu",
+            "--subdivision",
+            "0",
+            "-o",
+            out_cpu.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::metadata(&out_cpu).unwrap().len(),
+        std::fs::metadata(&out).unwrap().len()
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bad_activations_are_usage_errors_and_write_nothing() {
+    let dir = scratch("bad");
+    let out = dir.join("face.glb");
+    std::fs::write(&out, b"keep me").unwrap();
+    let o_str = out.to_str().unwrap();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec!["sim", "--muscle", "zygomatic=0.5", "-o", o_str],
+            "unknown muscle",
+        ),
+        (
+            vec!["sim", "--muscle", "zygomaticus_major=1.5", "-o", o_str],
+            "outside [0, 1]",
+        ),
+        (
+            vec!["sim", "--muscle", "zygomaticus_major=nan", "-o", o_str],
+            "finite number",
+        ),
+        (
+            vec!["sim", "--muscle", "zygomaticus_major", "-o", o_str],
+            "NAME=VALUE",
+        ),
+        (
+            vec!["sim", "--jaw-rotation", "2", "-o", o_str],
+            "jaw_rotation",
+        ),
+        (
+            vec!["sim", "--subdivision", "7", "-o", o_str],
+            "subdivision",
+        ),
+    ];
+    for (args, expected) in cases {
+        let o = myoface(&args, &[]);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(expected), "{args:?}: {}", stderr(&o));
+    }
+    let json = dir.join("short.json");
+    std::fs::write(&json, "[0.1, 0.2]").unwrap();
+    let o = myoface(
+        &["sim", "--activations", json.to_str().unwrap(), "-o", o_str],
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("2 values given, expected 56"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        b"keep me",
+        "nothing already written is lost"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn missing_or_corrupt_assets_name_the_fix() {
+    let dir = scratch("assets");
+    let out = dir.join("face.glb");
+    let o = myoface(
+        &["sim", "-o", out.to_str().unwrap()],
+        &[("MYOFACE_ASSETS", dir.to_str().unwrap())],
+    );
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("fetch-assets.sh"), "{}", stderr(&o));
+    std::fs::write(dir.join("face_landmarker.task"), b"PK\x03\x04 truncated").unwrap();
+    let o = myoface(
+        &["sim", "-o", out.to_str().unwrap()],
+        &[("MYOFACE_ASSETS", dir.to_str().unwrap())],
+    );
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("corrupt"), "{}", stderr(&o));
+    assert!(!out.exists());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn list_muscles_names_all_56_values() {
+    let o = myoface(&["sim", "--list-muscles"], &[]);
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(text.lines().count(), 56);
+    assert!(text.contains("zygomaticus_major_left") && text.contains("jaw_twist"));
+}
