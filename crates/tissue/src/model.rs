@@ -163,7 +163,10 @@ impl FaceModel {
                     let p: [Vec3; 6] = std::array::from_fn(|k| {
                         Vec3::from(rest[(layer + k / 3) * v_count + t[k % 3] as usize])
                     });
-                    if tet_volumes(&p).iter().any(|&v| v <= 1e-3) {
+                    // Every tetrahedron keeps at least a hundredth of its share of the prism.
+                    let tets = tet_volumes(&p);
+                    let share = tets.iter().sum::<f32>() / 3.0;
+                    if share <= 0.0 || tets.iter().any(|&v| v <= 0.01 * share) {
                         bad.push(*t);
                         break;
                     }
