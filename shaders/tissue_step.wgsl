@@ -148,24 +148,41 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         centroid /= 6.0;
         rest_centroid /= 6.0;
-        // Tetrahedra (0,1,2,3), (1,2,3,4), (2,3,4,5); the volume is minus their sum, and so is
-        // its gradient. All six corners' gradients are formed: their lengths bound the
+        // Two splits into tetrahedra (0,1,2,3), (1,2,3,4), (2,3,4,5): of the prism as it is and
+        // of the prism read with its triangle reversed (corners 0,2,1,3,5,4), whose volume is
+        // the sum itself. The volume and its gradient are their mean, so mirror image prisms
+        // behave alike. All six corners' gradients are formed: their lengths bound the
         // element's stiffness (a Gershgorin row sum) in the current shape.
         var volume = 0.0;
         var grads: array<vec3<f32>, 6>;
+        var q: array<vec3<f32>, 6>;
+        q[0] = p[0]; q[1] = p[2]; q[2] = p[1]; q[3] = p[3]; q[4] = p[5]; q[5] = p[4];
+        var order = array<u32, 6>(0u, 2u, 1u, 3u, 5u, 4u);
         for (var t = 0u; t < 3u; t++) {
             let a = p[t];
             let b = p[t + 1u];
             let cc = p[t + 2u];
             let d = p[t + 3u];
-            volume -= tet_det(a, b, cc, d);
-            let g1 = cross(cc - a, d - a) / 6.0;
-            let g2 = cross(d - a, b - a) / 6.0;
-            let g3 = cross(b - a, cc - a) / 6.0;
+            volume -= 0.5 * tet_det(a, b, cc, d);
+            let g1 = cross(cc - a, d - a) / 12.0;
+            let g2 = cross(d - a, b - a) / 12.0;
+            let g3 = cross(b - a, cc - a) / 12.0;
             grads[t] += g1 + g2 + g3;
             grads[t + 1u] -= g1;
             grads[t + 2u] -= g2;
             grads[t + 3u] -= g3;
+            let ra = q[t];
+            let rb = q[t + 1u];
+            let rc = q[t + 2u];
+            let rd = q[t + 3u];
+            volume += 0.5 * tet_det(ra, rb, rc, rd);
+            let h1 = cross(rc - ra, rd - ra) / 12.0;
+            let h2 = cross(rd - ra, rb - ra) / 12.0;
+            let h3 = cross(rb - ra, rc - ra) / 12.0;
+            grads[order[t]] -= h1 + h2 + h3;
+            grads[order[t + 1u]] += h1;
+            grads[order[t + 2u]] += h2;
+            grads[order[t + 3u]] += h3;
         }
         let g = grads[r.y];
         var gradient_sum = 0.0;

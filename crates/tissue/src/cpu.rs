@@ -5,7 +5,8 @@
 use crate::error::Result;
 use crate::layout::{MODE_RELAX, MuscleRecord, NO_SKULL, StepUniforms};
 use crate::model::{
-    BARRIER_FLOOR, BARRIER_GAIN, BARRIER_START, FaceModel, SHAPE_ROW_SUM, VOLUME_CURVATURE_ROW_SUM,
+    BARRIER_FLOOR, BARRIER_GAIN, BARRIER_START, FaceModel, PRISM_REVERSED, SHAPE_ROW_SUM,
+    VOLUME_CURVATURE_ROW_SUM,
 };
 use crate::muscles::Activations;
 use crate::sim::{Simulator, StepMode};
@@ -117,16 +118,27 @@ pub fn step_node(inp: &StepInputs<'_>, i: usize) -> ([f32; 4], [f32; 4], f32) {
         rest_centroid = scale(rest_centroid, 1.0 / 6.0);
         let mut volume = 0.0f32;
         let mut grads = [[0.0f32; 3]; 6];
+        let q = PRISM_REVERSED.map(|k| p[k]);
         for t in 0..3 {
             let (a, b, cc, d) = (p[t], p[t + 1], p[t + 2], p[t + 3]);
-            volume -= tet_det(a, b, cc, d);
-            let g1 = scale(cross(sub(cc, a), sub(d, a)), 1.0 / 6.0);
-            let g2 = scale(cross(sub(d, a), sub(b, a)), 1.0 / 6.0);
-            let g3 = scale(cross(sub(b, a), sub(cc, a)), 1.0 / 6.0);
+            volume -= 0.5 * tet_det(a, b, cc, d);
+            let g1 = scale(cross(sub(cc, a), sub(d, a)), 1.0 / 12.0);
+            let g2 = scale(cross(sub(d, a), sub(b, a)), 1.0 / 12.0);
+            let g3 = scale(cross(sub(b, a), sub(cc, a)), 1.0 / 12.0);
             grads[t] = add(grads[t], add(add(g1, g2), g3));
             grads[t + 1] = sub(grads[t + 1], g1);
             grads[t + 2] = sub(grads[t + 2], g2);
             grads[t + 3] = sub(grads[t + 3], g3);
+            let (ra, rb, rc, rd) = (q[t], q[t + 1], q[t + 2], q[t + 3]);
+            volume += 0.5 * tet_det(ra, rb, rc, rd);
+            let h1 = scale(cross(sub(rc, ra), sub(rd, ra)), 1.0 / 12.0);
+            let h2 = scale(cross(sub(rd, ra), sub(rb, ra)), 1.0 / 12.0);
+            let h3 = scale(cross(sub(rb, ra), sub(rc, ra)), 1.0 / 12.0);
+            let o = &PRISM_REVERSED;
+            grads[o[t]] = sub(grads[o[t]], add(add(h1, h2), h3));
+            grads[o[t + 1]] = add(grads[o[t + 1]], h1);
+            grads[o[t + 2]] = add(grads[o[t + 2]], h2);
+            grads[o[t + 3]] = add(grads[o[t + 3]], h3);
         }
         let g = grads[r.corner as usize];
         let mut gradient_sum = 0.0f32;

@@ -165,7 +165,7 @@ impl FaceModel {
                     });
                     // Every tetrahedron keeps at least a hundredth of its share of the prism.
                     let tets = tet_volumes(&p);
-                    let share = tets.iter().sum::<f32>() / 3.0;
+                    let share = tets.iter().sum::<f32>() / 6.0;
                     if share <= 0.0 || tets.iter().any(|&v| v <= 0.01 * share) {
                         bad.push(*t);
                         break;
@@ -206,6 +206,7 @@ impl FaceModel {
             *spring_k.entry((a.min(b), a.max(b))).or_default() += k;
         };
         for (t_index, t) in surface.triangles.iter().enumerate() {
+            let t = &mirror_invariant_start(*t, &surface.positions);
             for layer in 0..3 {
                 let e = moduli[layer];
                 let ids: [u32; 6] = [
@@ -497,6 +498,24 @@ impl FaceModel {
     }
 }
 
+/// The triangle rotated (keeping its winding) to start at the corner farthest from the midline
+/// (then highest, then most forward): a choice that a mirror image triangle makes at the
+/// mirror image corner, so that both split into tetrahedra alike.
+fn mirror_invariant_start(t: [u32; 3], positions: &[[f32; 3]]) -> [u32; 3] {
+    let key = |v: u32| {
+        let p = positions[v as usize];
+        (p[0].abs(), p[1], p[2])
+    };
+    let first = (0..3)
+        .max_by(|&a, &b| {
+            key(t[a])
+                .partial_cmp(&key(t[b]))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        })
+        .unwrap_or(0);
+    [t[first], t[(first + 1) % 3], t[(first + 2) % 3]]
+}
+
 /// Smoothing passes of the mandible weights at level 0 (four times as many per level).
 const MANDIBLE_SMOOTHING: u32 = 3;
 
@@ -733,38 +752,47 @@ fn muscle_zone(
     (geo, weights)
 }
 
-/// The three tetrahedra of a prism (corners 0-2 outer, 3-5 inner).
+/// The three tetrahedra of one split of a prism (corners 0-2 outer, 3-5 inner).
 pub const PRISM_TETS: [[usize; 4]; 3] = [[0, 1, 2, 3], [1, 2, 3, 4], [2, 3, 4, 5]];
+/// The corners in the order of the opposite-handed split: the same split of the prism read
+/// with its triangle reversed. A prism's volume is the mean of the two splits, so that mirror
+/// image prisms (whose triangles run the other way) get mirror image forces.
+pub const PRISM_REVERSED: [usize; 6] = [0, 2, 1, 3, 5, 4];
 
-/// Volumes of the three tetrahedra of a prism, each positive when the prism is not inverted.
-pub fn tet_volumes(p: &[Vec3; 6]) -> [f32; 3] {
-    PRISM_TETS.map(|t| -tet_det(p[t[0]], p[t[1]], p[t[2]], p[t[3]]))
+/// Volumes of the six tetrahedra of the two splits of a prism, each positive when the prism
+/// is not folded.
+pub fn tet_volumes(p: &[Vec3; 6]) -> [f32; 6] {
+    let r = PRISM_REVERSED.map(|k| p[k]);
+    let a = PRISM_TETS.map(|t| -tet_det(p[t[0]], p[t[1]], p[t[2]], p[t[3]]));
+    let b = PRISM_TETS.map(|t| tet_det(r[t[0]], r[t[1]], r[t[2]], r[t[3]]));
+    [a[0], a[1], a[2], b[0], b[1], b[2]]
 }
 
 fn tet_det(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> f32 {
     (b - a).cross(c - a).dot(d - a) / 6.0
 }
 
-/// Volume of a prism, positive when its outer face is counter-clockwise seen from outside.
+/// Volume of a prism, positive when its outer face is counter-clockwise seen from outside: the
+/// mean of its two splits into tetrahedra.
 pub fn prism_volume(p: &[Vec3; 6]) -> f32 {
-    -PRISM_TETS
-        .iter()
-        .map(|t| tet_det(p[t[0]], p[t[1]], p[t[2]], p[t[3]]))
-        .sum::<f32>()
+    tet_volumes(p).iter().sum::<f32>() * 0.5
 }
 
 /// Gradient of [`prism_volume`] with respect to corner `c`.
 pub fn prism_volume_gradient(p: &[Vec3; 6], c: usize) -> Vec3 {
     let mut g = Vec3::ZERO;
-    for t in PRISM_TETS {
-        let [a, b, cc, d] = t.map(|k| p[k]);
-        let g1 = (cc - a).cross(d - a) / 6.0;
-        let g2 = (d - a).cross(b - a) / 6.0;
-        let g3 = (b - a).cross(cc - a) / 6.0;
-        let gs = [-(g1 + g2 + g3), g1, g2, g3];
-        for k in 0..4 {
-            if t[k] == c {
-                g -= gs[k];
+    let r = PRISM_REVERSED.map(|k| p[k]);
+    for (q, sign, order) in [(p, -0.5f32, [0, 1, 2, 3, 4, 5]), (&r, 0.5, PRISM_REVERSED)] {
+        for t in PRISM_TETS {
+            let [a, b, cc, d] = t.map(|k| q[k]);
+            let g1 = (cc - a).cross(d - a) / 6.0;
+            let g2 = (d - a).cross(b - a) / 6.0;
+            let g3 = (b - a).cross(cc - a) / 6.0;
+            let gs = [-(g1 + g2 + g3), g1, g2, g3];
+            for k in 0..4 {
+                if order[t[k]] == c {
+                    g += gs[k] * sign;
+                }
             }
         }
     }

@@ -133,30 +133,38 @@ const EYE_CORNERS: &[u32] = &[263, 362];
 const MOUTH_MIDDLE: &[u32] = &[13, 14];
 
 /// The 26 muscle pairs in the order of the design's table.
+///
+/// A linear muscle pulls each node of its zone straight toward its origin point, so the origin
+/// sets the line of action. Origins of the long muscles (frontalis, zygomaticus major) lie about
+/// at the level of the skin, so that the pull at the insertion runs along the face rather than
+/// into it; origins of short muscles whose zone could otherwise reach them (mentalis,
+/// incisivus labii) lie beneath the bone or across the midline, where the pull direction of a
+/// node is always defined. Forces are of the order of ten newtons: what the soft-tissue moduli
+/// of [`crate::TissueParams`] need for displacements of a few millimetres.
 pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
     MuscleSpec {
         name: "frontalis_medial",
         action_units: &[1],
         shape: linear(
-            at(&[338], [-4.0, 35.0, -15.0]),
+            at(&[338], [-4.0, 35.0, -6.0]),
             at(&[336], [0.0, 2.0, 0.0]),
             22.0,
             14.0,
         ),
         bone: Bone::Skull,
-        max_force: 1.2,
+        max_force: 22.0,
     },
     MuscleSpec {
         name: "frontalis_lateral",
         action_units: &[2],
         shape: linear(
-            at(&[297], [5.0, 35.0, -15.0]),
+            at(&[297], [5.0, 35.0, -6.0]),
             at(&[334], [0.0, 2.0, 0.0]),
             22.0,
             14.0,
         ),
         bone: Bone::Skull,
-        max_force: 1.2,
+        max_force: 18.0,
     },
     MuscleSpec {
         name: "corrugator_supercilii",
@@ -168,7 +176,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             8.0,
         ),
         bone: Bone::Skull,
-        max_force: 1.0,
+        max_force: 9.0,
     },
     MuscleSpec {
         name: "depressor_supercilii",
@@ -180,7 +188,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             8.0,
         ),
         bone: Bone::Skull,
-        max_force: 0.8,
+        max_force: 8.0,
     },
     MuscleSpec {
         name: "procerus",
@@ -192,7 +200,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             10.0,
         ),
         bone: Bone::Skull,
-        max_force: 0.6,
+        max_force: 6.0,
     },
     MuscleSpec {
         name: "orbicularis_oculi_orbital",
@@ -209,7 +217,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             pull_inward: 0.0,
         },
         bone: Bone::Skull,
-        max_force: 1.2,
+        max_force: 12.0,
     },
     MuscleSpec {
         name: "orbicularis_oculi_palpebral_upper",
@@ -223,10 +231,10 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             outer: 1.3,
             half: Half::Above,
             pull_major: 0.0,
-            pull_inward: 0.0,
+            pull_inward: 0.2,
         },
         bone: Bone::Skull,
-        max_force: 0.6,
+        max_force: 14.0,
     },
     MuscleSpec {
         name: "orbicularis_oculi_palpebral_lower",
@@ -243,19 +251,19 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             pull_inward: 0.0,
         },
         bone: Bone::Skull,
-        max_force: 0.5,
+        max_force: 12.0,
     },
     MuscleSpec {
         name: "levator_palpebrae_superioris",
         action_units: &[5],
         shape: linear(
-            at(&[386], [0.0, 10.0, -35.0]),
+            at(&[386], [0.0, 15.0, -12.0]),
             at(&[386], [0.0, 1.0, 0.0]),
             14.0,
             8.0,
         ),
         bone: Bone::Skull,
-        max_force: 0.3,
+        max_force: 3.0,
     },
     MuscleSpec {
         name: "levator_labii_superioris_alaeque_nasi",
@@ -267,7 +275,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             8.0,
         ),
         bone: Bone::Skull,
-        max_force: 0.8,
+        max_force: 8.0,
     },
     MuscleSpec {
         name: "nasalis",
@@ -279,7 +287,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             6.0,
         ),
         bone: Bone::Skull,
-        max_force: 0.5,
+        max_force: 5.0,
     },
     MuscleSpec {
         name: "levator_labii_superioris",
@@ -291,7 +299,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             6.0,
         ),
         bone: Bone::Skull,
-        max_force: 1.0,
+        max_force: 10.0,
     },
     MuscleSpec {
         name: "zygomaticus_minor",
@@ -303,19 +311,19 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             6.0,
         ),
         bone: Bone::Skull,
-        max_force: 0.8,
+        max_force: 8.0,
     },
     MuscleSpec {
         name: "zygomaticus_major",
         action_units: &[12],
         shape: linear(
-            at(&[345], [0.0, -3.0, -8.0]),
+            at(&[345], [0.0, -3.0, 8.0]),
             at(&[291], [2.0, 0.0, -2.0]),
             16.0,
             8.0,
         ),
         bone: Bone::Skull,
-        max_force: 1.6,
+        max_force: 24.0,
     },
     MuscleSpec {
         name: "levator_anguli_oris",
@@ -327,7 +335,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             6.0,
         ),
         bone: Bone::Skull,
-        max_force: 1.0,
+        max_force: 7.0,
     },
     MuscleSpec {
         name: "risorius",
@@ -339,7 +347,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             6.0,
         ),
         bone: Bone::Skull,
-        max_force: 1.0,
+        max_force: 10.0,
     },
     MuscleSpec {
         name: "buccinator",
@@ -351,7 +359,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             6.0,
         ),
         bone: Bone::Skull,
-        max_force: 1.0,
+        max_force: 10.0,
     },
     MuscleSpec {
         name: "depressor_anguli_oris",
@@ -363,7 +371,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             8.0,
         ),
         bone: Bone::Mandible,
-        max_force: 1.2,
+        max_force: 16.0,
     },
     MuscleSpec {
         name: "depressor_labii_inferioris",
@@ -375,19 +383,19 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             6.0,
         ),
         bone: Bone::Mandible,
-        max_force: 0.8,
+        max_force: 8.0,
     },
     MuscleSpec {
         name: "mentalis",
         action_units: &[17],
         shape: linear(
-            at(&[18], [6.0, -2.0, -10.0]),
+            at(&[18], [6.0, -2.0, -15.0]),
             at(&[199], [6.0, 0.0, -1.0]),
             25.0,
             6.0,
         ),
         bone: Bone::Mandible,
-        max_force: 0.8,
+        max_force: 5.0,
     },
     MuscleSpec {
         name: "platysma",
@@ -399,7 +407,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             10.0,
         ),
         bone: Bone::Skull,
-        max_force: 1.0,
+        max_force: 10.0,
     },
     MuscleSpec {
         name: "orbicularis_oris_peripheral_upper",
@@ -416,7 +424,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             pull_inward: 0.0,
         },
         bone: Bone::Skull,
-        max_force: 0.8,
+        max_force: 8.0,
     },
     MuscleSpec {
         name: "orbicularis_oris_peripheral_lower",
@@ -433,7 +441,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             pull_inward: 0.0,
         },
         bone: Bone::Mandible,
-        max_force: 0.8,
+        max_force: 8.0,
     },
     MuscleSpec {
         name: "orbicularis_oris_marginal_upper",
@@ -450,7 +458,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             pull_inward: 0.8,
         },
         bone: Bone::Skull,
-        max_force: 0.6,
+        max_force: 6.0,
     },
     MuscleSpec {
         name: "orbicularis_oris_marginal_lower",
@@ -467,19 +475,19 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             pull_inward: 0.8,
         },
         bone: Bone::Mandible,
-        max_force: 0.6,
+        max_force: 6.0,
     },
     MuscleSpec {
         name: "incisivus_labii",
         action_units: &[18],
         shape: linear(
-            at(&[267], [2.0, -9.0, -10.0]),
+            at(&[267], [-19.0, -9.0, -16.0]),
             at(&[291], [0.0, 0.0, -1.0]),
-            18.0,
+            16.0,
             6.0,
         ),
         bone: Bone::Skull,
-        max_force: 0.8,
+        max_force: 2.0,
     },
 ];
 

@@ -19,11 +19,18 @@ pub struct TissueParams {
     pub dermis_max_mm: f32,
     /// Thickness of the muscle layer (fascia to bone) as a fraction of the depth. Default 0.3.
     pub muscle_fraction: f32,
-    /// Young's modulus of the dermis, low-strain branch, N/mm^2. Default 0.05 (50 kPa).
+    /// Young's modulus of the dermis, low-strain branch, N/mm^2. Default 0.03 (30 kPa): soft
+    /// enough that the skin follows the fascia under it instead of bridging over it as a stiff
+    /// membrane.
     pub dermis_modulus: f32,
-    /// Young's modulus of the subcutaneous fat, N/mm^2. Default 0.004 (4 kPa).
+    /// Young's modulus of the subcutaneous fat, N/mm^2. Default 0.03 (30 kPa), the effective
+    /// stiffness of fat with its fibrous septa (the retinacula cutis that tie the skin to the
+    /// muscles): it carries the fascia's motion up to the skin, and keeps the thin tissue of the
+    /// mouth corners from folding when the jaw is open and many muscles pull at once.
     pub fat_modulus: f32,
-    /// Young's modulus of the muscle layer, N/mm^2. Default 0.02 (20 kPa).
+    /// Young's modulus of the muscle layer (fascia to bone), N/mm^2. Default 0.0015 (1.5 kPa):
+    /// the layer stands for the loose sliding plane between the mimetic muscles and the bone, so
+    /// it must let the fascia slide several millimetres under a muscle's pull.
     pub muscle_modulus: f32,
     /// Strain above which springs stiffen (the biphasic knee), dimensionless. Default 0.15.
     pub critical_strain: f32,
@@ -33,7 +40,8 @@ pub struct TissueParams {
     pub volume_stiffness: f32,
     /// Shape term k2 of the volume force (pull of each element node toward its rest offset from
     /// the element centroid), as a multiple of the layer's modulus times the element's mean edge
-    /// length, N/mm. Default 0.05.
+    /// length, N/mm. Default 0.3: enough to keep strongly sheared prisms (open jaw with many
+    /// mouth muscles active) from degenerating, which would stall the equilibrium solver.
     pub shape_stiffness: f32,
     /// Weak restoring force toward the (jaw-posed) rest shape, N/mm per mm^2 of surface.
     /// Default 2e-5.
@@ -67,13 +75,13 @@ impl Default for TissueParams {
             dermis_fraction: 0.2,
             dermis_max_mm: 2.0,
             muscle_fraction: 0.3,
-            dermis_modulus: 0.05,
-            fat_modulus: 0.004,
-            muscle_modulus: 0.02,
+            dermis_modulus: 0.03,
+            fat_modulus: 0.03,
+            muscle_modulus: 0.0015,
             critical_strain: 0.15,
             stiffening_ratio: 6.0,
             volume_stiffness: 2.0,
-            shape_stiffness: 0.05,
+            shape_stiffness: 0.3,
             restore_stiffness: 2e-5,
             density: 1.0e-3,
             damping: 0.05,

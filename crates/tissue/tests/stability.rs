@@ -97,7 +97,7 @@ fn random_and_full_activations_are_stable() {
         model.params.subdivision,
         model.params.max_iterations,
         model.params.residual_tolerance_mm,
-        model.prisms.len() * 3,
+        model.prisms.len() * 6,
     );
 }
 

@@ -1,0 +1,132 @@
+//! Anatomy at equilibrium, one muscle pair fully active at a time, measured at the landmarks
+//! that the model's vertices still are (default subdivision level).
+
+mod common;
+
+use myoface_tissue::cpu::{CpuSim, Threads};
+use myoface_tissue::{Activations, FaceModel, Simulator, TissueParams, solve_equilibrium};
+
+fn model() -> &'static FaceModel {
+    common::model(TissueParams::default().subdivision)
+}
+
+/// Equilibrium skin positions for activations set by `(name, value)`.
+fn solve(settings: &[(&str, f32)]) -> Vec<[f32; 4]> {
+    let m = model();
+    let mut a = Activations::neutral();
+    for (name, v) in settings {
+        a.set(name, *v).unwrap();
+    }
+    let mut sim = CpuSim::new(m, Threads::All);
+    let eq = solve_equilibrium(&mut sim, &a).unwrap();
+    assert!(eq.converged, "{settings:?}: {eq:?}");
+    sim.state().unwrap()
+}
+
+fn rest(i: usize) -> [f32; 4] {
+    let p = model().rest[i];
+    [p[0], p[1], p[2], 0.0]
+}
+
+fn delta(s: &[[f32; 4]], i: usize) -> [f32; 3] {
+    let r = rest(i);
+    [s[i][0] - r[0], s[i][1] - r[1], s[i][2] - r[2]]
+}
+
+#[test]
+fn zygomaticus_major_lifts_the_mouth_corners_up_and_out() {
+    let s = solve(&[("zygomaticus_major", 1.0)]);
+    for (i, outward) in [(61usize, -1.0f32), (291, 1.0)] {
+        let d = delta(&s, i);
+        let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        println!("corner {i}: moved {d:?}, {len:.2} mm");
+        assert!(d[1] > 0.0 && d[0] * outward > 0.0, "corner {i} moved {d:?}");
+        assert!((4.0..=15.0).contains(&len), "corner {i} moved {len} mm");
+    }
+}
+
+#[test]
+fn depressor_anguli_oris_pulls_the_corners_down() {
+    let s = solve(&[("depressor_anguli_oris", 1.0)]);
+    for i in [61usize, 291] {
+        let d = delta(&s, i);
+        println!("corner {i}: moved {d:?}");
+        assert!(d[1] <= -3.0, "corner {i} moved {d:?}");
+    }
+}
+
+#[test]
+fn medial_frontalis_raises_the_inner_brows() {
+    let s = solve(&[("frontalis_medial", 1.0)]);
+    for i in [107usize, 336] {
+        let d = delta(&s, i);
+        println!("inner brow {i}: moved {d:?}");
+        assert!(d[1] >= 3.0, "inner brow {i} moved {d:?}");
+    }
+}
+
+#[test]
+fn corrugator_draws_the_brows_together() {
+    let s = solve(&[("corrugator_supercilii", 1.0)]);
+    let before = common::dist(rest(107), rest(336));
+    let after = common::dist(s[107], s[336]);
+    println!("inner brows {before:.2} mm apart at rest, {after:.2} mm with the corrugator");
+    assert!(before - after >= 2.0, "{before} -> {after}");
+}
+
+#[test]
+fn jaw_rotation_parts_the_lips() {
+    let s = solve(&[("jaw_rotation", 1.0)]);
+    let gap = common::dist(s[13], s[14]);
+    println!(
+        "inner lips 13-14: {:.2} mm at rest, {gap:.2} mm open",
+        common::dist(rest(13), rest(14))
+    );
+    assert!(gap >= 15.0, "lips only {gap} mm apart");
+}
+
+#[test]
+fn palpebral_orbicularis_closes_the_eyes() {
+    let s = solve(&[
+        ("orbicularis_oculi_palpebral_upper", 1.0),
+        ("orbicularis_oculi_palpebral_lower", 1.0),
+    ]);
+    for (up, low) in [(159usize, 145usize), (386, 374)] {
+        let gap = common::dist(s[up], s[low]);
+        println!(
+            "lids {up}-{low}: {:.2} mm at rest, {gap:.2} mm closed",
+            common::dist(rest(up), rest(low))
+        );
+        assert!(gap <= 1.0, "eye {up}-{low} still {gap} mm open");
+    }
+}
+
+#[test]
+fn left_and_right_activations_are_mirror_images() {
+    let m = model();
+    let mut worst = (0.0f32, "");
+    for pair in [
+        "zygomaticus_major",
+        "frontalis_medial",
+        "depressor_anguli_oris",
+        "orbicularis_oculi_palpebral_upper",
+    ] {
+        let left = solve(&[(&format!("{pair}_left"), 1.0)]);
+        let right = solve(&[(&format!("{pair}_right"), 1.0)]);
+        for v in 0..m.vertex_count() {
+            let w = m.mirror[v] as usize;
+            let (l, r) = (left[v], right[w]);
+            let d = ((l[0] + r[0]).powi(2) + (l[1] - r[1]).powi(2) + (l[2] - r[2]).powi(2)).sqrt();
+            if d > worst.0 {
+                worst = (d, pair);
+            }
+        }
+    }
+    println!("largest mirror difference {:.3} mm ({})", worst.0, worst.1);
+    assert!(
+        worst.0 <= 0.5,
+        "left and right differ by {} mm for {}",
+        worst.0,
+        worst.1
+    );
+}
