@@ -79,19 +79,27 @@ const CONTACT_TOLERANCE_MM: f32 = 0.01;
 @group(0) @binding(9) var<storage, read> muscles: array<Muscle>;
 @group(0) @binding(10) var<storage, read_write> residual_bits: atomic<u32>;
 
-fn corner_id(p: Prism, k: u32) -> u32 {
-    switch k {
-        case 0u: { return p.n0; }
-        case 1u: { return p.n1; }
-        case 2u: { return p.n2; }
-        case 3u: { return p.n3; }
-        case 4u: { return p.n4; }
-        default: { return p.n5; }
-    }
-}
-
 fn tet_det(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, d: vec3<f32>) -> f32 {
     return dot(cross(b - a, c - a), d - a) / 6.0;
+}
+
+// A tetrahedron's determinant volume and half the gradients of it with respect to its corners
+// b, c, d (the mean of two splits takes half of each).
+struct TetTerms {
+    det: f32,
+    g1: vec3<f32>,
+    g2: vec3<f32>,
+    g3: vec3<f32>,
+}
+
+fn tet_terms(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, d: vec3<f32>) -> TetTerms {
+    let k = 1.0 / 12.0;
+    return TetTerms(
+        tet_det(a, b, c, d),
+        cross(c - a, d - a) * k,
+        cross(d - a, b - a) * k,
+        cross(b - a, c - a) * k,
+    );
 }
 
 @compute @workgroup_size(64)
@@ -133,62 +141,60 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
     }
 
-    // Volume preservation: k1 (V_rest - V) grad V, and the shape term k2.
+    // Volume preservation: k1 (V_rest - V) grad V, and the shape term k2. Written out corner by
+    // corner, without arrays indexed at run time, which a CPU driver would keep in memory.
     for (var e = node.element_start; e < next.element_start; e++) {
         let r = element_refs[e];
         let pr = prisms[r.x];
-        var p: array<vec3<f32>, 6>;
-        var centroid = vec3<f32>(0.0);
-        var rest_centroid = vec3<f32>(0.0);
-        for (var k = 0u; k < 6u; k++) {
-            let id = corner_id(pr, k);
-            p[k] = state_in[id].xyz;
-            centroid += p[k];
-            rest_centroid += pose[id].xyz;
-        }
-        centroid /= 6.0;
-        rest_centroid /= 6.0;
+        let p0 = state_in[pr.n0].xyz;
+        let p1 = state_in[pr.n1].xyz;
+        let p2 = state_in[pr.n2].xyz;
+        let p3 = state_in[pr.n3].xyz;
+        let p4 = state_in[pr.n4].xyz;
+        let p5 = state_in[pr.n5].xyz;
+        let centroid = (p0 + p1 + p2 + p3 + p4 + p5) * (1.0 / 6.0);
+        let rest_centroid = (pose[pr.n0].xyz + pose[pr.n1].xyz + pose[pr.n2].xyz + pose[pr.n3].xyz
+            + pose[pr.n4].xyz + pose[pr.n5].xyz) * (1.0 / 6.0);
         // Two splits into tetrahedra (0,1,2,3), (1,2,3,4), (2,3,4,5): of the prism as it is and
         // of the prism read with its triangle reversed (corners 0,2,1,3,5,4), whose volume is
         // the sum itself. The volume and its gradient are their mean, so mirror image prisms
         // behave alike. All six corners' gradients are formed: their lengths bound the
         // element's stiffness (a Gershgorin row sum) in the current shape.
         var volume = 0.0;
-        var grads: array<vec3<f32>, 6>;
-        var q: array<vec3<f32>, 6>;
-        q[0] = p[0]; q[1] = p[2]; q[2] = p[1]; q[3] = p[3]; q[4] = p[5]; q[5] = p[4];
-        var order = array<u32, 6>(0u, 2u, 1u, 3u, 5u, 4u);
-        for (var t = 0u; t < 3u; t++) {
-            let a = p[t];
-            let b = p[t + 1u];
-            let cc = p[t + 2u];
-            let d = p[t + 3u];
-            volume -= 0.5 * tet_det(a, b, cc, d);
-            let g1 = cross(cc - a, d - a) / 12.0;
-            let g2 = cross(d - a, b - a) / 12.0;
-            let g3 = cross(b - a, cc - a) / 12.0;
-            grads[t] += g1 + g2 + g3;
-            grads[t + 1u] -= g1;
-            grads[t + 2u] -= g2;
-            grads[t + 3u] -= g3;
-            let ra = q[t];
-            let rb = q[t + 1u];
-            let rc = q[t + 2u];
-            let rd = q[t + 3u];
-            volume += 0.5 * tet_det(ra, rb, rc, rd);
-            let h1 = cross(rc - ra, rd - ra) / 12.0;
-            let h2 = cross(rd - ra, rb - ra) / 12.0;
-            let h3 = cross(rb - ra, rc - ra) / 12.0;
-            grads[order[t]] -= h1 + h2 + h3;
-            grads[order[t + 1u]] += h1;
-            grads[order[t + 2u]] += h2;
-            grads[order[t + 3u]] += h3;
+        var g0 = vec3<f32>(0.0);
+        var g1 = vec3<f32>(0.0);
+        var g2 = vec3<f32>(0.0);
+        var g3 = vec3<f32>(0.0);
+        var g4 = vec3<f32>(0.0);
+        var g5 = vec3<f32>(0.0);
+        let a0 = tet_terms(p0, p1, p2, p3);
+        volume -= 0.5 * a0.det;
+        g0 += a0.g1 + a0.g2 + a0.g3; g1 -= a0.g1; g2 -= a0.g2; g3 -= a0.g3;
+        let b0 = tet_terms(p0, p2, p1, p3);
+        volume += 0.5 * b0.det;
+        g0 -= b0.g1 + b0.g2 + b0.g3; g2 += b0.g1; g1 += b0.g2; g3 += b0.g3;
+        let a1 = tet_terms(p1, p2, p3, p4);
+        volume -= 0.5 * a1.det;
+        g1 += a1.g1 + a1.g2 + a1.g3; g2 -= a1.g1; g3 -= a1.g2; g4 -= a1.g3;
+        let b1 = tet_terms(p2, p1, p3, p5);
+        volume += 0.5 * b1.det;
+        g2 -= b1.g1 + b1.g2 + b1.g3; g1 += b1.g1; g3 += b1.g2; g5 += b1.g3;
+        let a2 = tet_terms(p2, p3, p4, p5);
+        volume -= 0.5 * a2.det;
+        g2 += a2.g1 + a2.g2 + a2.g3; g3 -= a2.g1; g4 -= a2.g2; g5 -= a2.g3;
+        let b2 = tet_terms(p1, p3, p5, p4);
+        volume += 0.5 * b2.det;
+        g1 -= b2.g1 + b2.g2 + b2.g3; g3 += b2.g1; g5 += b2.g2; g4 += b2.g3;
+        var g = g0;
+        switch r.y {
+            case 1u: { g = g1; }
+            case 2u: { g = g2; }
+            case 3u: { g = g3; }
+            case 4u: { g = g4; }
+            case 5u: { g = g5; }
+            default: {}
         }
-        let g = grads[r.y];
-        var gradient_sum = 0.0;
-        for (var k = 0u; k < 6u; k++) {
-            gradient_sum += length(grads[k]);
-        }
+        let gradient_sum = length(g0) + length(g1) + length(g2) + length(g3) + length(g4) + length(g5);
         // Below half its rest volume an element also meets a barrier that grows as 1 / J and
         // keeps it from turning inside out.
         let j = volume / pr.rest_volume;

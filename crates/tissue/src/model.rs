@@ -194,6 +194,9 @@ impl FaceModel {
             params.muscle_modulus,
         ];
         let is_bone = |i: u32| i as usize >= BONE * v_count;
+        // Soft tissue is nearly incompressible whatever its shear stiffness: every layer resists
+        // volume change as the stiffest one does (the sliding muscle layer included).
+        let bulk_modulus = moduli.iter().copied().fold(0.0f32, f32::max);
 
         // Prisms, masses and springs.
         let mut prisms = Vec::with_capacity(surface.triangles.len() * 3);
@@ -236,7 +239,7 @@ impl FaceModel {
                 prisms.push(Prism {
                     nodes: ids,
                     rest_volume: vol,
-                    k1: params.volume_stiffness * e,
+                    k1: params.volume_stiffness * bulk_modulus,
                     k2: params.shape_stiffness * e * edge_mean,
                     gradient_sum,
                     longest_edge: (0..6)

@@ -128,7 +128,9 @@ const fn linear(
     }
 }
 
-/// Left-eye centre (between the lid corners 263 and 362).
+/// Left-eye centre (between the lid corners 263 and 362). The palpebral parts pull the lids to
+/// lines 1 mm past this centre, so that the lids meet even though each pull fades out within
+/// a millimetre of its line.
 const EYE_CORNERS: &[u32] = &[263, 362];
 const MOUTH_MIDDLE: &[u32] = &[13, 14];
 
@@ -140,7 +142,8 @@ const MOUTH_MIDDLE: &[u32] = &[13, 14];
 /// into it; origins of short muscles whose zone could otherwise reach them (mentalis,
 /// incisivus labii) lie beneath the bone or across the midline, where the pull direction of a
 /// node is always defined. Forces are of the order of ten newtons: what the soft-tissue moduli
-/// of [`crate::TissueParams`] need for displacements of a few millimetres.
+/// of [`crate::TissueParams`] need for displacements of a few millimetres (they were tuned by
+/// the anatomy tests in `tests/anatomy.rs`, which state the displacements aimed at).
 pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
     MuscleSpec {
         name: "frontalis_medial",
@@ -152,7 +155,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             14.0,
         ),
         bone: Bone::Skull,
-        max_force: 22.0,
+        max_force: 30.8,
     },
     MuscleSpec {
         name: "frontalis_lateral",
@@ -164,7 +167,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             14.0,
         ),
         bone: Bone::Skull,
-        max_force: 18.0,
+        max_force: 25.2,
     },
     MuscleSpec {
         name: "corrugator_supercilii",
@@ -176,7 +179,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             8.0,
         ),
         bone: Bone::Skull,
-        max_force: 9.0,
+        max_force: 12.6,
     },
     MuscleSpec {
         name: "depressor_supercilii",
@@ -188,7 +191,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             8.0,
         ),
         bone: Bone::Skull,
-        max_force: 8.0,
+        max_force: 11.2,
     },
     MuscleSpec {
         name: "procerus",
@@ -200,7 +203,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             10.0,
         ),
         bone: Bone::Skull,
-        max_force: 6.0,
+        max_force: 8.4,
     },
     MuscleSpec {
         name: "orbicularis_oculi_orbital",
@@ -217,13 +220,13 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             pull_inward: 0.0,
         },
         bone: Bone::Skull,
-        max_force: 12.0,
+        max_force: 16.8,
     },
     MuscleSpec {
         name: "orbicularis_oculi_palpebral_upper",
         action_units: &[7, 45],
         shape: MuscleShape::Sphincter {
-            centre: at(EYE_CORNERS, [0.0, 0.0, 0.0]),
+            centre: at(EYE_CORNERS, [0.0, -1.0, 0.0]),
             major_axis_toward: at(&[263], [0.0, 0.0, 0.0]),
             radius_major: 14.0,
             radius_minor: 9.0,
@@ -240,7 +243,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
         name: "orbicularis_oculi_palpebral_lower",
         action_units: &[7],
         shape: MuscleShape::Sphincter {
-            centre: at(EYE_CORNERS, [0.0, 0.0, 0.0]),
+            centre: at(EYE_CORNERS, [0.0, 1.0, 0.0]),
             major_axis_toward: at(&[263], [0.0, 0.0, 0.0]),
             radius_major: 14.0,
             radius_minor: 7.0,
@@ -263,7 +266,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             8.0,
         ),
         bone: Bone::Skull,
-        max_force: 3.0,
+        max_force: 4.2,
     },
     MuscleSpec {
         name: "levator_labii_superioris_alaeque_nasi",
@@ -275,7 +278,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             8.0,
         ),
         bone: Bone::Skull,
-        max_force: 8.0,
+        max_force: 11.2,
     },
     MuscleSpec {
         name: "nasalis",
@@ -287,7 +290,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             6.0,
         ),
         bone: Bone::Skull,
-        max_force: 5.0,
+        max_force: 7.0,
     },
     MuscleSpec {
         name: "levator_labii_superioris",
@@ -299,7 +302,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             6.0,
         ),
         bone: Bone::Skull,
-        max_force: 10.0,
+        max_force: 14.0,
     },
     MuscleSpec {
         name: "zygomaticus_minor",
@@ -311,7 +314,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             6.0,
         ),
         bone: Bone::Skull,
-        max_force: 8.0,
+        max_force: 11.2,
     },
     MuscleSpec {
         name: "zygomaticus_major",
@@ -323,7 +326,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             8.0,
         ),
         bone: Bone::Skull,
-        max_force: 24.0,
+        max_force: 33.6,
     },
     MuscleSpec {
         name: "levator_anguli_oris",
@@ -335,7 +338,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             6.0,
         ),
         bone: Bone::Skull,
-        max_force: 7.0,
+        max_force: 9.8,
     },
     MuscleSpec {
         name: "risorius",
@@ -347,7 +350,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             6.0,
         ),
         bone: Bone::Skull,
-        max_force: 10.0,
+        max_force: 14.0,
     },
     MuscleSpec {
         name: "buccinator",
@@ -359,7 +362,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             6.0,
         ),
         bone: Bone::Skull,
-        max_force: 10.0,
+        max_force: 14.0,
     },
     MuscleSpec {
         name: "depressor_anguli_oris",
@@ -371,7 +374,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             8.0,
         ),
         bone: Bone::Mandible,
-        max_force: 16.0,
+        max_force: 22.4,
     },
     MuscleSpec {
         name: "depressor_labii_inferioris",
@@ -383,7 +386,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             6.0,
         ),
         bone: Bone::Mandible,
-        max_force: 8.0,
+        max_force: 11.2,
     },
     MuscleSpec {
         name: "mentalis",
@@ -395,7 +398,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             6.0,
         ),
         bone: Bone::Mandible,
-        max_force: 5.0,
+        max_force: 7.0,
     },
     MuscleSpec {
         name: "platysma",
@@ -407,7 +410,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             10.0,
         ),
         bone: Bone::Skull,
-        max_force: 10.0,
+        max_force: 14.0,
     },
     MuscleSpec {
         name: "orbicularis_oris_peripheral_upper",
@@ -424,7 +427,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             pull_inward: 0.0,
         },
         bone: Bone::Skull,
-        max_force: 8.0,
+        max_force: 11.2,
     },
     MuscleSpec {
         name: "orbicularis_oris_peripheral_lower",
@@ -441,7 +444,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             pull_inward: 0.0,
         },
         bone: Bone::Mandible,
-        max_force: 8.0,
+        max_force: 11.2,
     },
     MuscleSpec {
         name: "orbicularis_oris_marginal_upper",
@@ -458,7 +461,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             pull_inward: 0.8,
         },
         bone: Bone::Skull,
-        max_force: 6.0,
+        max_force: 8.4,
     },
     MuscleSpec {
         name: "orbicularis_oris_marginal_lower",
@@ -475,7 +478,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             pull_inward: 0.8,
         },
         bone: Bone::Mandible,
-        max_force: 6.0,
+        max_force: 8.4,
     },
     MuscleSpec {
         name: "incisivus_labii",
@@ -487,7 +490,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             6.0,
         ),
         bone: Bone::Skull,
-        max_force: 2.0,
+        max_force: 2.8,
     },
 ];
 

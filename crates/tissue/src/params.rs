@@ -36,7 +36,8 @@ pub struct TissueParams {
     pub critical_strain: f32,
     /// Ratio beta / alpha of the stiff to the soft branch. Default 6.
     pub stiffening_ratio: f32,
-    /// Volume preservation stiffness k1, as a multiple of each layer's modulus. Default 2.
+    /// Volume preservation stiffness k1 of every layer, as a multiple of the largest layer
+    /// modulus (soft tissue is nearly incompressible, whatever its shear stiffness). Default 2.
     pub volume_stiffness: f32,
     /// Shape term k2 of the volume force (pull of each element node toward its rest offset from
     /// the element centroid), as a multiple of the layer's modulus times the element's mean edge

@@ -113,9 +113,8 @@ fn left_and_right_activations_are_mirror_images() {
     ] {
         let left = solve(&[(&format!("{pair}_left"), 1.0)]);
         let right = solve(&[(&format!("{pair}_right"), 1.0)]);
-        for v in 0..m.vertex_count() {
-            let w = m.mirror[v] as usize;
-            let (l, r) = (left[v], right[w]);
+        for (v, l) in left.iter().take(m.vertex_count()).enumerate() {
+            let r = right[m.mirror[v] as usize];
             let d = ((l[0] + r[0]).powi(2) + (l[1] - r[1]).powi(2) + (l[2] - r[2]).powi(2)).sqrt();
             if d > worst.0 {
                 worst = (d, pair);
