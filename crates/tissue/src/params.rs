@@ -49,7 +49,9 @@ pub struct TissueParams {
     pub restore_stiffness: f32,
     /// Tissue density, g/mm^3. Default 1.0e-3 (water).
     pub density: f32,
-    /// Mass-proportional damping, 1/ms. Default 0.05 (a 20 ms time constant).
+    /// Mass-proportional damping, 1/ms. Default 0.2 (a 5 ms time constant): soft tissue is
+    /// strongly damped, and with less the dynamics turn so sensitive that rounding differences
+    /// between the GPU and the CPU twin grow visibly within 100 ms.
     pub damping: f32,
     /// Time step of the dynamic simulation, ms. Default 0.2. Node masses are scaled up where
     /// needed so that the step is stable (mass scaling, as explicit finite-element codes do);
@@ -85,7 +87,7 @@ impl Default for TissueParams {
             shape_stiffness: 0.3,
             restore_stiffness: 2e-5,
             density: 1.0e-3,
-            damping: 0.05,
+            damping: 0.2,
             time_step_ms: 0.2,
             stability_margin: 0.5,
             relax_momentum: 0.92,

@@ -32,6 +32,17 @@ fn compare(level: u32, steps: u32) {
             at = i;
         }
     }
+    let mut diffs: Vec<(f32, usize)> = (0..n).map(|i| (common::dist(sc[i], sg[i]), i)).collect();
+    diffs.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let vc = model.vertex_count();
+    let over = diffs.iter().filter(|d| d.0 > 1e-3).count();
+    println!(
+        "nodes differing by more than 1e-3 mm: {over}; largest: {:?}",
+        diffs[..5]
+            .iter()
+            .map(|&(d, i)| format!("{i} (layer {}, vertex {}): {d:.2e}", i / vc, i % vc))
+            .collect::<Vec<_>>()
+    );
     let moved = (0..n)
         .map(|i| common::dist(sc[i], model.rest_state()[i]))
         .fold(0.0f32, f32::max);
