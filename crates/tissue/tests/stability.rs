@@ -1,5 +1,6 @@
 //! Stability of the equilibrium solve: 200 random activation vectors and the all-ones vector at
-//! the default subdivision level, each solved from the previous equilibrium as video frames are.
+//! the default subdivision level, each solved from rest (random vectors are far apart; the warm
+//! start of nearby frames is tested in `warm_start.rs`).
 
 mod common;
 
@@ -61,6 +62,8 @@ fn random_and_full_activations_are_stable() {
     let (mut worst_iterations, mut worst_residual, mut worst_pen, mut min_vol, mut folded) =
         (0, 0.0f32, 0.0f32, f32::INFINITY, 0);
     for (name, a) in &cases {
+        sim.set_activations(&Activations::neutral()).unwrap();
+        sim.set_state(&model.rest_state()).unwrap();
         let eq = solve_equilibrium(&mut sim, a).unwrap_or_else(|e| panic!("{name}: {e}"));
         let s = sim.state().unwrap();
         assert!(
