@@ -4,7 +4,7 @@
 mod common;
 
 use myoface_tissue::cpu::{CpuSim, Threads};
-use myoface_tissue::{Activations, Simulator, solve_equilibrium};
+use myoface_tissue::{Activations, solve_equilibrium};
 
 #[test]
 fn a_smile_ramp_warm_starts_frame_to_frame() {
