@@ -562,16 +562,7 @@ fn smoothed_normals(surface: &Surface, iterations: u32) -> Vec<[f32; 3]> {
         .into_iter()
         .map(Vec3::from)
         .collect();
-    let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); surface.vertex_count()];
-    for t in &surface.triangles {
-        for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            if !neighbours[a as usize].contains(&b) {
-                neighbours[a as usize].push(b);
-                neighbours[b as usize].push(a);
-            }
-        }
-    }
+    let neighbours = surface_neighbours(surface);
     for _ in 0..iterations {
         normals = (0..normals.len())
             .map(|v| {
