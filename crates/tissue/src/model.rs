@@ -394,7 +394,7 @@ impl FaceModel {
 
         let xs = surface.positions.iter().map(|p| p[0]);
         let face_width = xs.clone().fold(f32::MIN, f32::max) - xs.fold(f32::MAX, f32::min);
-        let rigid = rigid::RigidParts::build(&surface, &rest[BONE * v_count..], &normals);
+        let rigid = rigid::RigidParts::build(&surface);
         Ok(Self {
             params: params.clone(),
             surface,

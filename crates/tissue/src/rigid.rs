@@ -79,9 +79,8 @@ fn slerp(a: Vec3, b: Vec3, t: f32) -> Vec3 {
 }
 
 impl RigidParts {
-    /// Builds the parts around a skin surface; `bone` is the bone surface under it.
-    pub fn build(surface: &Surface, bone: &[[f32; 3]], _skin_normals: &[[f32; 3]]) -> Self {
-        let _ = bone;
+    /// Builds the parts around a skin surface (at rest).
+    pub fn build(surface: &Surface) -> Self {
         let mut meshes = vec![head_shell(surface), neck()];
         for (upper, lower, name) in [
             (&landmarks::RIGHT_EYE_UPPER, &landmarks::RIGHT_EYE_LOWER, 0),
