@@ -78,6 +78,8 @@ const CONTACT_TOLERANCE_MM: f32 = 0.01;
 @group(0) @binding(8) var<storage, read> muscle_refs: array<vec2<u32>>;
 @group(0) @binding(9) var<storage, read> muscles: array<Muscle>;
 @group(0) @binding(10) var<storage, read_write> residual_bits: atomic<u32>;
+// Per prism and corner: its share of the corner node's force (xyz) and stiffness (w).
+@group(0) @binding(11) var<storage, read_write> element_terms: array<vec4<f32>>;
 
 fn tet_det(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, d: vec3<f32>) -> f32 {
     return dot(cross(b - a, c - a), d - a) / 6.0;
@@ -100,6 +102,93 @@ fn tet_terms(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, d: vec3<f32>) -> TetTerms
         cross(d - a, b - a) * k,
         cross(b - a, c - a) * k,
     );
+}
+
+// The share of a node's force and stiffness of one corner of a prism.
+fn corner_term(pr: Prism, g: vec3<f32>, p_k: vec3<f32>, pose_k: vec3<f32>, centroid: vec3<f32>,
+               rest_centroid: vec3<f32>, pressure: f32, stiffness: f32, gradient_sum: f32,
+               edge: f32) -> vec4<f32> {
+    let force = (pose_k - rest_centroid - (p_k - centroid)) * pr.k2 - g * pressure;
+    let diag = stiffness * length(g) * gradient_sum / pr.rest_volume
+        + abs(pressure) * VOLUME_CURVATURE_ROW_SUM * edge
+        + SHAPE_ROW_SUM * pr.k2;
+    return vec4<f32>(force, diag);
+}
+
+// Volume preservation, k1 (V_rest - V) grad V, and the shape term k2 of one prism, for each of
+// its six corners: one invocation per prism, so each is evaluated once, not once per node.
+@compute @workgroup_size(64)
+fn prism_terms(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let e = gid.x;
+    if e >= arrayLength(&prisms) {
+        return;
+    }
+    let pr = prisms[e];
+    let p0 = state_in[pr.n0].xyz;
+    let p1 = state_in[pr.n1].xyz;
+    let p2 = state_in[pr.n2].xyz;
+    let p3 = state_in[pr.n3].xyz;
+    let p4 = state_in[pr.n4].xyz;
+    let p5 = state_in[pr.n5].xyz;
+    let q0 = pose[pr.n0].xyz;
+    let q1 = pose[pr.n1].xyz;
+    let q2 = pose[pr.n2].xyz;
+    let q3 = pose[pr.n3].xyz;
+    let q4 = pose[pr.n4].xyz;
+    let q5 = pose[pr.n5].xyz;
+    let centroid = (p0 + p1 + p2 + p3 + p4 + p5) * (1.0 / 6.0);
+    let rest_centroid = (q0 + q1 + q2 + q3 + q4 + q5) * (1.0 / 6.0);
+    // Two splits into tetrahedra (0,1,2,3), (1,2,3,4), (2,3,4,5): of the prism as it is and
+    // of the prism read with its triangle reversed (corners 0,2,1,3,5,4), whose volume is
+    // the sum itself. The volume and its gradient are their mean, so mirror image prisms
+    // behave alike. All six corners' gradients are formed: their lengths bound the
+    // element's stiffness (a Gershgorin row sum) in the current shape. Written out corner by
+    // corner, without arrays indexed at run time, which a CPU driver would keep in memory.
+    var volume = 0.0;
+    var g0 = vec3<f32>(0.0);
+    var g1 = vec3<f32>(0.0);
+    var g2 = vec3<f32>(0.0);
+    var g3 = vec3<f32>(0.0);
+    var g4 = vec3<f32>(0.0);
+    var g5 = vec3<f32>(0.0);
+    let a0 = tet_terms(p0, p1, p2, p3);
+    volume -= 0.5 * a0.det;
+    g0 += a0.g1 + a0.g2 + a0.g3; g1 -= a0.g1; g2 -= a0.g2; g3 -= a0.g3;
+    let b0 = tet_terms(p0, p2, p1, p3);
+    volume += 0.5 * b0.det;
+    g0 -= b0.g1 + b0.g2 + b0.g3; g2 += b0.g1; g1 += b0.g2; g3 += b0.g3;
+    let a1 = tet_terms(p1, p2, p3, p4);
+    volume -= 0.5 * a1.det;
+    g1 += a1.g1 + a1.g2 + a1.g3; g2 -= a1.g1; g3 -= a1.g2; g4 -= a1.g3;
+    let b1 = tet_terms(p2, p1, p3, p5);
+    volume += 0.5 * b1.det;
+    g2 -= b1.g1 + b1.g2 + b1.g3; g1 += b1.g1; g3 += b1.g2; g5 += b1.g3;
+    let a2 = tet_terms(p2, p3, p4, p5);
+    volume -= 0.5 * a2.det;
+    g2 += a2.g1 + a2.g2 + a2.g3; g3 -= a2.g1; g4 -= a2.g2; g5 -= a2.g3;
+    let b2 = tet_terms(p1, p3, p5, p4);
+    volume += 0.5 * b2.det;
+    g1 -= b2.g1 + b2.g2 + b2.g3; g3 += b2.g1; g5 += b2.g2; g4 += b2.g3;
+    let gradient_sum = length(g0) + length(g1) + length(g2) + length(g3) + length(g4) + length(g5);
+    // Below half its rest volume an element also meets a barrier that grows as 1 / J and
+    // keeps it from turning inside out.
+    let j = volume / pr.rest_volume;
+    var pressure = pr.k1 * (j - 1.0);
+    var stiffness = pr.k1;
+    if j < BARRIER_START {
+        let jc = max(j, BARRIER_FLOOR);
+        pressure += pr.k1 * BARRIER_GAIN * (1.0 - BARRIER_START / jc);
+        stiffness += pr.k1 * BARRIER_GAIN * BARRIER_START / (jc * jc);
+    }
+    // Edges grow as the square root of the faces' areas.
+    let edge = pr.longest_edge * max(1.0, sqrt(gradient_sum / pr.gradient_sum));
+    let base = e * 6u;
+    element_terms[base] = corner_term(pr, g0, p0, q0, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge);
+    element_terms[base + 1u] = corner_term(pr, g1, p1, q1, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge);
+    element_terms[base + 2u] = corner_term(pr, g2, p2, q2, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge);
+    element_terms[base + 3u] = corner_term(pr, g3, p3, q3, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge);
+    element_terms[base + 4u] = corner_term(pr, g4, p4, q4, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge);
+    element_terms[base + 5u] = corner_term(pr, g5, p5, q5, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge);
 }
 
 @compute @workgroup_size(64)
@@ -141,78 +230,13 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
     }
 
-    // Volume preservation: k1 (V_rest - V) grad V, and the shape term k2. Written out corner by
-    // corner, without arrays indexed at run time, which a CPU driver would keep in memory.
+    // Volume preservation and the shape term: each prism's share, made once per prism by
+    // `prism_terms` in the dispatch before this one.
     for (var e = node.element_start; e < next.element_start; e++) {
         let r = element_refs[e];
-        let pr = prisms[r.x];
-        let p0 = state_in[pr.n0].xyz;
-        let p1 = state_in[pr.n1].xyz;
-        let p2 = state_in[pr.n2].xyz;
-        let p3 = state_in[pr.n3].xyz;
-        let p4 = state_in[pr.n4].xyz;
-        let p5 = state_in[pr.n5].xyz;
-        let centroid = (p0 + p1 + p2 + p3 + p4 + p5) * (1.0 / 6.0);
-        let rest_centroid = (pose[pr.n0].xyz + pose[pr.n1].xyz + pose[pr.n2].xyz + pose[pr.n3].xyz
-            + pose[pr.n4].xyz + pose[pr.n5].xyz) * (1.0 / 6.0);
-        // Two splits into tetrahedra (0,1,2,3), (1,2,3,4), (2,3,4,5): of the prism as it is and
-        // of the prism read with its triangle reversed (corners 0,2,1,3,5,4), whose volume is
-        // the sum itself. The volume and its gradient are their mean, so mirror image prisms
-        // behave alike. All six corners' gradients are formed: their lengths bound the
-        // element's stiffness (a Gershgorin row sum) in the current shape.
-        var volume = 0.0;
-        var g0 = vec3<f32>(0.0);
-        var g1 = vec3<f32>(0.0);
-        var g2 = vec3<f32>(0.0);
-        var g3 = vec3<f32>(0.0);
-        var g4 = vec3<f32>(0.0);
-        var g5 = vec3<f32>(0.0);
-        let a0 = tet_terms(p0, p1, p2, p3);
-        volume -= 0.5 * a0.det;
-        g0 += a0.g1 + a0.g2 + a0.g3; g1 -= a0.g1; g2 -= a0.g2; g3 -= a0.g3;
-        let b0 = tet_terms(p0, p2, p1, p3);
-        volume += 0.5 * b0.det;
-        g0 -= b0.g1 + b0.g2 + b0.g3; g2 += b0.g1; g1 += b0.g2; g3 += b0.g3;
-        let a1 = tet_terms(p1, p2, p3, p4);
-        volume -= 0.5 * a1.det;
-        g1 += a1.g1 + a1.g2 + a1.g3; g2 -= a1.g1; g3 -= a1.g2; g4 -= a1.g3;
-        let b1 = tet_terms(p2, p1, p3, p5);
-        volume += 0.5 * b1.det;
-        g2 -= b1.g1 + b1.g2 + b1.g3; g1 += b1.g1; g3 += b1.g2; g5 += b1.g3;
-        let a2 = tet_terms(p2, p3, p4, p5);
-        volume -= 0.5 * a2.det;
-        g2 += a2.g1 + a2.g2 + a2.g3; g3 -= a2.g1; g4 -= a2.g2; g5 -= a2.g3;
-        let b2 = tet_terms(p1, p3, p5, p4);
-        volume += 0.5 * b2.det;
-        g1 -= b2.g1 + b2.g2 + b2.g3; g3 += b2.g1; g5 += b2.g2; g4 += b2.g3;
-        var g = g0;
-        switch r.y {
-            case 1u: { g = g1; }
-            case 2u: { g = g2; }
-            case 3u: { g = g3; }
-            case 4u: { g = g4; }
-            case 5u: { g = g5; }
-            default: {}
-        }
-        let gradient_sum = length(g0) + length(g1) + length(g2) + length(g3) + length(g4) + length(g5);
-        // Below half its rest volume an element also meets a barrier that grows as 1 / J and
-        // keeps it from turning inside out.
-        let j = volume / pr.rest_volume;
-        var pressure = pr.k1 * (j - 1.0);
-        var stiffness = pr.k1;
-        if j < BARRIER_START {
-            let jc = max(j, BARRIER_FLOOR);
-            pressure += pr.k1 * BARRIER_GAIN * (1.0 - BARRIER_START / jc);
-            stiffness += pr.k1 * BARRIER_GAIN * BARRIER_START / (jc * jc);
-        }
-        f -= g * pressure;
-        let rest_offset = pose[i].xyz - rest_centroid;
-        f += (rest_offset - (x - centroid)) * pr.k2;
-        // Edges grow as the square root of the faces' areas.
-        let edge = pr.longest_edge * max(1.0, sqrt(gradient_sum / pr.gradient_sum));
-        diag += stiffness * length(g) * gradient_sum / pr.rest_volume
-            + abs(pressure) * VOLUME_CURVATURE_ROW_SUM * edge
-            + SHAPE_ROW_SUM * pr.k2;
+        let t = element_terms[r.x * 6u + r.y];
+        f += t.xyz;
+        diag += t.w;
     }
 
     // Weak restoring force toward the posed rest shape.

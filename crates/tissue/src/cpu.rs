@@ -1,9 +1,9 @@
-//! The CPU twin of `shaders/tissue_step.wgsl`: the same step, node by node, in the same order of
-//! operations, so that the two can be compared number for number. It runs on one thread or on
+//! The CPU twin of `shaders/tissue_step.wgsl`: the same two passes (prism terms, then the node
+//! step) in the same order of operations, so that the two can be compared number for number. It runs on one thread or on
 //! all (rayon), and is a complete simulator in its own right.
 
 use crate::error::Result;
-use crate::layout::{MODE_RELAX, MuscleRecord, NO_SKULL, StepUniforms};
+use crate::layout::{MODE_RELAX, MuscleRecord, NO_SKULL, Prism, StepUniforms};
 use crate::model::{
     BARRIER_FLOOR, BARRIER_GAIN, BARRIER_START, FaceModel, PRISM_REVERSED, SHAPE_ROW_SUM,
     VOLUME_CURVATURE_ROW_SUM,
@@ -67,6 +67,8 @@ pub struct StepInputs<'a> {
     pub model: &'a FaceModel,
     /// Posed, activated muscles.
     pub muscles: &'a [MuscleRecord],
+    /// Per prism and corner: force (xyz) and stiffness (w) from [`prism_terms`].
+    pub element_terms: &'a [[f32; 4]],
 }
 
 /// The step of node `i`: its new position and velocity, and its residual (the node's Jacobi
@@ -105,61 +107,9 @@ pub fn step_node(inp: &StepInputs<'_>, i: usize) -> ([f32; 4], [f32; 4], f32) {
     }
 
     for r in &m.element_refs[node.element_start as usize..next.element_start as usize] {
-        let pr = m.prisms[r.element as usize];
-        let mut p = [[0.0f32; 3]; 6];
-        let mut centroid = [0.0f32; 3];
-        let mut rest_centroid = [0.0f32; 3];
-        for (pk, &id) in p.iter_mut().zip(&pr.nodes) {
-            *pk = xyz(state_in[id as usize]);
-            centroid = add(centroid, *pk);
-            rest_centroid = add(rest_centroid, xyz(pose[id as usize]));
-        }
-        centroid = scale(centroid, 1.0 / 6.0);
-        rest_centroid = scale(rest_centroid, 1.0 / 6.0);
-        let mut volume = 0.0f32;
-        let mut grads = [[0.0f32; 3]; 6];
-        let q = PRISM_REVERSED.map(|k| p[k]);
-        for t in 0..3 {
-            let (a, b, cc, d) = (p[t], p[t + 1], p[t + 2], p[t + 3]);
-            volume -= 0.5 * tet_det(a, b, cc, d);
-            let g1 = scale(cross(sub(cc, a), sub(d, a)), 1.0 / 12.0);
-            let g2 = scale(cross(sub(d, a), sub(b, a)), 1.0 / 12.0);
-            let g3 = scale(cross(sub(b, a), sub(cc, a)), 1.0 / 12.0);
-            grads[t] = add(grads[t], add(add(g1, g2), g3));
-            grads[t + 1] = sub(grads[t + 1], g1);
-            grads[t + 2] = sub(grads[t + 2], g2);
-            grads[t + 3] = sub(grads[t + 3], g3);
-            let (ra, rb, rc, rd) = (q[t], q[t + 1], q[t + 2], q[t + 3]);
-            volume += 0.5 * tet_det(ra, rb, rc, rd);
-            let h1 = scale(cross(sub(rc, ra), sub(rd, ra)), 1.0 / 12.0);
-            let h2 = scale(cross(sub(rd, ra), sub(rb, ra)), 1.0 / 12.0);
-            let h3 = scale(cross(sub(rb, ra), sub(rc, ra)), 1.0 / 12.0);
-            let o = &PRISM_REVERSED;
-            grads[o[t]] = sub(grads[o[t]], add(add(h1, h2), h3));
-            grads[o[t + 1]] = add(grads[o[t + 1]], h1);
-            grads[o[t + 2]] = add(grads[o[t + 2]], h2);
-            grads[o[t + 3]] = add(grads[o[t + 3]], h3);
-        }
-        let g = grads[r.corner as usize];
-        let mut gradient_sum = 0.0f32;
-        for gk in &grads {
-            gradient_sum += length(*gk);
-        }
-        let j = volume / pr.rest_volume;
-        let mut pressure = pr.k1 * (j - 1.0);
-        let mut stiffness = pr.k1;
-        if j < BARRIER_START {
-            let jc = j.max(BARRIER_FLOOR);
-            pressure += pr.k1 * BARRIER_GAIN * (1.0 - BARRIER_START / jc);
-            stiffness += pr.k1 * BARRIER_GAIN * BARRIER_START / (jc * jc);
-        }
-        f = sub(f, scale(g, pressure));
-        let rest_offset = sub(xyz(pose[i]), rest_centroid);
-        f = add(f, scale(sub(rest_offset, sub(x, centroid)), pr.k2));
-        let edge = pr.longest_edge * (gradient_sum / pr.gradient_sum).sqrt().max(1.0);
-        diag += stiffness * length(g) * gradient_sum / pr.rest_volume
-            + pressure.abs() * VOLUME_CURVATURE_ROW_SUM * edge
-            + SHAPE_ROW_SUM * pr.k2;
+        let t = inp.element_terms[r.element as usize * 6 + r.corner as usize];
+        f = add(f, xyz(t));
+        diag += t[3];
     }
 
     f = add(f, scale(sub(xyz(pose[i]), x), node.restore_k));
@@ -246,6 +196,93 @@ pub fn step_node(inp: &StepInputs<'_>, i: usize) -> ([f32; 4], [f32; 4], f32) {
     )
 }
 
+/// The share of a node's force and stiffness of one corner of a prism (as `corner_term`).
+#[allow(clippy::too_many_arguments)]
+fn corner_term(
+    pr: &Prism,
+    g: V3,
+    p_k: V3,
+    pose_k: V3,
+    centroid: V3,
+    rest_centroid: V3,
+    pressure: f32,
+    stiffness: f32,
+    gradient_sum: f32,
+    edge: f32,
+) -> [f32; 4] {
+    let force = sub(
+        scale(sub(sub(pose_k, rest_centroid), sub(p_k, centroid)), pr.k2),
+        scale(g, pressure),
+    );
+    let diag = stiffness * length(g) * gradient_sum / pr.rest_volume
+        + pressure.abs() * VOLUME_CURVATURE_ROW_SUM * edge
+        + SHAPE_ROW_SUM * pr.k2;
+    [force[0], force[1], force[2], diag]
+}
+
+/// Volume preservation, `k1 (V_rest - V) grad V`, and the shape term `k2` of one prism, for
+/// each of its six corners (as the kernel's `prism_terms`).
+pub fn prism_terms(state_in: &[[f32; 4]], pose: &[[f32; 4]], pr: &Prism) -> [[f32; 4]; 6] {
+    let p: [V3; 6] = pr.nodes.map(|id| xyz(state_in[id as usize]));
+    let q: [V3; 6] = pr.nodes.map(|id| xyz(pose[id as usize]));
+    let sum6 = |v: &[V3; 6]| add(add(add(add(add(v[0], v[1]), v[2]), v[3]), v[4]), v[5]);
+    let centroid = scale(sum6(&p), 1.0 / 6.0);
+    let rest_centroid = scale(sum6(&q), 1.0 / 6.0);
+    let mut volume = 0.0f32;
+    let mut grads = [[0.0f32; 3]; 6];
+    let r = PRISM_REVERSED.map(|k| p[k]);
+    for t in 0..3 {
+        let (a, b, cc, d) = (p[t], p[t + 1], p[t + 2], p[t + 3]);
+        volume -= 0.5 * tet_det(a, b, cc, d);
+        let g1 = scale(cross(sub(cc, a), sub(d, a)), 1.0 / 12.0);
+        let g2 = scale(cross(sub(d, a), sub(b, a)), 1.0 / 12.0);
+        let g3 = scale(cross(sub(b, a), sub(cc, a)), 1.0 / 12.0);
+        grads[t] = add(grads[t], add(add(g1, g2), g3));
+        grads[t + 1] = sub(grads[t + 1], g1);
+        grads[t + 2] = sub(grads[t + 2], g2);
+        grads[t + 3] = sub(grads[t + 3], g3);
+        let (ra, rb, rc, rd) = (r[t], r[t + 1], r[t + 2], r[t + 3]);
+        volume += 0.5 * tet_det(ra, rb, rc, rd);
+        let h1 = scale(cross(sub(rc, ra), sub(rd, ra)), 1.0 / 12.0);
+        let h2 = scale(cross(sub(rd, ra), sub(rb, ra)), 1.0 / 12.0);
+        let h3 = scale(cross(sub(rb, ra), sub(rc, ra)), 1.0 / 12.0);
+        let o = &PRISM_REVERSED;
+        grads[o[t]] = sub(grads[o[t]], add(add(h1, h2), h3));
+        grads[o[t + 1]] = add(grads[o[t + 1]], h1);
+        grads[o[t + 2]] = add(grads[o[t + 2]], h2);
+        grads[o[t + 3]] = add(grads[o[t + 3]], h3);
+    }
+    let gradient_sum = length(grads[0])
+        + length(grads[1])
+        + length(grads[2])
+        + length(grads[3])
+        + length(grads[4])
+        + length(grads[5]);
+    let j = volume / pr.rest_volume;
+    let mut pressure = pr.k1 * (j - 1.0);
+    let mut stiffness = pr.k1;
+    if j < BARRIER_START {
+        let jc = j.max(BARRIER_FLOOR);
+        pressure += pr.k1 * BARRIER_GAIN * (1.0 - BARRIER_START / jc);
+        stiffness += pr.k1 * BARRIER_GAIN * BARRIER_START / (jc * jc);
+    }
+    let edge = pr.longest_edge * (gradient_sum / pr.gradient_sum).sqrt().max(1.0);
+    std::array::from_fn(|k| {
+        corner_term(
+            pr,
+            grads[k],
+            p[k],
+            q[k],
+            centroid,
+            rest_centroid,
+            pressure,
+            stiffness,
+            gradient_sum,
+            edge,
+        )
+    })
+}
+
 /// How many threads the CPU twin uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Threads {
@@ -263,6 +300,7 @@ pub struct CpuSim<'m> {
     pose: Vec<[f32; 4]>,
     muscles: Vec<MuscleRecord>,
     residuals: Vec<f32>,
+    element_terms: Vec<[f32; 4]>,
     threads: Threads,
     jaw: crate::jaw::JawPose,
 }
@@ -282,6 +320,7 @@ impl<'m> CpuSim<'m> {
             pose,
             muscles: model.muscle_records(&a),
             residuals: vec![0.0; model.node_count()],
+            element_terms: vec![[0.0; 4]; model.prisms.len() * 6],
             threads,
             jaw: a.jaw(),
         }
@@ -289,12 +328,28 @@ impl<'m> CpuSim<'m> {
 
     fn step_once(&mut self, uniforms: StepUniforms) -> f32 {
         let n = self.model.node_count();
+        let (state, pose, prisms) = (&self.state, &self.pose, &self.model.prisms);
+        match self.threads {
+            Threads::One => {
+                for (terms, pr) in self.element_terms.chunks_exact_mut(6).zip(prisms) {
+                    terms.copy_from_slice(&prism_terms(state, pose, pr));
+                }
+            }
+            Threads::All => {
+                use rayon::prelude::*;
+                self.element_terms
+                    .par_chunks_exact_mut(6)
+                    .zip(prisms.par_iter())
+                    .for_each(|(terms, pr)| terms.copy_from_slice(&prism_terms(state, pose, pr)));
+            }
+        }
         let inputs = StepInputs {
             uniforms,
             state_in: &self.state,
             pose: &self.pose,
             model: self.model,
             muscles: &self.muscles,
+            element_terms: &self.element_terms,
         };
         let (pos_out, vel_out) = self.next.split_at_mut(n);
         match self.threads {

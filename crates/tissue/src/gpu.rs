@@ -142,6 +142,9 @@ pub struct GpuSim<'m> {
     model: &'m FaceModel,
     gpu: GpuContext,
     pipeline: wgpu::ComputePipeline,
+    prism_pipeline: wgpu::ComputePipeline,
+    /// Bind groups of the prism pass, reading `states[k]`.
+    prism_groups: [wgpu::BindGroup; 2],
     states: [wgpu::Buffer; 2],
     /// Bind group reading `states[k]` and writing `states[1 - k]`.
     bind_groups: [wgpu::BindGroup; 2],
@@ -257,37 +260,68 @@ impl<'m> GpuSim<'m> {
             compilation_options: Default::default(),
             cache: None,
         });
-        let layout = pipeline.get_bind_group_layout(0);
-        let make = |k: usize, uniform: &wgpu::Buffer| {
-            let entries = [
-                uniform.as_entire_binding(),
-                states[k].as_entire_binding(),
-                states[1 - k].as_entire_binding(),
-                pose.as_entire_binding(),
-                nodes.as_entire_binding(),
-                springs.as_entire_binding(),
-                element_refs.as_entire_binding(),
-                prisms.as_entire_binding(),
-                muscle_refs.as_entire_binding(),
-                muscles.as_entire_binding(),
-                residual.as_entire_binding(),
-            ];
+        let prism_pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("tissue prism terms"),
+            layout: None,
+            module: &module,
+            entry_point: Some("prism_terms"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        let element_terms = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("element terms"),
+            size: (model.prisms.len().max(1) * 6 * 16) as u64,
+            usage: wgpu::BufferUsages::STORAGE,
+            mapped_at_creation: false,
+        });
+        // Each pipeline's layout holds just the bindings its entry point uses.
+        let make = |pipeline: &wgpu::ComputePipeline, entries: &[(u32, wgpu::BindingResource)]| {
             let entries: Vec<wgpu::BindGroupEntry> = entries
-                .into_iter()
-                .enumerate()
-                .map(|(b, resource)| wgpu::BindGroupEntry {
-                    binding: b as u32,
-                    resource,
+                .iter()
+                .map(|(binding, resource)| wgpu::BindGroupEntry {
+                    binding: *binding,
+                    resource: resource.clone(),
                 })
                 .collect();
             device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("tissue step"),
-                layout: &layout,
+                layout: &pipeline.get_bind_group_layout(0),
                 entries: &entries,
             })
         };
-        // The uniforms are rewritten by every run, before its dispatches.
-        let bind_groups = [make(0, &uniforms), make(1, &uniforms)];
+        // Bind groups reading `states[k]` and writing `states[1 - k]`. The uniforms are
+        // rewritten by every run, before its dispatches.
+        let step_group = |k: usize| {
+            make(
+                &pipeline,
+                &[
+                    (0, uniforms.as_entire_binding()),
+                    (1, states[k].as_entire_binding()),
+                    (2, states[1 - k].as_entire_binding()),
+                    (3, pose.as_entire_binding()),
+                    (4, nodes.as_entire_binding()),
+                    (5, springs.as_entire_binding()),
+                    (6, element_refs.as_entire_binding()),
+                    (8, muscle_refs.as_entire_binding()),
+                    (9, muscles.as_entire_binding()),
+                    (10, residual.as_entire_binding()),
+                    (11, element_terms.as_entire_binding()),
+                ],
+            )
+        };
+        let prism_group = |k: usize| {
+            make(
+                &prism_pipeline,
+                &[
+                    (1, states[k].as_entire_binding()),
+                    (3, pose.as_entire_binding()),
+                    (7, prisms.as_entire_binding()),
+                    (11, element_terms.as_entire_binding()),
+                ],
+            )
+        };
+        let bind_groups = [step_group(0), step_group(1)];
+        let prism_groups = [prism_group(0), prism_group(1)];
         if let Some(err) = pollster::block_on(scope.pop()) {
             return Err(TissueError::Gpu(format!(
                 "creating the tissue kernel failed: {err}"
@@ -297,6 +331,8 @@ impl<'m> GpuSim<'m> {
             model,
             gpu: gpu.clone(),
             pipeline,
+            prism_pipeline,
+            prism_groups,
             states,
             bind_groups,
             current: 0,
@@ -386,14 +422,18 @@ impl Simulator for GpuSim<'_> {
             .queue
             .write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
         let groups = (self.model.node_count() as u32).div_ceil(64);
+        let prism_groups = (self.model.prisms.len() as u32).div_ceil(64);
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         let dispatch = |enc: &mut wgpu::CommandEncoder, count: u32, current: &mut usize| {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("tissue steps"),
                 timestamp_writes: None,
             });
-            pass.set_pipeline(&self.pipeline);
             for _ in 0..count {
+                pass.set_pipeline(&self.prism_pipeline);
+                pass.set_bind_group(0, &self.prism_groups[*current], &[]);
+                pass.dispatch_workgroups(prism_groups, 1, 1);
+                pass.set_pipeline(&self.pipeline);
                 pass.set_bind_group(0, &self.bind_groups[*current], &[]);
                 pass.dispatch_workgroups(groups, 1, 1);
                 *current = 1 - *current;
