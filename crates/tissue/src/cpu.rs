@@ -406,12 +406,13 @@ impl Simulator for CpuSim<'_> {
                 *s = [s[0] + d[0], s[1] + d[1], s[2] + d[2], 0.0];
             }
             self.jaw = activations.jaw();
+            let (rest, normals) = m.pose(self.jaw);
+            self.pose[..n].copy_from_slice(&rest);
+            self.pose[n..].copy_from_slice(&normals);
         }
-        let (rest, normals) = m.pose(activations.jaw());
+        // The bone nodes are where the jaw puts them, whatever state was set.
         let bone_start = m.node(crate::model::BONE, 0);
-        self.state[bone_start..n].copy_from_slice(&rest[bone_start..n]);
-        self.pose[..n].copy_from_slice(&rest);
-        self.pose[n..].copy_from_slice(&normals);
+        self.state[bone_start..n].copy_from_slice(&self.pose[bone_start..n]);
         self.muscles = m.muscle_records(activations);
         Ok(())
     }

@@ -154,7 +154,12 @@ pub struct GpuSim<'m> {
     muscles: wgpu::Buffer,
     residual: wgpu::Buffer,
     shift_pipeline: wgpu::ComputePipeline,
+    /// The per-node offsets of a jaw change, and bind groups applying them to `states[k]`.
+    shift_offsets: wgpu::Buffer,
+    shift_groups: [wgpu::BindGroup; 2],
     jaw: crate::jaw::JawPose,
+    /// The posed bone node positions of `jaw` (rewritten into the state on every activation).
+    bone_pose: Vec<[f32; 4]>,
 }
 
 /// The WGSL source of the jaw shift.
@@ -260,6 +265,29 @@ impl<'m> GpuSim<'m> {
             compilation_options: Default::default(),
             cache: None,
         });
+        let shift_offsets = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("jaw shift"),
+            size: bytes.len() as u64 / 2,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let shift_groups = [0, 1].map(|k| {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("tissue shift"),
+                layout: &shift_pipeline.get_bind_group_layout(0),
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: shift_offsets.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: states[k].as_entire_binding(),
+                    },
+                ],
+            })
+        });
+        let bone_pose = pose_data[model.node(BONE, 0)..model.node_count()].to_vec();
         let prism_pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some("tissue prism terms"),
             layout: None,
@@ -341,7 +369,10 @@ impl<'m> GpuSim<'m> {
             muscles,
             residual,
             shift_pipeline,
+            shift_offsets,
+            shift_groups,
             jaw: a.jaw(),
+            bone_pose,
         })
     }
 
@@ -365,48 +396,29 @@ impl Simulator for GpuSim<'_> {
     fn set_activations(&mut self, activations: &Activations) -> Result<()> {
         let m = self.model;
         let n = m.node_count();
+        let q = &self.gpu.queue;
         if activations.jaw() != self.jaw {
             let shift = m.jaw_shift(self.jaw, activations.jaw());
-            let device = &self.gpu.device;
-            let offsets = storage(
-                device,
-                "jaw shift",
-                bytemuck::cast_slice(&shift),
-                wgpu::BufferUsages::empty(),
-            );
-            let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("tissue shift"),
-                layout: &self.shift_pipeline.get_bind_group_layout(0),
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: offsets.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: self.states[self.current].as_entire_binding(),
-                    },
-                ],
-            });
-            let mut enc = device.create_command_encoder(&Default::default());
+            q.write_buffer(&self.shift_offsets, 0, bytemuck::cast_slice(&shift));
+            let mut enc = self.gpu.device.create_command_encoder(&Default::default());
             {
                 let mut pass = enc.begin_compute_pass(&Default::default());
                 pass.set_pipeline(&self.shift_pipeline);
-                pass.set_bind_group(0, &bind, &[]);
+                pass.set_bind_group(0, &self.shift_groups[self.current], &[]);
                 pass.dispatch_workgroups((n as u32).div_ceil(64), 1, 1);
             }
-            self.gpu.queue.submit([enc.finish()]);
+            q.submit([enc.finish()]);
             self.jaw = activations.jaw();
+            let (rest, normals) = m.pose(self.jaw);
+            q.write_buffer(&self.pose, 0, bytemuck::cast_slice(&rest));
+            q.write_buffer(&self.pose, (n * 16) as u64, bytemuck::cast_slice(&normals));
+            self.bone_pose = rest[m.node(BONE, 0)..n].to_vec();
         }
-        let (rest, normals) = m.pose(activations.jaw());
-        let q = &self.gpu.queue;
-        let bone = m.node(BONE, 0);
-        q.write_buffer(&self.pose, 0, bytemuck::cast_slice(&rest));
-        q.write_buffer(&self.pose, (n * 16) as u64, bytemuck::cast_slice(&normals));
+        // The bone nodes are where the jaw puts them, whatever state was set.
         q.write_buffer(
             &self.states[self.current],
-            (bone * 16) as u64,
-            bytemuck::cast_slice(&rest[bone..n]),
+            (m.node(BONE, 0) * 16) as u64,
+            bytemuck::cast_slice(&self.bone_pose),
         );
         let records: Vec<MuscleRecord> = m.muscle_records(activations);
         q.write_buffer(&self.muscles, 0, bytemuck::cast_slice(&records));

@@ -111,6 +111,8 @@ pub struct FaceModel {
     pub face_width: f32,
     /// Rigid parts: head shell, neck, eyes, teeth, mouth cavity.
     pub rigid: rigid::RigidParts,
+    /// Unit normals of the bone surface at rest, per vertex (posed by [`FaceModel::pose`]).
+    pub bone_normals: Vec<[f32; 3]>,
 }
 
 impl FaceModel {
@@ -395,6 +397,7 @@ impl FaceModel {
         let xs = surface.positions.iter().map(|p| p[0]);
         let face_width = xs.clone().fold(f32::MIN, f32::max) - xs.fold(f32::MAX, f32::min);
         let rigid = rigid::RigidParts::build(&surface);
+        let bone_normals = vertex_normals(&rest[BONE * v_count..], &surface.triangles);
         Ok(Self {
             params: params.clone(),
             surface,
@@ -413,6 +416,7 @@ impl FaceModel {
             mass,
             face_width,
             rigid,
+            bone_normals,
         })
     }
 
@@ -436,30 +440,34 @@ impl FaceModel {
     pub fn pose(&self, jaw: JawPose) -> (Vec<[f32; 4]>, Vec<[f32; 4]>) {
         let motion = self.jaw.motion(jaw);
         let vc = self.vertex_count();
-        let bone = &self.rest[BONE * vc..];
-        let bone_tris = &self.surface.triangles;
-        let rest_normals = vertex_normals(bone, bone_tris);
-        let mut posed = Vec::with_capacity(self.node_count());
-        for (i, p) in self.rest.iter().enumerate() {
-            let w = self.mandible_weight[i % vc];
-            let q = blend(Vec3::from(*p), w, &motion);
-            posed.push([q.x, q.y, q.z, 0.0]);
-        }
         let mut normals = vec![[0.0f32; 4]; self.node_count()];
         for v in 0..vc {
             let w = self.mandible_weight[v];
-            let n0 = Vec3::from(rest_normals[v]);
+            let n0 = Vec3::from(self.bone_normals[v]);
             let n = (n0 + (motion.rotation * n0 - n0) * w).normalize_or(n0);
             normals[BONE * vc + v] = [n.x, n.y, n.z, 0.0];
         }
-        (posed, normals)
+        (self.posed_positions(&motion), normals)
+    }
+
+    /// Rest positions of all nodes moved by the mandible's motion, each by its column's weight.
+    fn posed_positions(&self, motion: &RigidMotion) -> Vec<[f32; 4]> {
+        let vc = self.vertex_count();
+        self.rest
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let q = blend(Vec3::from(*p), self.mandible_weight[i % vc], motion);
+                [q.x, q.y, q.z, 0.0]
+            })
+            .collect()
     }
 
     /// How far each node's posed rest position moves when the jaw goes from `from` to `to`: the
     /// solver's warm start carries the tissue along with the mandible.
     pub fn jaw_shift(&self, from: JawPose, to: JawPose) -> Vec<[f32; 4]> {
-        let (a, _) = self.pose(from);
-        let (b, _) = self.pose(to);
+        let a = self.posed_positions(&self.jaw.motion(from));
+        let b = self.posed_positions(&self.jaw.motion(to));
         a.iter()
             .zip(&b)
             .map(|(p, q)| [q[0] - p[0], q[1] - p[1], q[2] - p[2], 0.0])
