@@ -2,6 +2,8 @@
 //!
 //! Exit codes: 0 ok, 1 the work failed, 2 bad usage (including invalid activation values).
 
+mod train;
+
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -33,6 +35,12 @@ enum Command {
     /// muscle pairs (both sides), `{pair}_left` / `{pair}_right`, or the jaw controls; see
     /// `--list-muscles`.
     Sim(SimArgs),
+    /// Train the AU-to-muscle network on (AUs, activations) pairs and write its weights.
+    ///
+    /// Writes the weights (safetensors: plain f32 arrays that numpy reads), the loss curve as
+    /// CSV and as a PNG plot. Defaults are design section 7's: MSE, Adam at 0.01 (decayed by a
+    /// cosine to 0 unless `--schedule constant`), batch 32, 100 epochs, 10% held out.
+    Train(train::TrainArgs),
 }
 
 #[derive(clap::Args)]
@@ -87,6 +95,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Sim(args) => sim(args),
+        Command::Train(args) => train::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -101,7 +110,7 @@ fn main() -> ExitCode {
     }
 }
 
-fn usage(e: impl std::fmt::Display) -> anyhow::Error {
+pub(crate) fn usage(e: impl std::fmt::Display) -> anyhow::Error {
     UsageError(e.to_string()).into()
 }
 

@@ -1,0 +1,138 @@
+//! `myoface train`: fits the AU-to-muscle network to (AUs, activations) pairs.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use myoface::mlp::train::{DataError, Dataset, LrSchedule, TrainConfig, train};
+use myoface::tissue::muscles;
+
+use crate::usage;
+
+#[derive(clap::Args)]
+pub struct TrainArgs {
+    /// CSV of training pairs: a header row, then one pair per row. AU columns `AU01`..`AU45`
+    /// (or OpenFace's `AU01_r`..) and one column per activation, named as `myoface sim
+    /// --list-muscles` prints them; other columns are ignored.
+    #[arg(long, value_name = "PAIRS.csv")]
+    data: PathBuf,
+    /// The weight file to write (safetensors).
+    #[arg(short, long, value_name = "WEIGHTS.safetensors")]
+    output: PathBuf,
+    /// Passes over the training pairs.
+    #[arg(long, default_value_t = 100)]
+    epochs: usize,
+    /// Pairs per Adam step.
+    #[arg(long, default_value_t = 32)]
+    batch_size: usize,
+    /// Adam's (initial) step size.
+    #[arg(long, default_value_t = 0.01)]
+    learning_rate: f64,
+    /// `cosine` (decay to 0 over the run) or `constant`.
+    #[arg(long, default_value = "cosine")]
+    schedule: String,
+    /// Share of the pairs held out for validation, in [0, 1).
+    #[arg(long, default_value_t = 0.1)]
+    validation: f64,
+    /// Seed of the split, the initial weights and the shuffles.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Loss curve as CSV [default: the output's name with `.loss.csv`].
+    #[arg(long, value_name = "FILE.csv")]
+    loss_csv: Option<PathBuf>,
+    /// Loss curve as a PNG plot [default: the output's name with `.loss.png`].
+    #[arg(long, value_name = "FILE.png")]
+    loss_png: Option<PathBuf>,
+}
+
+fn sibling(output: &Path, suffix: &str) -> PathBuf {
+    let stem = output.file_stem().unwrap_or_default().to_string_lossy();
+    output.with_file_name(format!("{stem}{suffix}"))
+}
+
+pub fn run(args: TrainArgs) -> Result<()> {
+    let schedule = match args.schedule.as_str() {
+        "cosine" => LrSchedule::Cosine {
+            final_fraction: 0.0,
+        },
+        "constant" => LrSchedule::Constant,
+        other => {
+            return Err(usage(format!(
+                "--schedule {other}: expected `cosine` or `constant`"
+            )));
+        }
+    };
+    let config = TrainConfig {
+        epochs: args.epochs,
+        batch_size: args.batch_size,
+        learning_rate: args.learning_rate,
+        schedule,
+        validation_fraction: args.validation,
+        seed: args.seed,
+        ..TrainConfig::default()
+    };
+    let names = muscles::activation_names();
+    let data = Dataset::read_csv(&args.data, &names).map_err(|e| match e {
+        DataError::Io { .. } => anyhow::Error::from(e),
+        other => usage(format!("{other:#}")),
+    })?;
+    eprintln!(
+        "myoface: training on {} pairs from {} ({} held out), {} epochs of batch {}",
+        data.len(),
+        args.data.display(),
+        (data.len() as f64 * config.validation_fraction).round(),
+        config.epochs,
+        config.batch_size
+    );
+    let bar = ProgressBar::new(config.epochs as u64).with_style(
+        ProgressStyle::with_template("{bar:40} epoch {pos}/{len} {msg} [{elapsed} < {eta}]")
+            .expect("valid template"),
+    );
+    let t = Instant::now();
+    let trained = train(&data, &config, |epoch, curve| {
+        let i = epoch - 1;
+        let val = curve.validation[i]
+            .map(|v| format!(", validation {v:.3e}"))
+            .unwrap_or_default();
+        bar.set_message(format!("train MSE {:.3e}{val}", curve.train[i]));
+        bar.set_position(epoch as u64);
+    })
+    .map_err(usage)?;
+    bar.finish_and_clear();
+    let curve = &trained.curve;
+    eprintln!(
+        "myoface: trained in {:.1?}: train MSE {:.3e}{}",
+        t.elapsed(),
+        curve.train.last().copied().unwrap_or(f64::NAN),
+        curve
+            .validation
+            .last()
+            .copied()
+            .flatten()
+            .map(|v| format!(", validation MSE {v:.3e}"))
+            .unwrap_or_default()
+    );
+    trained.network.save(&args.output)?;
+    let csv = args
+        .loss_csv
+        .unwrap_or_else(|| sibling(&args.output, ".loss.csv"));
+    curve.write_csv(&csv)?;
+    let png = args
+        .loss_png
+        .unwrap_or_else(|| sibling(&args.output, ".loss.png"));
+    let labelled = curve
+        .write_png(&png, 800, 500)
+        .with_context(|| format!("could not draw the loss plot {}", png.display()))?;
+    if !labelled {
+        eprintln!(
+            "myoface: warning: no TrueType font found, so {} has no text; install \
+             fonts-dejavu-core or set MYOFACE_FONT to a .ttf file",
+            png.display()
+        );
+    }
+    println!("{}", args.output.display());
+    println!("{}", csv.display());
+    println!("{}", png.display());
+    Ok(())
+}

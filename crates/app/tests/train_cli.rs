@@ -1,0 +1,132 @@
+//! `myoface train` as a user runs it: the weights, the loss curve files and bad data.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+use myoface::mlp::train::Dataset;
+use myoface::mlp::train::model::Params;
+use myoface::mlp::{AU_COUNT, AuNormalization, Network, OUTPUT_COUNT};
+use myoface::tissue::muscles;
+use rand::{RngExt, SeedableRng};
+
+fn myoface(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_myoface"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("myoface-train-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Pairs from a random teacher, with the face's activation names as columns.
+fn write_pairs(path: &std::path::Path, pairs: usize) {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let names = muscles::activation_names();
+    let teacher = Network::from_layers(
+        Params::<f32>::he_uniform(&mut rng).to_layer_weights(),
+        AuNormalization::identity(),
+        names.clone(),
+    )
+    .unwrap();
+    let aus: Vec<f32> = (0..pairs * AU_COUNT)
+        .map(|_| rng.random_range(0.0..5.0))
+        .collect();
+    let mut targets = vec![0.0; pairs * OUTPUT_COUNT];
+    teacher.infer_batch(&aus, &mut targets).unwrap();
+    Dataset::new(aus, targets, names)
+        .unwrap()
+        .write_csv(path)
+        .unwrap();
+}
+
+#[test]
+fn train_writes_weights_and_loss_curves() {
+    let dir = scratch("ok");
+    let data = dir.join("pairs.csv");
+    write_pairs(&data, 400);
+    let out = dir.join("net.safetensors");
+    let o = myoface(&[
+        "train",
+        "--data",
+        data.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--epochs",
+        "3",
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(stderr.contains("training on 400 pairs"), "{stderr}");
+    let net = Network::load(&out).unwrap();
+    assert_eq!(net.output_names(), muscles::activation_names());
+
+    let csv = std::fs::read_to_string(dir.join("net.loss.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines[0], "epoch,train_mse,validation_mse");
+    assert_eq!(lines.len(), 4, "{csv}");
+    for line in &lines[1..] {
+        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        assert!(v[1] > 0.0 && v[2] > 0.0, "{line}");
+    }
+    let png = image::open(dir.join("net.loss.png")).unwrap().to_rgb8();
+    assert_eq!(png.dimensions(), (800, 500));
+    let coloured = png.pixels().filter(|p| p[2] > 150 && p[0] < 100).count();
+    assert!(
+        coloured > 100,
+        "the training curve (blue) is drawn: {coloured} pixels"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bad_data_is_a_usage_error_and_keeps_existing_weights() {
+    let dir = scratch("bad");
+    let out = dir.join("net.safetensors");
+    std::fs::write(&out, b"previous weights").unwrap();
+
+    let data = dir.join("missing_column.csv");
+    std::fs::write(&data, "AU01,AU02\n1,2\n").unwrap();
+    let o = myoface(&[
+        "train",
+        "--data",
+        data.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("no column `AU04`"), "{stderr}");
+
+    let data = dir.join("nan.csv");
+    write_pairs(&data, 20);
+    let text = std::fs::read_to_string(&data).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    lines[3] = lines[3].replacen(|c: char| c.is_ascii_digit(), "x", 1);
+    std::fs::write(&data, lines.join("\n")).unwrap();
+    let o = myoface(&[
+        "train",
+        "--data",
+        data.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("line 4, column `AU01`"), "{stderr}");
+
+    let o = myoface(&[
+        "train",
+        "--data",
+        "/nonexistent.csv",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent.csv"));
+    assert_eq!(std::fs::read(&out).unwrap(), b"previous weights");
+    std::fs::remove_dir_all(&dir).ok();
+}

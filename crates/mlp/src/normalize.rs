@@ -1,0 +1,174 @@
+//! The two AU normalisations: the network's own standardisation (statistics of its training
+//! set, stored in the weight file) and the per-sequence min-max the pipeline applies to a video.
+
+use crate::{AU_COUNT, AU_NAMES, MlpError};
+
+/// Per-AU standardisation applied to the network's inputs: `x' = (x - mean) / std`.
+///
+/// Computed from the training split by the trainer and stored in the weight file's metadata
+/// (`au_mean`, `au_std`), so a network always sees inputs scaled as in training.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AuNormalization {
+    /// Mean of each AU over the training set, in the units of the training inputs.
+    pub mean: [f32; AU_COUNT],
+    /// Standard deviation of each AU over the training set; strictly positive.
+    pub std: [f32; AU_COUNT],
+}
+
+impl AuNormalization {
+    /// Smallest standard deviation stored: an AU that never varied in the training set gets this
+    /// (so it is centred but not blown up; the network learnt nothing from it anyway).
+    pub const MIN_STD: f32 = 1e-6;
+
+    /// No scaling: mean 0, standard deviation 1.
+    pub fn identity() -> Self {
+        Self {
+            mean: [0.0; AU_COUNT],
+            std: [1.0; AU_COUNT],
+        }
+    }
+
+    /// Mean and (population) standard deviation of each AU over `samples` (row-major,
+    /// [`AU_COUNT`] values per sample). Accumulates in `f64`.
+    pub fn from_samples(samples: &[f32]) -> Result<Self, MlpError> {
+        if samples.is_empty() || !samples.len().is_multiple_of(AU_COUNT) {
+            return Err(MlpError::BadLength {
+                what: "AU samples",
+                found: samples.len(),
+                per_sample: AU_COUNT,
+            });
+        }
+        check_finite(samples)?;
+        let n = (samples.len() / AU_COUNT) as f64;
+        let mut sum = [0f64; AU_COUNT];
+        let mut sum_sq = [0f64; AU_COUNT];
+        for row in samples.chunks_exact(AU_COUNT) {
+            for k in 0..AU_COUNT {
+                sum[k] += f64::from(row[k]);
+            }
+        }
+        let mean: [f64; AU_COUNT] = std::array::from_fn(|k| sum[k] / n);
+        for row in samples.chunks_exact(AU_COUNT) {
+            for k in 0..AU_COUNT {
+                sum_sq[k] += (f64::from(row[k]) - mean[k]).powi(2);
+            }
+        }
+        Ok(Self {
+            mean: std::array::from_fn(|k| mean[k] as f32),
+            std: std::array::from_fn(|k| ((sum_sq[k] / n).sqrt() as f32).max(Self::MIN_STD)),
+        })
+    }
+
+    /// Checks that every statistic is finite and every deviation positive.
+    pub(crate) fn validate(&self) -> Result<(), String> {
+        for ((name, mean), std) in AU_NAMES.iter().zip(self.mean).zip(self.std) {
+            if !mean.is_finite() {
+                return Err(format!("mean of {name} is {mean}"));
+            }
+            if !(std.is_finite() && std > 0.0) {
+                return Err(format!(
+                    "standard deviation of {name} is {std} (must be finite and positive)"
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Standardises one sample in place.
+    #[inline]
+    pub fn apply(&self, aus: &mut [f32; AU_COUNT]) {
+        for ((a, mean), std) in aus.iter_mut().zip(self.mean).zip(self.std) {
+            *a = (*a - mean) / std;
+        }
+    }
+}
+
+/// Per-sequence normalisation of AU intensities: each AU is mapped by min-max over all frames of
+/// the sequence to `[0, 1]`, so that a person's range of movement, not their resting face or the
+/// detector's offset for them, sets the scale.
+///
+/// An AU that does not change over the sequence (including a one-frame sequence) maps to 0: it
+/// shows no movement. A NaN or infinite value is an error naming the frame and AU, and leaves the
+/// frames unchanged.
+pub fn normalize_sequence(frames: &mut [[f32; AU_COUNT]]) -> Result<(), MlpError> {
+    for (sample, frame) in frames.iter().enumerate() {
+        if let Some(k) = frame.iter().position(|v| !v.is_finite()) {
+            return Err(MlpError::NonFiniteInput {
+                sample,
+                au: AU_NAMES[k],
+                value: frame[k],
+            });
+        }
+    }
+    for k in 0..AU_COUNT {
+        let (lo, hi) = frames
+            .iter()
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), f| {
+                (lo.min(f[k]), hi.max(f[k]))
+            });
+        let range = hi - lo;
+        for f in frames.iter_mut() {
+            f[k] = if range > 0.0 {
+                ((f[k] - lo) / range).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+        }
+    }
+    Ok(())
+}
+
+/// The first non-finite value of a row-major AU buffer, as an error.
+pub(crate) fn check_finite(samples: &[f32]) -> Result<(), MlpError> {
+    match samples.iter().position(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(i) => Err(MlpError::NonFiniteInput {
+            sample: i / AU_COUNT,
+            au: AU_NAMES[i % AU_COUNT],
+            value: samples[i],
+        }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sequence_min_max_maps_each_au_to_unit_range() {
+        let mut frames = [[0.0; AU_COUNT]; 3];
+        frames[0][0] = 1.0;
+        frames[1][0] = 3.0;
+        frames[2][0] = 2.0;
+        frames[1][5] = 4.0; // one frame moves AU07
+        for f in &mut frames {
+            f[16] = 2.5; // AU45 constant
+        }
+        normalize_sequence(&mut frames).unwrap();
+        assert_eq!([frames[0][0], frames[1][0], frames[2][0]], [0.0, 1.0, 0.5]);
+        assert_eq!([frames[0][5], frames[1][5], frames[2][5]], [0.0, 1.0, 0.0]);
+        assert!(frames.iter().all(|f| f[16] == 0.0));
+    }
+
+    #[test]
+    fn sequence_with_nan_is_an_error_and_unchanged() {
+        let mut frames = [[1.0; AU_COUNT]; 2];
+        frames[1][3] = f32::NAN;
+        let before = frames;
+        let err = normalize_sequence(&mut frames).unwrap_err().to_string();
+        assert!(err.contains("input 1, AU05"), "{err}");
+        assert_eq!(frames[0], before[0]);
+    }
+
+    #[test]
+    fn statistics_of_samples() {
+        let mut s = vec![0.0f32; 2 * AU_COUNT];
+        s[0] = 1.0;
+        s[AU_COUNT] = 3.0;
+        let n = AuNormalization::from_samples(&s).unwrap();
+        assert_eq!(n.mean[0], 2.0);
+        assert_eq!(n.std[0], 1.0);
+        assert_eq!(n.std[1], AuNormalization::MIN_STD);
+        assert!(AuNormalization::from_samples(&s[..5]).is_err());
+    }
+}

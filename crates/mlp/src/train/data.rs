@@ -1,0 +1,209 @@
+//! Training pairs: AU intensities and the activations that produced them.
+//!
+//! The CSV layout: one header row, then one row per pair. The 17 AU columns are found by name
+//! (`AU01` or OpenFace's `AU01_r`, case-insensitive, surrounding spaces ignored) and the output
+//! columns by the names the caller asks for; other columns (a frame number, the expression's
+//! name) are ignored. Every value must be a finite number.
+
+use std::path::{Path, PathBuf};
+
+use crate::{AU_COUNT, AU_NAMES, OUTPUT_COUNT};
+
+/// A problem with training data.
+#[derive(Debug, thiserror::Error)]
+pub enum DataError {
+    /// The file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// The CSV is malformed (e.g. rows of different lengths).
+    #[error("{path}: {source}")]
+    Csv {
+        /// The file.
+        path: PathBuf,
+        /// What the CSV reader reported.
+        source: csv::Error,
+    },
+    /// A column is missing from the header.
+    #[error(
+        "{path}: no column `{column}` in the header (AU columns are AU01..AU45 or AU01_r..; outputs are named as the face's activations)"
+    )]
+    MissingColumn {
+        /// The file.
+        path: PathBuf,
+        /// The column.
+        column: String,
+    },
+    /// A value is not a finite number.
+    #[error("{path}: line {line}, column `{column}`: `{value}` is not a finite number")]
+    BadValue {
+        /// The file.
+        path: PathBuf,
+        /// Line number, 1-based, the header being line 1.
+        line: u64,
+        /// The column.
+        column: String,
+        /// The text found.
+        value: String,
+    },
+    /// The file has a header but no pairs.
+    #[error("{path}: no data rows")]
+    Empty {
+        /// The file.
+        path: PathBuf,
+    },
+    /// Buffers given in memory do not fit.
+    #[error("invalid dataset: {0}")]
+    Invalid(String),
+}
+
+/// Pairs of (17 AU intensities, 56 target values), row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dataset {
+    /// `len() * 17` AU intensities.
+    pub aus: Vec<f32>,
+    /// `len() * 56` targets.
+    pub targets: Vec<f32>,
+    /// The names of the 56 targets.
+    pub output_names: Vec<String>,
+}
+
+impl Dataset {
+    /// A dataset from buffers; checks lengths and that every value is finite.
+    pub fn new(
+        aus: Vec<f32>,
+        targets: Vec<f32>,
+        output_names: Vec<String>,
+    ) -> Result<Self, DataError> {
+        if output_names.len() != OUTPUT_COUNT {
+            return Err(DataError::Invalid(format!(
+                "{} output names, expected {OUTPUT_COUNT}",
+                output_names.len()
+            )));
+        }
+        if !aus.len().is_multiple_of(AU_COUNT)
+            || !targets.len().is_multiple_of(OUTPUT_COUNT)
+            || aus.len() / AU_COUNT != targets.len() / OUTPUT_COUNT
+            || aus.is_empty()
+        {
+            return Err(DataError::Invalid(format!(
+                "{} AU values and {} targets do not make whole pairs of 17 and 56",
+                aus.len(),
+                targets.len()
+            )));
+        }
+        if let Some(i) = aus.iter().chain(&targets).position(|v| !v.is_finite()) {
+            return Err(DataError::Invalid(format!("value {i} is not finite")));
+        }
+        Ok(Self {
+            aus,
+            targets,
+            output_names,
+        })
+    }
+
+    /// Number of pairs.
+    pub fn len(&self) -> usize {
+        self.aus.len() / AU_COUNT
+    }
+
+    /// Whether there are no pairs.
+    pub fn is_empty(&self) -> bool {
+        self.aus.is_empty()
+    }
+
+    /// Reads pairs from a CSV file, taking the outputs from the columns `output_names`.
+    pub fn read_csv(path: &Path, output_names: &[String]) -> Result<Self, DataError> {
+        let csv_err = |source| DataError::Csv {
+            path: path.to_owned(),
+            source,
+        };
+        let mut reader = csv::ReaderBuilder::new()
+            .trim(csv::Trim::All)
+            .from_path(path)
+            .map_err(csv_err)?;
+        let header = reader.headers().map_err(csv_err)?.clone();
+        let find = |name: &str, alt: Option<String>| {
+            header
+                .iter()
+                .position(|h| h.eq_ignore_ascii_case(name) || alt.as_deref() == Some(h))
+                .ok_or_else(|| DataError::MissingColumn {
+                    path: path.to_owned(),
+                    column: name.to_owned(),
+                })
+        };
+        let au_cols: Vec<usize> = AU_NAMES
+            .iter()
+            .map(|au| find(au, Some(format!("{au}_r"))))
+            .collect::<Result<_, _>>()?;
+        let out_cols: Vec<usize> = output_names
+            .iter()
+            .map(|n| find(n, None))
+            .collect::<Result<_, _>>()?;
+        let (mut aus, mut targets) = (Vec::new(), Vec::new());
+        for record in reader.records() {
+            let record = record.map_err(csv_err)?;
+            let line = record.position().map_or(0, |p| p.line());
+            for (cols, dest) in [(&au_cols, &mut aus), (&out_cols, &mut targets)] {
+                for &c in cols {
+                    let text = record.get(c).unwrap_or("");
+                    match text.parse::<f32>() {
+                        Ok(v) if v.is_finite() => dest.push(v),
+                        _ => {
+                            return Err(DataError::BadValue {
+                                path: path.to_owned(),
+                                line,
+                                column: header[c].to_owned(),
+                                value: text.to_owned(),
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        if aus.is_empty() {
+            return Err(DataError::Empty {
+                path: path.to_owned(),
+            });
+        }
+        Self::new(aus, targets, output_names.to_vec())
+    }
+
+    /// Writes the pairs as CSV (AU columns `AU01`.., then the outputs), through a temporary file.
+    pub fn write_csv(&self, path: &Path) -> Result<(), DataError> {
+        let tmp = path.with_extension("csv.partial");
+        let csv_err = |source| DataError::Csv {
+            path: path.to_owned(),
+            source,
+        };
+        let mut w = csv::Writer::from_path(&tmp).map_err(csv_err)?;
+        w.write_record(
+            AU_NAMES
+                .iter()
+                .copied()
+                .chain(self.output_names.iter().map(String::as_str)),
+        )
+        .map_err(csv_err)?;
+        for (a, t) in self
+            .aus
+            .chunks_exact(AU_COUNT)
+            .zip(self.targets.chunks_exact(OUTPUT_COUNT))
+        {
+            w.write_record(a.iter().chain(t).map(|v| v.to_string()))
+                .map_err(csv_err)?;
+        }
+        w.flush().map_err(|source| DataError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+        drop(w);
+        std::fs::rename(&tmp, path).map_err(|source| DataError::Io {
+            path: path.to_owned(),
+            source,
+        })
+    }
+}

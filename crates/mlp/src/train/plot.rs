@@ -1,0 +1,205 @@
+//! The loss curve of a training run, as CSV and as a PNG plot.
+//!
+//! The plot's text (title, axis names, numbers, legend) needs a TrueType font. It is looked for in
+//! `$MYOFACE_FONT`, then at the usual places of DejaVu Sans and Liberation Sans on Linux
+//! (Debian: `fonts-dejavu-core`, which `scripts/setup.sh` installs) and of Arial on macOS and
+//! Windows. Without one the curves and grid are still drawn and [`LossCurve::write_png`]
+//! reports that the text is missing, so the caller can say so.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use plotters::prelude::*;
+
+/// Training and validation loss per epoch.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LossCurve {
+    /// Epoch numbers, from 1.
+    pub epochs: Vec<usize>,
+    /// Mean squared error over each epoch's mini-batches (taken as the weights moved).
+    pub train: Vec<f64>,
+    /// Mean squared error over the validation split after each epoch; `None` without a split.
+    pub validation: Vec<Option<f64>>,
+}
+
+/// The plot or CSV could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// Writing the file failed.
+    #[error("{path}: {detail}")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// What failed.
+        detail: String,
+    },
+    /// There is nothing to plot.
+    #[error("the loss curve is empty")]
+    Empty,
+}
+
+impl LossCurve {
+    /// Appends one epoch.
+    pub fn push(&mut self, epoch: usize, train: f64, validation: Option<f64>) {
+        self.epochs.push(epoch);
+        self.train.push(train);
+        self.validation.push(validation);
+    }
+
+    /// Writes `epoch,train_mse,validation_mse` rows (the last column empty without a split).
+    pub fn write_csv(&self, path: &Path) -> Result<(), PlotError> {
+        let mut text = String::from("epoch,train_mse,validation_mse\n");
+        for ((e, t), v) in self.epochs.iter().zip(&self.train).zip(&self.validation) {
+            let v = v.map(|v| format!("{v:e}")).unwrap_or_default();
+            text.push_str(&format!("{e},{t:e},{v}\n"));
+        }
+        write_atomically(path, text.as_bytes())
+    }
+
+    /// Draws both curves on a logarithmic loss axis into a `width` x `height` PNG. Returns
+    /// whether the text could be drawn (see the module docs on fonts).
+    pub fn write_png(&self, path: &Path, width: u32, height: u32) -> Result<bool, PlotError> {
+        if self.epochs.is_empty() {
+            return Err(PlotError::Empty);
+        }
+        let err = |detail: String| PlotError::Write {
+            path: path.to_owned(),
+            detail,
+        };
+        let with_text = register_font();
+        let mut rgb = vec![255u8; width as usize * height as usize * 3];
+        {
+            let root = BitMapBackend::with_buffer(&mut rgb, (width, height)).into_drawing_area();
+            root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+            let values = self
+                .train
+                .iter()
+                .chain(self.validation.iter().flatten())
+                .copied()
+                .filter(|v| *v > 0.0 && v.is_finite());
+            let (lo, hi) = values.fold((f64::INFINITY, 0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
+            let (lo, hi) = if lo.is_finite() && hi > lo {
+                (lo * 0.8, hi * 1.25)
+            } else {
+                (1e-6, 1.0)
+            };
+            let last = *self.epochs.last().expect("not empty");
+            let mut builder = ChartBuilder::on(&root);
+            builder.margin(12);
+            if with_text {
+                builder
+                    .caption("Training loss", ("sans-serif", 22))
+                    .x_label_area_size(42)
+                    .y_label_area_size(72);
+            }
+            let mut chart = builder
+                .build_cartesian_2d(1usize..last.max(2), lo.log10()..hi.log10())
+                .map_err(|e| err(e.to_string()))?;
+            let mut mesh = chart.configure_mesh();
+            if with_text {
+                mesh.x_desc("epoch")
+                    .y_desc("mean squared error")
+                    .y_labels(8)
+                    .y_label_formatter(&|v| format!("{:.1e}", 10f64.powf(*v)));
+            } else {
+                mesh.disable_axes().x_labels(0).y_labels(0);
+            }
+            mesh.draw().map_err(|e| err(e.to_string()))?;
+            // The loss axis is log10 of the error, labelled with the error itself.
+            let log = |v: f64| v.max(lo).log10();
+            let train = self
+                .epochs
+                .iter()
+                .copied()
+                .zip(self.train.iter().map(|&v| log(v)));
+            let series = chart
+                .draw_series(LineSeries::new(train, BLUE.stroke_width(2)))
+                .map_err(|e| err(e.to_string()))?;
+            if with_text {
+                series.label("training").legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2))
+                });
+            }
+            let val: Vec<(usize, f64)> = self
+                .epochs
+                .iter()
+                .zip(&self.validation)
+                .filter_map(|(&e, v)| v.map(|v| (e, log(v))))
+                .collect();
+            if !val.is_empty() {
+                let series = chart
+                    .draw_series(LineSeries::new(val, RED.stroke_width(2)))
+                    .map_err(|e| err(e.to_string()))?;
+                if with_text {
+                    series.label("validation").legend(|(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2))
+                    });
+                }
+            }
+            if with_text {
+                chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.8))
+                    .border_style(BLACK)
+                    .draw()
+                    .map_err(|e| err(e.to_string()))?;
+            }
+            root.present().map_err(|e| err(e.to_string()))?;
+        }
+        let image = image::RgbImage::from_raw(width, height, rgb)
+            .ok_or_else(|| err("image buffer size".into()))?;
+        let mut png = Vec::new();
+        image
+            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .map_err(|e| err(e.to_string()))?;
+        write_atomically(path, &png)?;
+        Ok(with_text)
+    }
+}
+
+/// Registers the first font found as plotters' `sans-serif`, once per process.
+fn register_font() -> bool {
+    static FOUND: OnceLock<bool> = OnceLock::new();
+    *FOUND.get_or_init(|| {
+        let candidates = std::env::var_os("MYOFACE_FONT")
+            .map(PathBuf::from)
+            .into_iter()
+            .chain(
+                [
+                    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+                    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+                    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+                    "/usr/share/fonts/dejavu-sans-fonts/DejaVuSans.ttf",
+                    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+                    "/System/Library/Fonts/Supplemental/Arial.ttf",
+                    "C:\\Windows\\Fonts\\arial.ttf",
+                ]
+                .map(PathBuf::from),
+            );
+        for path in candidates {
+            if let Ok(bytes) = std::fs::read(&path) {
+                // Plotters keeps fonts for the life of the process.
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
+                    return true;
+                }
+            }
+        }
+        false
+    })
+}
+
+fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), PlotError> {
+    let err = |e: std::io::Error| PlotError::Write {
+        path: path.to_owned(),
+        detail: e.to_string(),
+    };
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".partial");
+    let tmp = PathBuf::from(tmp);
+    std::fs::write(&tmp, bytes).map_err(err)?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        err(e)
+    })
+}

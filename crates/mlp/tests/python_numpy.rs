@@ -1,0 +1,83 @@
+//! The weight file is plain arrays: `python/myoface_mlp.py`, with numpy alone, reads it,
+//! reproduces the Rust inference on 100 inputs, and writes a file that Rust reads back.
+//!
+//! Needs `python3` with numpy (`scripts/setup.sh` installs Debian's `python3-numpy`); the test
+//! fails, saying so, when they are missing.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use myoface_mlp::{AU_COUNT, Network, OUTPUT_COUNT};
+
+fn script() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("python/myoface_mlp.py")
+}
+
+fn python(args: &[&Path]) {
+    let out = Command::new("python3")
+        .arg(script())
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| {
+            panic!("cannot run python3 ({e}); install it with numpy: apt-get install python3-numpy")
+        });
+    assert!(
+        out.status.success(),
+        "python3 {} failed (is numpy installed? apt-get install python3-numpy):\n{}",
+        script().display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn write_f32(path: &Path, values: &[f32]) {
+    let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
+    std::fs::write(path, bytes).unwrap();
+}
+
+fn read_f32(path: &Path) -> Vec<f32> {
+    std::fs::read(path)
+        .unwrap()
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
+        .collect()
+}
+
+#[test]
+fn numpy_reads_the_file_and_reproduces_the_inference() {
+    let dir = std::env::temp_dir().join(format!("myoface-mlp-py-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let net = common::random_network(21);
+    let weights = dir.join("weights.safetensors");
+    net.save(&weights).unwrap();
+
+    let n = 100;
+    let aus = common::random_aus(22, n);
+    let mut rust = vec![0f32; n * OUTPUT_COUNT];
+    net.infer_batch(&aus, &mut rust).unwrap();
+    let (inputs, outputs) = (dir.join("aus.f32"), dir.join("out.f32"));
+    write_f32(&inputs, &aus);
+    python(&[Path::new("infer"), &weights, &inputs, &outputs]);
+    let numpy = read_f32(&outputs);
+    assert_eq!(numpy.len(), n * OUTPUT_COUNT);
+    let worst = rust
+        .iter()
+        .zip(&numpy)
+        .map(|(r, p)| (r - p).abs() / p.abs().max(1.0))
+        .fold(0f32, f32::max);
+    let scale = numpy.iter().map(|v| v.abs()).fold(0f32, f32::max);
+    println!("worst difference {worst:.2e} (relative to max(1, |y|)); outputs up to {scale:.2}");
+    assert!(worst <= 1e-5, "numpy and Rust differ by {worst:e}");
+
+    // And the other way: numpy writes, Rust reads the same network.
+    let copy = dir.join("copy.safetensors");
+    python(&[Path::new("copy"), &weights, &copy]);
+    let back = Network::load(&copy).unwrap();
+    assert_eq!(back.layers(), net.layers());
+    assert_eq!(back.normalization(), net.normalization());
+    assert_eq!(back.output_names(), net.output_names());
+    let one: [f32; AU_COUNT] = aus[..AU_COUNT].try_into().unwrap();
+    assert_eq!(back.infer(&one).unwrap(), net.infer(&one).unwrap());
+    std::fs::remove_dir_all(&dir).ok();
+}
