@@ -1,7 +1,35 @@
 //! # myoface-neck
 //!
-//! The head-neck complex of design section 6: the skull on C1 to C7 over a fixed T1, 72
-//! Hill-type muscles, a voluntary controller at 25 Hz and a reflex controller at 4 kHz.
+//! The head-neck complex of design section 6: the skull on C1 to C7 over a fixed T1, eight
+//! joints of three rotational degrees of freedom with passive stiffness, damping and limits,
+//! gravity, and 72 Hill-type muscles, after Lee and Terzopoulos, "Heads Up!" (2006), with the
+//! figures of the OpenSim model of Mortensen, Vasavada and Merryweather (2018).
 //!
-//! Not written yet: this crate holds its place in the workspace (see the issue "The head-neck
-//! complex"). It has no API so far; nothing here pretends to simulate a neck.
+//! - [`data`]: the model's figures (`data/neck_model.json`), converted once from the osim file
+//!   by [`osim::convert`] (`cargo run --release -p myoface-neck --example convert_osim`).
+//! - [`multibody`]: reduced-coordinate dynamics, the articulated-body algorithm, with the
+//!   composite-rigid-body mass matrix as a second method.
+//! - [`spatial`]: the 6D vector algebra underneath.
+//! - [`muscle`]: the Hill-type muscle-tendon unit and its curves.
+//! - [`plant`]: the physical neck (bodies, passive joints, muscles) stepped at 4 kHz.
+
+pub mod data;
+pub mod multibody;
+pub mod muscle;
+pub mod osim;
+pub mod plant;
+pub mod spatial;
+
+/// An error of the neck crate.
+#[derive(Debug, thiserror::Error)]
+pub enum NeckError {
+    /// The osim file could not be converted.
+    #[error("osim conversion: {0}")]
+    Osim(String),
+    /// The model data is invalid.
+    #[error("neck model: {0}")]
+    Model(String),
+    /// A target or parameter is invalid.
+    #[error("{0}")]
+    Invalid(String),
+}

@@ -1,0 +1,215 @@
+//! The spatial (6D) vector algebra of Featherstone's "Rigid Body Dynamics Algorithms" (2008),
+//! as much of it as the neck needs: motion and force vectors, Plücker transforms and 6x6
+//! inertias. Vectors are (angular; linear) and expressed in a body's frame.
+
+use glam::{DMat3, DVec3};
+
+/// A spatial motion vector: angular velocity and the linear velocity of the frame's origin.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Motion {
+    /// Angular part.
+    pub w: DVec3,
+    /// Linear part (at the origin).
+    pub v: DVec3,
+}
+
+/// A spatial force vector: moment about the frame's origin and force.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Force {
+    /// Moment about the origin.
+    pub n: DVec3,
+    /// Force.
+    pub f: DVec3,
+}
+
+impl Motion {
+    /// `self x m` (motion cross product).
+    pub fn cross_motion(self, m: Motion) -> Motion {
+        Motion {
+            w: self.w.cross(m.w),
+            v: self.w.cross(m.v) + self.v.cross(m.w),
+        }
+    }
+
+    /// `self x* f` (force cross product).
+    pub fn cross_force(self, f: Force) -> Force {
+        Force {
+            n: self.w.cross(f.n) + self.v.cross(f.f),
+            f: self.w.cross(f.f),
+        }
+    }
+
+    /// Power of a force on this motion.
+    pub fn dot(self, f: Force) -> f64 {
+        self.w.dot(f.n) + self.v.dot(f.f)
+    }
+
+    /// As a column `[w; v]`.
+    pub fn to_array(self) -> [f64; 6] {
+        [self.w.x, self.w.y, self.w.z, self.v.x, self.v.y, self.v.z]
+    }
+}
+
+impl std::ops::Add for Motion {
+    type Output = Motion;
+    fn add(self, o: Motion) -> Motion {
+        Motion {
+            w: self.w + o.w,
+            v: self.v + o.v,
+        }
+    }
+}
+
+impl std::ops::Add for Force {
+    type Output = Force;
+    fn add(self, o: Force) -> Force {
+        Force {
+            n: self.n + o.n,
+            f: self.f + o.f,
+        }
+    }
+}
+
+impl std::ops::Sub for Force {
+    type Output = Force;
+    fn sub(self, o: Force) -> Force {
+        Force {
+            n: self.n - o.n,
+            f: self.f - o.f,
+        }
+    }
+}
+
+impl Force {
+    /// From a column `[n; f]`.
+    pub fn from_array(a: [f64; 6]) -> Force {
+        Force {
+            n: DVec3::new(a[0], a[1], a[2]),
+            f: DVec3::new(a[3], a[4], a[5]),
+        }
+    }
+}
+
+/// A Plücker transform from frame A to frame B: `e` turns A coordinates into B coordinates and
+/// `r` is B's origin in A coordinates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Xform {
+    /// Rotation, A coordinates to B coordinates.
+    pub e: DMat3,
+    /// B's origin in A.
+    pub r: DVec3,
+}
+
+impl Xform {
+    /// A motion vector of A, expressed in B.
+    pub fn motion(&self, m: Motion) -> Motion {
+        Motion {
+            w: self.e * m.w,
+            v: self.e * (m.v - self.r.cross(m.w)),
+        }
+    }
+
+    /// A force vector of B, expressed in A (the transpose of [`Xform::motion`]).
+    pub fn force_to_parent(&self, f: Force) -> Force {
+        let n = self.e.transpose() * f.n;
+        let ff = self.e.transpose() * f.f;
+        Force {
+            n: n + self.r.cross(ff),
+            f: ff,
+        }
+    }
+
+    /// The 6x6 matrix of [`Xform::motion`].
+    pub fn matrix(&self) -> Mat6 {
+        let rx = skew(self.r);
+        let lower = -(self.e * rx);
+        let mut m = Mat6::zero();
+        m.set_block(0, 0, self.e);
+        m.set_block(3, 0, lower);
+        m.set_block(3, 3, self.e);
+        m
+    }
+}
+
+/// The cross-product matrix of `v`.
+pub fn skew(v: DVec3) -> DMat3 {
+    DMat3::from_cols(
+        DVec3::new(0.0, v.z, -v.y),
+        DVec3::new(-v.z, 0.0, v.x),
+        DVec3::new(v.y, -v.x, 0.0),
+    )
+}
+
+/// A 6x6 matrix, row-major: inertias map motion to force.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mat6(pub [[f64; 6]; 6]);
+
+impl Mat6 {
+    /// All zeros.
+    pub fn zero() -> Self {
+        Mat6([[0.0; 6]; 6])
+    }
+
+    /// The spatial inertia of a rigid body of mass `m`, centre of mass `c` and rotational
+    /// inertia `ic` about it, about the frame's origin.
+    pub fn rigid_body(m: f64, c: DVec3, ic: DMat3) -> Self {
+        let cx = skew(c);
+        let mut out = Mat6::zero();
+        out.set_block(0, 0, ic + cx * cx.transpose() * m);
+        out.set_block(0, 3, cx * m);
+        out.set_block(3, 0, cx.transpose() * m);
+        out.set_block(3, 3, DMat3::IDENTITY * m);
+        out
+    }
+
+    /// Writes a 3x3 block at (`row`, `col`).
+    pub fn set_block(&mut self, row: usize, col: usize, b: DMat3) {
+        for i in 0..3 {
+            for j in 0..3 {
+                self.0[row + i][col + j] = b.col(j)[i];
+            }
+        }
+    }
+
+    /// The 3x3 block at (`row`, `col`).
+    pub fn block(&self, row: usize, col: usize) -> DMat3 {
+        DMat3::from_cols_array_2d(&std::array::from_fn(|j| {
+            std::array::from_fn(|i| self.0[row + i][col + j])
+        }))
+    }
+
+    /// `self * m`.
+    pub fn mul_motion(&self, m: Motion) -> Force {
+        let x = m.to_array();
+        Force::from_array(std::array::from_fn(|i| {
+            (0..6).map(|j| self.0[i][j] * x[j]).sum()
+        }))
+    }
+
+    /// `self * o`.
+    pub fn mul(&self, o: &Mat6) -> Mat6 {
+        Mat6(std::array::from_fn(|i| {
+            std::array::from_fn(|j| (0..6).map(|k| self.0[i][k] * o.0[k][j]).sum())
+        }))
+    }
+
+    /// The transpose.
+    pub fn transpose(&self) -> Mat6 {
+        Mat6(std::array::from_fn(|i| {
+            std::array::from_fn(|j| self.0[j][i])
+        }))
+    }
+
+    /// `self + o`.
+    pub fn add(&self, o: &Mat6) -> Mat6 {
+        Mat6(std::array::from_fn(|i| {
+            std::array::from_fn(|j| self.0[i][j] + o.0[i][j])
+        }))
+    }
+
+    /// The inertia of a child, expressed in the parent: `X^T I X`.
+    pub fn to_parent(&self, x: &Xform) -> Mat6 {
+        let xm = x.matrix();
+        xm.transpose().mul(&self.mul(&xm))
+    }
+}
