@@ -12,12 +12,16 @@
 //! - [`spatial`]: the 6D vector algebra underneath.
 //! - [`muscle`]: the Hill-type muscle-tendon unit and its curves.
 //! - [`plant`]: the physical neck (bodies, passive joints, muscles) stepped at 4 kHz.
+//! - [`control`]: the voluntary (25 Hz) and reflex (4 kHz) controllers.
+//! - [`sim`]: the two together ([`sim::Neck`]), with samples for traces.
 
+pub mod control;
 pub mod data;
 pub mod multibody;
 pub mod muscle;
 pub mod osim;
 pub mod plant;
+pub mod sim;
 pub mod spatial;
 
 /// An error of the neck crate.

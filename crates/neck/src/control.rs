@@ -1,0 +1,341 @@
+//! The neuromuscular controller of the neck, after Lee and Terzopoulos (2006): a voluntary
+//! controller at 25 Hz and a reflex controller at the physics rate.
+//!
+//! - Target: a head orientation (yaw, pitch, roll relative to the torso, see
+//!   [`Plant::head_orientation`]). It is spread over the eight joints in proportion to each
+//!   joint's range in that direction (the osim's coupling of the levels), so a single-axis target
+//!   is met exactly when every joint is at its share. Beyond the head's range (the sum of the
+//!   joints' ranges) a target is clamped to it; a NaN is an error.
+//! - Voluntary controller, every 40 ms of simulated time: for the target posture it computes the
+//!   muscle lengths there (the reflex setpoints; setpoint strain rates are 0 at a still target)
+//!   and the feed-forward activations of least effort that hold the posture: the box-constrained
+//!   least squares `min |A a - tau|^2 + effort |a|^2, 0 <= a <= 1`, where `A` maps activations to
+//!   joint torques at the target (moment arms times active force capacity) and `tau` is what
+//!   gravity, the bushings and the passive muscle forces leave to hold there. Between targets
+//!   the setpoints move from the current posture to the target on a minimum-jerk path of
+//!   [`ControlParams::movement_time`] (0.25 s), as voluntary movements do.
+//! - Reflex controller, every physics step: `u = a_ff + tone + kp e + kd de/dt` for each muscle,
+//!   clamped to `[0, 1]`, where `e` is the muscle's strain from its setpoint (length difference
+//!   over optimal fibre length). Tone is co-contraction: every muscle's baseline rises (and the
+//!   feed-forward is solved with it, so the posture stays), which stiffens the neck through the
+//!   muscles' force-length and force-velocity properties. Scaling the reflex gains with tone as
+//!   well was tried and made the neck deflect more under a push (measured: a 1 N s forward push
+//!   peaked at 1.76 deg with tone 0 and 2.71 deg with tone 0.15 and gains 2.5 times larger,
+//!   against 1.61 deg with tone 0.15 alone), because a muscle's stretch reflex spans several
+//!   joints and does not map onto the head's orientation alone.
+
+use glam::{DQuat, DVec3};
+
+use crate::NeckError;
+use crate::multibody::{JOINTS, JointState};
+use crate::plant::Plant;
+use crate::spatial::Force;
+
+/// Controller settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControlParams {
+    /// Rate of the voluntary controller, Hz. Default 25.
+    pub voluntary_rate: f64,
+    /// Rate at which the voluntary controller corrects a remaining head error once a movement
+    /// has ended (it moves the setpoints by this share of the error per second), 1/s. Default 6.
+    pub correction_rate: f64,
+    /// Reflex gain on strain: excitation per unit strain. Default 30.
+    pub kp: f64,
+    /// Reflex gain on strain rate: excitation per unit strain per second. Default 3.
+    pub kd: f64,
+    /// Co-contraction tone in `[0, 1]`: baseline activation of every muscle. Default 0.02.
+    pub tone: f64,
+    /// Weight of effort against torque error in the feed-forward solve, (N m)^2. Default 1e-4.
+    pub effort: f64,
+    /// Duration of the setpoints' minimum-jerk path to a new target, s. Default 0.25.
+    pub movement_time: f64,
+}
+
+impl Default for ControlParams {
+    fn default() -> Self {
+        Self {
+            voluntary_rate: 25.0,
+            correction_rate: 6.0,
+            kp: 30.0,
+            kd: 3.0,
+            tone: 0.02,
+            effort: 1e-4,
+            movement_time: 0.25,
+        }
+    }
+}
+
+/// A head orientation relative to the torso, rad (see [`Plant::head_orientation`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadTarget {
+    /// About the vertical; positive turns the face to the left.
+    pub yaw: f64,
+    /// About the right-pointing axis; positive lifts the face (extension).
+    pub pitch: f64,
+    /// About the anterior axis; positive tilts the head to the right.
+    pub roll: f64,
+}
+
+impl HeadTarget {
+    /// Upright, facing forward.
+    pub const NEUTRAL: HeadTarget = HeadTarget {
+        yaw: 0.0,
+        pitch: 0.0,
+        roll: 0.0,
+    };
+
+    /// From degrees.
+    pub fn degrees(yaw: f64, pitch: f64, roll: f64) -> Self {
+        Self {
+            yaw: yaw.to_radians(),
+            pitch: pitch.to_radians(),
+            roll: roll.to_radians(),
+        }
+    }
+}
+
+/// The controller's state.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    /// Settings.
+    pub params: ControlParams,
+    target: HeadTarget,
+    /// The target's joint rotation vectors.
+    goal: [DVec3; JOINTS],
+    /// Joint rotation vectors where the current movement started.
+    start: [DVec3; JOINTS],
+    movement_start: f64,
+    /// The voluntary correction of the head target (rotation-vector components), rad.
+    correction: DVec3,
+    /// Feed-forward activations at the target.
+    pub feedforward: Vec<f64>,
+    /// Setpoint lengths (m) and rates (m/s).
+    setpoint: Vec<(f64, f64)>,
+    next_voluntary: f64,
+    needs_solve: bool,
+    /// The last excitations sent to the muscles.
+    pub excitation: Vec<f64>,
+}
+
+impl Controller {
+    /// A controller holding the head upright.
+    pub fn new(plant: &Plant, params: ControlParams) -> Self {
+        let n = plant.muscles.len();
+        Self {
+            params,
+            target: HeadTarget::NEUTRAL,
+            goal: [DVec3::ZERO; JOINTS],
+            start: [DVec3::ZERO; JOINTS],
+            movement_start: 0.0,
+            correction: DVec3::ZERO,
+            feedforward: vec![0.0; n],
+            setpoint: vec![(0.0, 0.0); n],
+            next_voluntary: 0.0,
+            needs_solve: true,
+            excitation: vec![0.0; n],
+        }
+    }
+
+    /// The current target.
+    pub fn target(&self) -> HeadTarget {
+        self.target
+    }
+
+    /// Sets a new target; the voluntary controller takes it up at its next tick. Returns the
+    /// target after clamping to the reachable range.
+    pub fn set_target(&mut self, plant: &Plant, t: HeadTarget) -> Result<HeadTarget, NeckError> {
+        if !(t.yaw.is_finite() && t.pitch.is_finite() && t.roll.is_finite()) {
+            return Err(NeckError::Invalid(format!(
+                "head target yaw {}, pitch {}, roll {} rad is not finite",
+                t.yaw, t.pitch, t.roll
+            )));
+        }
+        let (lo, hi) = head_range(plant);
+        // Rotation-vector components: x roll, y yaw, z pitch.
+        let want = DVec3::new(t.roll, t.yaw, t.pitch).clamp(lo, hi);
+        let clamped = HeadTarget {
+            roll: want.x,
+            yaw: want.y,
+            pitch: want.z,
+        };
+        self.goal = spread(plant, want);
+        self.correction = DVec3::ZERO;
+        self.start =
+            std::array::from_fn(|i| crate::plant::rotation_vector(plant.state.rotation[i]));
+        self.movement_start = plant.time;
+        self.target = clamped;
+        self.needs_solve = true;
+        self.next_voluntary = plant.time;
+        Ok(clamped)
+    }
+
+    /// The voluntary controller's work, when its tick is due.
+    fn voluntary(&mut self, plant: &Plant) {
+        if self.needs_solve {
+            self.feedforward = feedforward(plant, &self.goal, self.params.effort, self.params.tone);
+            self.needs_solve = false;
+        }
+        let h = 1.0 / self.params.voluntary_rate;
+        // Once the movement is over, what is left of the head error moves the setpoints.
+        if plant.time >= self.movement_start + self.params.movement_time {
+            let [yaw, pitch, roll] = plant.head_orientation();
+            let t = self.target;
+            let error = DVec3::new(t.roll - roll, t.yaw - yaw, t.pitch - pitch);
+            self.correction += error * (self.params.correction_rate * h);
+        }
+        let correction = spread(plant, self.correction);
+        // Setpoints on the minimum-jerk path, at this tick and a little later for the rate.
+        let at = |t: f64| -> JointState {
+            let s = ((t - self.movement_start) / self.params.movement_time).clamp(0.0, 1.0);
+            let w = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+            let mut js = JointState::default();
+            for i in 0..JOINTS {
+                let phi = self.start[i] + (self.goal[i] - self.start[i]) * w + correction[i];
+                js.rotation[i] = DQuat::from_scaled_axis(phi);
+            }
+            js
+        };
+        let (k0, k1) = (
+            plant.body.kinematics(&at(plant.time)),
+            plant.body.kinematics(&at(plant.time + h)),
+        );
+        for m in 0..plant.muscles.len() {
+            let l0 = plant.muscle_length(&k0, m).0;
+            let l1 = plant.muscle_length(&k1, m).0;
+            self.setpoint[m] = (l0, (l1 - l0) / h);
+        }
+    }
+
+    /// One control step at the physics rate: runs the voluntary controller when due, then the
+    /// reflex, and returns the excitations.
+    pub fn excitations(&mut self, plant: &Plant) -> &[f64] {
+        if plant.time + 1e-12 >= self.next_voluntary {
+            self.voluntary(plant);
+            self.next_voluntary = plant.time + 1.0 / self.params.voluntary_rate;
+        }
+        let p = &self.params;
+        let k = plant.body.kinematics(&plant.state);
+        for m in 0..plant.muscles.len() {
+            let (l, v) = plant.muscle_length(&k, m);
+            let (l_set, v_set) = self.setpoint[m];
+            let lopt = plant.muscles[m].params.optimal_length;
+            let e = (l - l_set) / lopt;
+            let de = (v - v_set) / lopt;
+            let u = self.feedforward[m] + p.tone + p.kp * e + p.kd * de;
+            self.excitation[m] = if u.is_finite() {
+                u.clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+        }
+        &self.excitation
+    }
+}
+
+/// The head's range: sums of the joints' lower and upper limits, as rotation-vector
+/// components (x roll, y yaw, z pitch).
+pub fn head_range(plant: &Plant) -> (DVec3, DVec3) {
+    plant
+        .joints
+        .iter()
+        .fold((DVec3::ZERO, DVec3::ZERO), |(lo, hi), j| {
+            (lo + j.lo, hi + j.hi)
+        })
+}
+
+/// A head rotation (rotation-vector components: x roll, y yaw, z pitch) spread over the joints
+/// in proportion to each joint's range in that direction.
+fn spread(plant: &Plant, v: DVec3) -> [DVec3; JOINTS] {
+    let (lo, hi) = head_range(plant);
+    std::array::from_fn(|i| {
+        let j = &plant.joints[i];
+        DVec3::select(v.cmpge(DVec3::ZERO), v * j.hi / hi, v * j.lo / lo)
+    })
+}
+
+/// Least-effort activations that hold the joints at rotation vectors `goal` against gravity,
+/// the bushings, passive muscle force and the tone's activation of every muscle.
+fn feedforward(plant: &Plant, goal: &[DVec3; JOINTS], effort: f64, tone: f64) -> Vec<f64> {
+    let n = plant.muscles.len();
+    let mut s = JointState::default();
+    for i in 0..JOINTS {
+        s.rotation[i] = DQuat::from_scaled_axis(goal[i]);
+    }
+    let k = plant.body.kinematics(&s);
+    // Torque the muscles must supply: gravity's bias minus the passive joint torques.
+    let bias = plant.body.inverse_dynamics(
+        &s,
+        &k,
+        &[DVec3::ZERO; JOINTS],
+        &[Force::default(); JOINTS],
+        plant.params.gravity,
+    );
+    let passive = plant.passive_torques(&s);
+    let dof = 3 * JOINTS;
+    let mut tau: Vec<f64> = (0..dof)
+        .map(|d| bias[d / 3][d % 3] - passive[d / 3][d % 3])
+        .collect();
+    // Moment arms by central differences of the muscle lengths: generalised force per newton
+    // of tension is -dl/dtheta.
+    let h = 1e-6;
+    let mut arm = vec![0.0; dof * n];
+    for d in 0..dof {
+        let mut w = DVec3::ZERO;
+        w[d % 3] = h;
+        let mut plus = s.clone();
+        plus.rotation[d / 3] = s.rotation[d / 3] * DQuat::from_scaled_axis(w);
+        let mut minus = s.clone();
+        minus.rotation[d / 3] = s.rotation[d / 3] * DQuat::from_scaled_axis(-w);
+        let (kp, km) = (plant.body.kinematics(&plus), plant.body.kinematics(&minus));
+        for m in 0..n {
+            arm[d * n + m] =
+                -(plant.muscle_length(&kp, m).0 - plant.muscle_length(&km, m).0) / (2.0 * h);
+        }
+    }
+    let mut capacity = vec![0.0; n];
+    for m in 0..n {
+        let (l, _) = plant.muscle_length(&k, m);
+        let params = &plant.muscles[m].params;
+        let fibre = params.fibre(l, 0.0);
+        capacity[m] = params.active_capacity(&fibre);
+        // The passive force and the tone's share of the active force are there anyway.
+        let passive_force = params.force(0.0, &fibre) + tone * capacity[m];
+        for d in 0..dof {
+            tau[d] -= arm[d * n + m] * passive_force;
+        }
+    }
+    // Columns of A: torque per unit activation.
+    let a_mat: Vec<f64> = (0..dof * n).map(|i| arm[i] * capacity[i % n]).collect();
+    // Normal equations Q a = b, Q = A^T A + effort I, solved by projected Gauss-Seidel.
+    let mut q = vec![0.0; n * n];
+    let mut b = vec![0.0; n];
+    for i in 0..n {
+        for d in 0..dof {
+            b[i] += a_mat[d * n + i] * tau[d];
+        }
+        for j in i..n {
+            let v: f64 = (0..dof).map(|d| a_mat[d * n + i] * a_mat[d * n + j]).sum();
+            q[i * n + j] = v;
+            q[j * n + i] = v;
+        }
+        q[i * n + i] += effort;
+    }
+    let mut a = vec![0.0; n];
+    for _ in 0..2000 {
+        let mut change = 0f64;
+        for i in 0..n {
+            let r: f64 = b[i]
+                - (0..n)
+                    .filter(|&j| j != i)
+                    .map(|j| q[i * n + j] * a[j])
+                    .sum::<f64>();
+            let new = (r / q[i * n + i]).clamp(0.0, 1.0);
+            change = change.max((new - a[i]).abs());
+            a[i] = new;
+        }
+        if change < 1e-9 {
+            break;
+        }
+    }
+    a
+}

@@ -1,0 +1,106 @@
+//! The neck simulation: the plant at 4 kHz under the controller.
+
+use glam::DVec3;
+
+use crate::NeckError;
+use crate::control::{ControlParams, Controller, HeadTarget};
+use crate::data::NeckData;
+use crate::multibody::JOINTS;
+use crate::plant::{Plant, PlantParams, rotation_vector};
+
+/// What the simulation reports at a sample time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample {
+    /// Simulated time, s.
+    pub time: f64,
+    /// Head orientation (yaw, pitch, roll), rad.
+    pub head: [f64; 3],
+    /// Each joint's rotation vector (x lateral bending, y axial rotation, z flexion-extension), rad.
+    pub joints: [DVec3; JOINTS],
+    /// Muscle activations.
+    pub activations: Vec<f64>,
+}
+
+/// The plant and its controller.
+#[derive(Debug, Clone)]
+pub struct Neck {
+    /// The physical neck.
+    pub plant: Plant,
+    /// The neuromuscular controller.
+    pub controller: Controller,
+}
+
+impl Neck {
+    /// A neck holding the head upright: the muscles start at the activations that hold the
+    /// neutral posture (as a person's do), so the simulation starts without a sag.
+    pub fn new(data: &NeckData, plant: PlantParams, control: ControlParams) -> Self {
+        let plant = Plant::new(data, plant);
+        let mut controller = Controller::new(&plant, control);
+        let mut neck = Self {
+            plant,
+            controller: controller.clone(),
+        };
+        controller.excitations(&neck.plant);
+        neck.plant.activation = controller.excitation.clone();
+        neck.controller = controller;
+        neck
+    }
+
+    /// The shipped model with default settings.
+    pub fn default_model() -> Self {
+        Self::new(
+            &NeckData::default_model(),
+            PlantParams::default(),
+            ControlParams::default(),
+        )
+    }
+
+    /// Sets the head target (clamped to the reachable range, which is returned).
+    pub fn set_target(&mut self, t: HeadTarget) -> Result<HeadTarget, NeckError> {
+        self.controller.set_target(&self.plant, t)
+    }
+
+    /// One physics step with its reflex (and voluntary update when due).
+    pub fn step(&mut self) {
+        let u = self.controller.excitations(&self.plant).to_vec();
+        self.plant.step(&u);
+    }
+
+    /// The current sample.
+    pub fn sample(&self) -> Sample {
+        Sample {
+            time: self.plant.time,
+            head: self.plant.head_orientation(),
+            joints: std::array::from_fn(|i| rotation_vector(self.plant.state.rotation[i])),
+            activations: self.plant.activation.clone(),
+        }
+    }
+
+    /// Runs for `duration` s, calling `on_sample` every `every` s (and at the start). Fails,
+    /// naming the time, if the state stops being finite.
+    pub fn run(
+        &mut self,
+        duration: f64,
+        every: f64,
+        mut on_sample: impl FnMut(&Sample),
+    ) -> Result<(), NeckError> {
+        let dt = self.plant.params.dt;
+        let steps = (duration / dt).round() as usize;
+        let per_sample = ((every / dt).round() as usize).max(1);
+        on_sample(&self.sample());
+        for s in 1..=steps {
+            self.step();
+            if s % per_sample == 0 || s == steps {
+                let sample = self.sample();
+                if !sample.head.iter().all(|v| v.is_finite()) {
+                    return Err(NeckError::Invalid(format!(
+                        "the simulation became non-finite at t = {:.4} s",
+                        self.plant.time
+                    )));
+                }
+                on_sample(&sample);
+            }
+        }
+        Ok(())
+    }
+}

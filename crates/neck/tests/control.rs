@@ -1,0 +1,136 @@
+//! Control: the head held upright, step targets reached, an impulse recovered, tone stiffening
+//! the neck; activations bounded; bad targets refused or clamped.
+
+use glam::DVec3;
+use myoface_neck::control::{ControlParams, HeadTarget, head_range};
+use myoface_neck::data::NeckData;
+use myoface_neck::plant::PlantParams;
+use myoface_neck::sim::Neck;
+
+fn neck(control: ControlParams) -> Neck {
+    Neck::new(&NeckData::default_model(), PlantParams::default(), control)
+}
+
+/// Angle between the head's orientation and a target, degrees (by the Euler components).
+fn error_deg(head: [f64; 3], t: HeadTarget) -> f64 {
+    let d = [head[0] - t.yaw, head[1] - t.pitch, head[2] - t.roll];
+    d.iter().map(|v| v * v).sum::<f64>().sqrt().to_degrees()
+}
+
+#[test]
+fn upright_posture_is_held_under_gravity() {
+    let mut n = neck(ControlParams::default());
+    let mut worst = 0f64;
+    n.run(10.0, 0.01, |s| {
+        worst = worst.max(error_deg(s.head, HeadTarget::NEUTRAL))
+    })
+    .unwrap();
+    println!("largest deviation from upright over 10 s: {worst:.3} deg");
+    assert!(worst <= 1.0, "{worst}");
+}
+
+#[test]
+fn step_targets_are_reached_quickly_without_much_overshoot() {
+    for (axis, deg) in [
+        (0, 40.0),
+        (0, -40.0),
+        (1, 30.0),
+        (1, -30.0),
+        (2, 20.0),
+        (2, -20.0),
+    ] {
+        let mut a = [0.0; 3];
+        a[axis] = deg;
+        let target = HeadTarget::degrees(a[0], a[1], a[2]);
+        let mut n = neck(ControlParams::default());
+        n.set_target(target).unwrap();
+        let (mut settled, mut overshoot, mut bounded) = (0f64, 0f64, true);
+        n.run(1.5, 0.001, |s| {
+            if error_deg(s.head, target) > 2.0 {
+                settled = s.time;
+            }
+            overshoot = overshoot.max((s.head[axis].to_degrees() - deg) / deg);
+            bounded &= s.activations.iter().all(|a| (0.0..=1.0).contains(a));
+        })
+        .unwrap();
+        println!(
+            "{} {deg:+} deg: within 2 deg from {settled:.3} s on, overshoot {:.1}%",
+            ["yaw", "pitch", "roll"][axis],
+            overshoot * 100.0
+        );
+        assert!(settled <= 0.6, "settles by 0.6 s: {settled}");
+        assert!(overshoot <= 0.15, "overshoot {overshoot}");
+        assert!(bounded, "activations stay in [0, 1]");
+    }
+}
+
+/// Peak deflection (deg) from the posture before a 1 N s forward push on the head, and when
+/// the head is back within 0.5 degrees of it for good (s after the push).
+fn push(tone: f64) -> (f64, f64) {
+    let mut n = neck(ControlParams {
+        tone,
+        ..Default::default()
+    });
+    n.run(0.5, 0.01, |_| {}).unwrap();
+    let [yaw, pitch, roll] = n.plant.head_orientation();
+    let before = HeadTarget { yaw, pitch, roll };
+    let t0 = n.plant.time;
+    // 200 N for 5 ms at the skull's centre of mass, forward.
+    n.plant.head_push = Some((DVec3::new(200.0, 0.0, 0.0), t0 + 0.005));
+    let (mut peak, mut back) = (0f64, 0f64);
+    n.run(1.5, 0.001, |s| {
+        let e = error_deg(s.head, before);
+        peak = peak.max(e);
+        if e > 0.5 {
+            back = s.time - t0;
+        }
+    })
+    .unwrap();
+    (peak, back)
+}
+
+#[test]
+fn an_impulse_is_recovered_and_tone_stiffens_the_neck() {
+    let (peak, back) = push(ControlParams::default().tone);
+    let (peak_toned, back_toned) = push(0.15);
+    println!(
+        "1 N s push: peak {peak:.2} deg, back within 0.5 deg after {back:.3} s; with tone 0.15: peak {peak_toned:.2} deg, back after {back_toned:.3} s"
+    );
+    assert!(peak > 1.0, "the push moves the head: {peak}");
+    assert!(back <= 0.5, "recovered within 0.5 s: {back}");
+    assert!(peak_toned < peak, "more tone, less deflection");
+}
+
+#[test]
+fn bad_targets_are_refused_or_clamped() {
+    let mut n = neck(ControlParams::default());
+    let e = n
+        .set_target(HeadTarget {
+            yaw: f64::NAN,
+            pitch: 0.0,
+            roll: 0.0,
+        })
+        .unwrap_err();
+    assert!(e.to_string().contains("not finite"), "{e}");
+    let (lo, hi) = head_range(&n.plant);
+    let t = n
+        .set_target(HeadTarget::degrees(170.0, -170.0, 0.0))
+        .unwrap();
+    assert_eq!(t.yaw, hi.y);
+    assert_eq!(t.pitch, lo.z);
+    println!(
+        "head range: yaw {:.1}..{:.1}, pitch {:.1}..{:.1}, roll {:.1}..{:.1} deg",
+        lo.y.to_degrees(),
+        hi.y.to_degrees(),
+        lo.z.to_degrees(),
+        hi.z.to_degrees(),
+        lo.x.to_degrees(),
+        hi.x.to_degrees()
+    );
+    let mut finite = true;
+    n.run(1.0, 0.01, |s| {
+        finite &= s.head.iter().all(|v| v.is_finite())
+    })
+    .unwrap();
+    assert!(finite);
+}
