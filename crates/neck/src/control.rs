@@ -214,9 +214,9 @@ impl Controller {
             self.next_voluntary = plant.time + 1.0 / self.params.voluntary_rate;
         }
         let p = &self.params;
-        let k = plant.body.kinematics(&plant.state);
         for m in 0..plant.muscles.len() {
-            let (l, v) = plant.muscle_length(&k, m);
+            // The plant's lengths and speeds of its last force evaluation (the current posture).
+            let (l, v) = (plant.lengths[m], plant.speeds[m]);
             let (l_set, v_set) = self.setpoint[m];
             let lopt = plant.muscles[m].params.optimal_length;
             let e = (l - l_set) / lopt;

@@ -15,6 +15,9 @@
 //! - [`control`]: the voluntary (25 Hz) and reflex (4 kHz) controllers.
 //! - [`sim`]: the two together ([`sim::Neck`]), with samples for traces.
 
+// Loops over joint indices mirror the algorithms' notation (Featherstone's `for i = 1 to n`).
+#![allow(clippy::needless_range_loop)]
+
 pub mod control;
 pub mod data;
 pub mod multibody;

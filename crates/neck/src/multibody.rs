@@ -78,6 +78,10 @@ pub struct Kinematics {
     pub world_origin: [DVec3; JOINTS],
     /// Spatial velocity of each body, in its own frame.
     pub velocity: [Motion; JOINTS],
+    /// Angular velocity of each body in the torso frame, rad/s.
+    pub world_angular: [DVec3; JOINTS],
+    /// Velocity of each body's origin in the torso frame, m/s.
+    pub world_linear: [DVec3; JOINTS],
 }
 
 impl Multibody {
@@ -121,6 +125,8 @@ impl Multibody {
             world_rotation: [DMat3::IDENTITY; JOINTS],
             world_origin: [DVec3::ZERO; JOINTS],
             velocity: [Motion::default(); JOINTS],
+            world_angular: [DVec3::ZERO; JOINTS],
+            world_linear: [DVec3::ZERO; JOINTS],
         };
         for i in 0..JOINTS {
             let r = DMat3::from_quat(s.rotation[i]);
@@ -144,6 +150,8 @@ impl Multibody {
                     w: s.velocity[i],
                     v: DVec3::ZERO,
                 };
+            k.world_angular[i] = k.world_rotation[i] * k.velocity[i].w;
+            k.world_linear[i] = k.world_rotation[i] * k.velocity[i].v;
         }
         k
     }

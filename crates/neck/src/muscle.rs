@@ -10,10 +10,12 @@
 //!   length `l = l_f / l_opt`.
 //! - Passive force-length (Thelen 2003): `f_PE = (exp(4 (l - 1) / 0.6) - 1) / (exp(4) - 1)` for
 //!   `l > 1`, 0 below.
-//! - Force-velocity (De Groote et al. 2016): `f_V = d1 ln(d2 v + d3 + sqrt((d2 v + d3)^2 + 1)) + d4`
-//!   of the normalised fibre velocity `v = v_f / (10 l_opt / s)` (lengthening positive), with
-//!   `d1 = -0.318, d2 = -8.149, d3 = -0.374, d4 = 0.886`: 1 when isometric, 0 at full shortening
-//!   speed, about 1.5 lengthening fast.
+//! - Force-velocity: Hill's hyperbola while shortening, `f_V = (1 + v) / (1 - v / 0.25)`, and
+//!   a hyperbola toward 1.5 while lengthening, `f_V = (1.5 v + 0.1) / (v + 0.1)`, of the
+//!   normalised fibre velocity `v = v_f / (10 l_opt / s)` (lengthening positive): 1 when
+//!   isometric, 0 at full shortening speed, the two branches meeting with the same slope (5).
+//!   Rational rather than De Groote's logarithmic curve, which has the same landmarks: the
+//!   logarithm was a tenth of the physics step's time.
 //! - Tendon force: `F = F_max (a f_L f_V + f_PE) cos(alpha)`, never negative.
 
 use crate::data::MuscleData;
@@ -72,9 +74,12 @@ pub fn passive_force_length(l: f64) -> f64 {
 /// Force-velocity factor of the normalised fibre velocity (lengthening positive).
 #[inline]
 pub fn force_velocity(v: f64) -> f64 {
-    let (d1, d2, d3, d4) = (-0.318, -8.149, -0.374, 0.886);
-    let x = d2 * v.clamp(-1.0, 1.0) + d3;
-    (d1 * (x + (x * x + 1.0).sqrt()).ln() + d4).max(0.0)
+    let v = v.clamp(-1.0, 1.0);
+    if v <= 0.0 {
+        (1.0 + v) / (1.0 - v / 0.25)
+    } else {
+        (1.5 * v + 0.1) / (v + 0.1)
+    }
 }
 
 /// The state of a fibre for a path length and lengthening speed.
@@ -99,6 +104,8 @@ pub struct MuscleParams {
     pub tendon_slack: f64,
     /// `l_opt sin(alpha_opt)`: the fibre's constant height, m.
     pub height: f64,
+    /// `1 / l_opt`, 1/m (kept to spare a division per step).
+    pub inv_optimal_length: f64,
 }
 
 impl MuscleParams {
@@ -109,6 +116,7 @@ impl MuscleParams {
             optimal_length: m.optimal_fiber_length,
             tendon_slack: m.tendon_slack_length,
             height: m.optimal_fiber_length * m.pennation_angle.sin(),
+            inv_optimal_length: 1.0 / m.optimal_fiber_length,
         }
     }
 
@@ -121,8 +129,8 @@ impl MuscleParams {
         let lf = (along * along + self.height * self.height).sqrt();
         let cos = along / lf;
         Fibre {
-            length: lf / self.optimal_length,
-            velocity: v_mt * cos / (MAX_CONTRACTION_VELOCITY * self.optimal_length),
+            length: lf * self.inv_optimal_length,
+            velocity: v_mt * cos * self.inv_optimal_length * (1.0 / MAX_CONTRACTION_VELOCITY),
             cos_pennation: cos,
         }
     }

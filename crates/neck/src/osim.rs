@@ -243,8 +243,7 @@ pub fn convert(xml: &str) -> Result<NeckData, NeckError> {
             let coordinate = text(axis, "coordinates")?;
             let f = axis
                 .children()
-                .filter(|n| n.is_element())
-                .last()
+                .rfind(|n| n.is_element())
                 .ok_or_else(|| err("transform axis without function"))?;
             let mut s = slope(f)?;
             let mut independent = coordinate.to_owned();

@@ -107,7 +107,22 @@ pub struct Plant {
     pub head_push: Option<(DVec3, f64)>,
     /// The accelerations at the end of the last step, with the state they belong to.
     cached: Option<(JointState, [DVec3; JOINTS])>,
+    /// All path points, muscle after muscle: (body index, or `JOINTS` for the torso; the point
+    /// in that body's frame).
+    points: Vec<(usize, DVec3)>,
+    /// Each muscle's (first point, number of points) in `points`.
+    spans: Vec<(usize, usize)>,
+    /// The muscles' parameters, contiguous.
+    params_flat: Vec<MuscleParams>,
+    /// Muscle lengths (m) at the last force evaluation: the current posture after a step.
+    pub lengths: Vec<f64>,
+    /// Muscle lengthening speeds (m/s) at the last force evaluation (at the step's predicted
+    /// end velocity).
+    pub speeds: Vec<f64>,
 }
+
+/// Most points on one muscle path.
+pub const MAX_PATH: usize = 16;
 
 /// The rotation vector of a unit quaternion (its logarithm), rad.
 pub fn rotation_vector(q: DQuat) -> DVec3 {
@@ -136,7 +151,7 @@ impl Plant {
     /// A plant of the model `data`, at rest in the neutral posture, muscles relaxed.
     pub fn new(data: &NeckData, params: PlantParams) -> Self {
         let body = Multibody::new(data);
-        let muscles = data
+        let muscles: Vec<Muscle> = data
             .muscles
             .iter()
             .map(|m| Muscle {
@@ -172,7 +187,23 @@ impl Plant {
             })
             .collect();
         let n = data.muscles.len();
-        Self {
+        let mut points = Vec::new();
+        let mut spans = Vec::new();
+        for m in &muscles {
+            let m: &Muscle = m;
+            assert!(
+                m.path.len() <= MAX_PATH,
+                "muscle {} has over {MAX_PATH} path points",
+                m.name
+            );
+            spans.push((points.len(), m.path.len()));
+            points.extend(m.path.iter().map(|a| match *a {
+                Anchor::Torso(p) => (JOINTS, p),
+                Anchor::Body(i, p) => (i, p),
+            }));
+        }
+        let params_flat: Vec<MuscleParams> = muscles.iter().map(|m| m.params).collect();
+        let mut plant = Self {
             body,
             muscles,
             joints,
@@ -182,7 +213,27 @@ impl Plant {
             time: 0.0,
             head_push: None,
             cached: None,
-        }
+            points,
+            spans,
+            params_flat,
+            lengths: vec![0.0; n],
+            speeds: vec![0.0; n],
+        };
+        let (mut l, mut v) = (vec![0.0; n], vec![0.0; n]);
+        let state = plant.state.clone();
+        plant.accelerations(&state, &mut l, &mut v);
+        (plant.lengths, plant.speeds) = (l, v);
+        plant
+    }
+
+    /// Replaces the joint state (positions and velocities) and brings the muscle lengths and
+    /// speeds up to date.
+    pub fn set_state(&mut self, s: JointState) {
+        let n = self.muscles.len();
+        let (mut l, mut v) = (vec![0.0; n], vec![0.0; n]);
+        self.accelerations(&s, &mut l, &mut v);
+        (self.lengths, self.speeds) = (l, v);
+        self.state = s;
     }
 
     /// The shipped model with default settings.
@@ -258,28 +309,6 @@ impl Plant {
         (len, speed)
     }
 
-    /// Adds the body forces of tension `t` (N) along muscle `m`'s path to `f_ext`.
-    fn apply_tension(&self, k: &Kinematics, m: usize, t: f64, f_ext: &mut [Force; JOINTS]) {
-        let path = &self.muscles[m].path;
-        let pos: Vec<DVec3> = path.iter().map(|&a| self.point(k, a).0).collect();
-        for (idx, &a) in path.iter().enumerate() {
-            let Anchor::Body(i, p) = a else { continue };
-            let mut f = DVec3::ZERO;
-            if idx + 1 < pos.len() {
-                f += (pos[idx + 1] - pos[idx]).normalize_or_zero();
-            }
-            if idx > 0 {
-                f += (pos[idx - 1] - pos[idx]).normalize_or_zero();
-            }
-            let fb = k.world_rotation[i].transpose() * (f * t);
-            f_ext[i] = f_ext[i]
-                + Force {
-                    n: p.cross(fb),
-                    f: fb,
-                };
-        }
-    }
-
     /// Every muscle's length, speed and force at the current state and activations.
     pub fn muscle_states(&self, k: &Kinematics) -> Vec<MuscleState> {
         (0..self.muscles.len())
@@ -295,25 +324,84 @@ impl Plant {
             .collect()
     }
 
-    /// Joint accelerations at state `s` with the current activations (no state change).
-    fn accelerations(&self, s: &JointState) -> [DVec3; JOINTS] {
+    /// Joint accelerations at state `s` with the current activations (no state change). Also
+    /// writes every muscle's length and lengthening speed there into `lengths` and `speeds`.
+    ///
+    /// The muscle pass works in the torso frame: each path point's position and velocity once,
+    /// the path's length and speed, the tension, and the pull at each point summed per body as a
+    /// force and a moment about the torso origin, turned into body-frame spatial forces once
+    /// per body.
+    fn accelerations(
+        &self,
+        s: &JointState,
+        lengths: &mut [f64],
+        speeds: &mut [f64],
+    ) -> [DVec3; JOINTS] {
         let k = self.body.kinematics(s);
-        let mut f_ext = [Force::default(); JOINTS];
-        if self.params.muscles {
-            for m in 0..self.muscles.len() {
-                let (l, v) = self.muscle_length(&k, m);
-                let fibre = self.muscles[m].params.fibre(l, v);
-                let t = self.muscles[m].params.force(self.activation[m], &fibre);
-                if t > 0.0 {
-                    self.apply_tension(&k, m, t, &mut f_ext);
+        let mut force = [DVec3::ZERO; JOINTS];
+        let mut moment = [DVec3::ZERO; JOINTS];
+        let mut pos = [DVec3::ZERO; MAX_PATH];
+        let mut vel = [DVec3::ZERO; MAX_PATH];
+        let mut unit = [DVec3::ZERO; MAX_PATH];
+        for (m, &(start, count)) in self.spans.iter().enumerate() {
+            let points = &self.points[start..start + count];
+            for (j, &(body, p)) in points.iter().enumerate() {
+                (pos[j], vel[j]) = if body == JOINTS {
+                    (p, DVec3::ZERO)
+                } else {
+                    let r = k.world_rotation[body] * p;
+                    (
+                        k.world_origin[body] + r,
+                        k.world_linear[body] + k.world_angular[body].cross(r),
+                    )
+                };
+            }
+            let (mut len, mut speed) = (0.0, 0.0);
+            for j in 0..count - 1 {
+                let d = pos[j + 1] - pos[j];
+                let l = d.length().max(1e-9);
+                unit[j] = d * (1.0 / l);
+                len += l;
+                speed += unit[j].dot(vel[j + 1] - vel[j]);
+            }
+            lengths[m] = len;
+            speeds[m] = speed;
+            if !self.params.muscles {
+                continue;
+            }
+            let params = &self.params_flat[m];
+            let t = params.force(self.activation[m], &params.fibre(len, speed));
+            if t <= 0.0 {
+                continue;
+            }
+            for (j, &(body, _)) in points.iter().enumerate() {
+                if body == JOINTS {
+                    continue;
                 }
+                let mut f = DVec3::ZERO;
+                if j + 1 < count {
+                    f += unit[j];
+                }
+                if j > 0 {
+                    f -= unit[j - 1];
+                }
+                let f = f * t;
+                force[body] += f;
+                moment[body] += pos[j].cross(f);
             }
         }
-        if let Some((force, until)) = self.head_push
+        let mut f_ext: [Force; JOINTS] = std::array::from_fn(|i| {
+            let rt = k.world_rotation[i].transpose();
+            Force {
+                n: rt * (moment[i] - k.world_origin[i].cross(force[i])),
+                f: rt * force[i],
+            }
+        });
+        if let Some((push, until)) = self.head_push
             && self.time < until
         {
             let head = JOINTS - 1;
-            let fb = k.world_rotation[head].transpose() * force;
+            let fb = k.world_rotation[head].transpose() * push;
             let c = self.body.bodies[head].com;
             f_ext[head] = f_ext[head]
                 + Force {
@@ -331,7 +419,8 @@ impl Plant {
     /// Activations follow their dynamics first; then a kick-drift-kick (velocity Verlet) step:
     /// half a velocity step with the accelerations at the step's start, the rotations by the
     /// exponential map of the half-step velocities, and the other half with the accelerations
-    /// at the new posture (velocity-dependent forces taken at the half-step velocities). One
+    /// at the new posture (velocity-dependent forces taken at the end velocities predicted from
+    /// the start accelerations, which keeps the step second order). One
     /// articulated-body pass per step: the end accelerations are kept for the next step's
     /// start while nothing else has changed the state.
     pub fn step(&mut self, u: &[f64]) {
@@ -341,9 +430,13 @@ impl Plant {
                 *a = self.params.activation.step(*a, u, dt);
             }
         }
+        let (mut lengths, mut speeds) = (
+            std::mem::take(&mut self.lengths),
+            std::mem::take(&mut self.speeds),
+        );
         let start = match &self.cached {
             Some((s, a)) if *s == self.state => *a,
-            _ => self.accelerations(&self.state),
+            _ => self.accelerations(&self.state, &mut lengths, &mut speeds),
         };
         let mut s = self.state.clone();
         for i in 0..JOINTS {
@@ -358,7 +451,8 @@ impl Plant {
         for i in 0..JOINTS {
             s.velocity[i] += start[i] * (0.5 * dt);
         }
-        let end = self.accelerations(&s);
+        let end = self.accelerations(&s, &mut lengths, &mut speeds);
+        (self.lengths, self.speeds) = (lengths, speeds);
         for i in 0..JOINTS {
             s.velocity[i] = half[i] + end[i] * (0.5 * dt);
         }

@@ -179,18 +179,32 @@ impl Mat6 {
     }
 
     /// `self * m`.
+    #[inline]
     pub fn mul_motion(&self, m: Motion) -> Force {
         let x = m.to_array();
-        Force::from_array(std::array::from_fn(|i| {
-            (0..6).map(|j| self.0[i][j] * x[j]).sum()
-        }))
+        let mut out = [0.0; 6];
+        for (o, row) in out.iter_mut().zip(&self.0) {
+            *o = row[0] * x[0]
+                + row[1] * x[1]
+                + row[2] * x[2]
+                + row[3] * x[3]
+                + row[4] * x[4]
+                + row[5] * x[5];
+        }
+        Force::from_array(out)
     }
 
     /// `self * o`.
     pub fn mul(&self, o: &Mat6) -> Mat6 {
-        Mat6(std::array::from_fn(|i| {
-            std::array::from_fn(|j| (0..6).map(|k| self.0[i][k] * o.0[k][j]).sum())
-        }))
+        let mut out = [[0.0; 6]; 6];
+        for (out_row, row) in out.iter_mut().zip(&self.0) {
+            for (k, &a) in row.iter().enumerate() {
+                for (v, &b) in out_row.iter_mut().zip(&o.0[k]) {
+                    *v += a * b;
+                }
+            }
+        }
+        Mat6(out)
     }
 
     /// The transpose.
@@ -202,14 +216,61 @@ impl Mat6 {
 
     /// `self + o`.
     pub fn add(&self, o: &Mat6) -> Mat6 {
-        Mat6(std::array::from_fn(|i| {
-            std::array::from_fn(|j| self.0[i][j] + o.0[i][j])
-        }))
+        let mut out = self.0;
+        for (row, orow) in out.iter_mut().zip(&o.0) {
+            for (v, &w) in row.iter_mut().zip(orow) {
+                *v += w;
+            }
+        }
+        Mat6(out)
     }
 
-    /// The inertia of a child, expressed in the parent: `X^T I X`.
+    /// The inertia of a child, expressed in the parent: `X^T I X`, computed by 3x3 blocks
+    /// (rotation, then the shift of the reference point) for a symmetric `I = [A B; B^T C]`.
     pub fn to_parent(&self, x: &Xform) -> Mat6 {
+        let (e, et) = (x.e, x.e.transpose());
+        let a = et * self.block(0, 0) * e;
+        let b = et * self.block(0, 3) * e;
+        let c = et * self.block(3, 3) * e;
+        let rx = skew(x.r);
+        // [1 rx; 0 1] [A B; B^T C] [1 0; -rx 1]
+        let b_shift = b + rx * c;
+        let mut out = Mat6::zero();
+        out.set_block(0, 0, a + rx * b.transpose() - b_shift * rx);
+        out.set_block(0, 3, b_shift);
+        out.set_block(3, 0, b_shift.transpose());
+        out.set_block(3, 3, c);
+        out
+    }
+
+    /// `X^T I X` by full 6x6 products (the reference that [`Mat6::to_parent`] is tested
+    /// against).
+    pub fn to_parent_dense(&self, x: &Xform) -> Mat6 {
         let xm = x.matrix();
         xm.transpose().mul(&self.mul(&xm))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn blocked_inertia_transform_equals_dense() {
+        let i = Mat6::rigid_body(
+            1.3,
+            DVec3::new(0.02, -0.05, 0.01),
+            DMat3::from_cols_array(&[0.02, 0.001, 0.0, 0.001, 0.03, 0.002, 0.0, 0.002, 0.01]),
+        );
+        let x = Xform {
+            e: DMat3::from_euler(glam::EulerRot::YZX, 0.3, -0.2, 0.5),
+            r: DVec3::new(0.01, 0.3, -0.02),
+        };
+        let (a, b) = (i.to_parent(&x), i.to_parent_dense(&x));
+        for r in 0..6 {
+            for c in 0..6 {
+                assert!((a.0[r][c] - b.0[r][c]).abs() < 1e-14, "{r} {c}");
+            }
+        }
     }
 }

@@ -75,10 +75,11 @@ fn energy_is_kept_without_gravity_damping_and_muscles() {
     };
     let mut plant = Plant::new(&myoface_neck::data::NeckData::default_model(), params);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-    plant.state = random_state(&mut rng);
-    for v in &mut plant.state.velocity {
+    let mut state = random_state(&mut rng);
+    for v in &mut state.velocity {
         *v *= 0.5;
     }
+    plant.set_state(state);
     let e0 = plant.energy();
     let u = vec![0.0; plant.muscles.len()];
     let steps = (2.0 / plant.params.dt) as usize;
