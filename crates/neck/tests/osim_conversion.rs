@@ -38,7 +38,6 @@ fn field(xml: &str, kind: &str, name: &str, tag: &str) -> f64 {
         + open.len();
     let b = a + block[a..].find('<').unwrap();
     block[a..b]
-        .trim()
         .split_whitespace()
         .next()
         .unwrap()
@@ -119,7 +118,7 @@ fn figures_match_the_osim() {
     }
     // Joint ranges: the head's range is the independent coordinates' range (pitch2 + pitch1).
     let pitch_hi: f64 = data.joints.iter().map(|j| j.range_max[2]).sum();
-    let expected = 0.83775804095700002 + 0.418879020479;
+    let expected = 0.837_758_040_957 + 0.418_879_020_479;
     assert!(
         (pitch_hi - expected).abs() < 1e-3,
         "{pitch_hi} vs {expected}"
@@ -127,5 +126,5 @@ fn figures_match_the_osim() {
     let first = &data.muscles[0];
     assert_eq!(first.name, "digastric_post");
     assert_eq!(first.path[1].body, "cerv3");
-    assert_eq!(first.path[1].location[0], 0.025351601327317549);
+    assert_eq!(first.path[1].location[0], 0.025_351_601_327_317_55);
 }
