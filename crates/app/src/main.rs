@@ -2,6 +2,7 @@
 //!
 //! Exit codes: 0 ok, 1 the work failed, 2 bad usage (including invalid activation values).
 
+mod neck;
 mod train;
 
 use std::path::PathBuf;
@@ -41,6 +42,13 @@ enum Command {
     /// CSV and as a PNG plot. Defaults are design section 7's: MSE, Adam at 0.01 (decayed by a
     /// cosine to 0 unless `--schedule constant`), batch 32, 100 epochs, 10% held out.
     Train(train::TrainArgs),
+    /// Turn the head to a target with the neuromuscular neck and write the time series.
+    ///
+    /// The neck: the skull on C1 to C7 over a fixed T1, 72 Hill-type muscles, a voluntary
+    /// controller at 25 Hz and a reflex controller at 4 kHz. Writes a CSV of the head's
+    /// orientation, the joint rotations and the muscle activations over time, and with
+    /// `--plot` a PNG of the head's angles.
+    Neck(neck::NeckArgs),
 }
 
 #[derive(clap::Args)]
@@ -96,6 +104,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Sim(args) => sim(args),
         Command::Train(args) => train::run(args),
+        Command::Neck(args) => neck::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -12,7 +12,7 @@ pub mod model;
 mod plot;
 
 pub use data::{DataError, Dataset};
-pub use plot::{LossCurve, PlotError};
+pub use plot::{LossCurve, PlotError, register_font};
 
 use rand::SeedableRng;
 use rand::seq::SliceRandom;

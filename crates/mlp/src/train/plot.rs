@@ -157,8 +157,9 @@ impl LossCurve {
     }
 }
 
-/// Registers the first font found as plotters' `sans-serif`, once per process.
-fn register_font() -> bool {
+/// Registers the first TrueType font found (see the module docs) as plotters' `sans-serif`,
+/// once per process; returns whether there is one. Other plots of the program use it too.
+pub fn register_font() -> bool {
     static FOUND: OnceLock<bool> = OnceLock::new();
     *FOUND.get_or_init(|| {
         let candidates = std::env::var_os("MYOFACE_FONT")

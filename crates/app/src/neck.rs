@@ -1,0 +1,250 @@
+//! `myoface neck`: turns the head to a target with the neuromuscular neck and writes the time
+//! series (and a plot of it).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use myoface::neck::control::{ControlParams, HeadTarget};
+use myoface::neck::data::NeckData;
+use myoface::neck::multibody::JOINTS;
+use myoface::neck::plant::PlantParams;
+use myoface::neck::sim::{Neck, Sample};
+use plotters::prelude::*;
+
+use crate::usage;
+
+#[derive(clap::Args)]
+pub struct NeckArgs {
+    /// Head target in degrees relative to the torso, e.g. `yaw=30,pitch=-10`: yaw turns the
+    /// face to the left, pitch lifts it (negative bows the head), roll tilts the head to the
+    /// right. Missing angles are 0; a target beyond the neck's range is clamped to it.
+    #[arg(long, default_value = "yaw=0,pitch=0,roll=0")]
+    target: String,
+    /// Simulated time, s.
+    #[arg(long, default_value_t = 2.0)]
+    duration: f64,
+    /// Rows of the trace per simulated second.
+    #[arg(long, default_value_t = 200.0)]
+    sample_rate: f64,
+    /// Co-contraction tone in [0, 1] (baseline activation of every muscle).
+    #[arg(long, default_value_t = ControlParams::default().tone)]
+    tone: f64,
+    /// The time series as CSV: time, head yaw/pitch/roll, each joint's rotation, each muscle's
+    /// activation.
+    #[arg(short, long, default_value = "neck.csv")]
+    output: PathBuf,
+    /// Also draw the head's angles against time into this PNG.
+    #[arg(long, value_name = "FILE.png")]
+    plot: Option<PathBuf>,
+}
+
+fn parse_target(text: &str) -> Result<HeadTarget> {
+    let (mut yaw, mut pitch, mut roll) = (0.0, 0.0, 0.0);
+    for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let (name, value) = part
+            .split_once('=')
+            .ok_or_else(|| usage(format!("--target {text}: `{part}` is not NAME=DEGREES")))?;
+        let v: f64 = value
+            .trim()
+            .parse()
+            .map_err(|_| usage(format!("--target: `{value}` is not a number")))?;
+        if !v.is_finite() {
+            return Err(usage(format!(
+                "--target: {name} = {v} is not a finite angle"
+            )));
+        }
+        match name.trim() {
+            "yaw" => yaw = v,
+            "pitch" => pitch = v,
+            "roll" => roll = v,
+            other => {
+                return Err(usage(format!(
+                    "--target: unknown angle `{other}` (use yaw, pitch, roll)"
+                )));
+            }
+        }
+    }
+    Ok(HeadTarget::degrees(yaw, pitch, roll))
+}
+
+pub fn run(args: NeckArgs) -> Result<()> {
+    let target = parse_target(&args.target)?;
+    if !(args.duration > 0.0 && args.duration.is_finite() && args.duration <= 600.0) {
+        return Err(usage(format!(
+            "--duration {}: expected 0 to 600 s",
+            args.duration
+        )));
+    }
+    if !(args.sample_rate > 0.0 && args.sample_rate <= 4000.0) {
+        return Err(usage(format!(
+            "--sample-rate {}: expected up to 4000 per s",
+            args.sample_rate
+        )));
+    }
+    if !(0.0..=1.0).contains(&args.tone) {
+        return Err(usage(format!("--tone {}: expected 0 to 1", args.tone)));
+    }
+    let data = NeckData::default_model();
+    let control = ControlParams {
+        tone: args.tone,
+        ..Default::default()
+    };
+    let mut neck = Neck::new(&data, PlantParams::default(), control);
+    let set = neck.set_target(target).map_err(usage)?;
+    if set != target {
+        eprintln!(
+            "myoface: target clamped to the neck's range: yaw {:.1}, pitch {:.1}, roll {:.1} deg",
+            set.yaw.to_degrees(),
+            set.pitch.to_degrees(),
+            set.roll.to_degrees()
+        );
+    }
+    let mut samples: Vec<Sample> = Vec::new();
+    let t = std::time::Instant::now();
+    neck.run(args.duration, 1.0 / args.sample_rate, |s| {
+        samples.push(s.clone())
+    })?;
+    let last = samples.last().expect("at least the first sample");
+    eprintln!(
+        "myoface: {:.2} s simulated in {:.2?}; head at yaw {:.1}, pitch {:.1}, roll {:.1} deg",
+        args.duration,
+        t.elapsed(),
+        last.head[0].to_degrees(),
+        last.head[1].to_degrees(),
+        last.head[2].to_degrees()
+    );
+    let muscles: Vec<&str> = data.muscles.iter().map(|m| m.name.as_str()).collect();
+    let joints: Vec<&str> = data.joints.iter().map(|j| j.name.as_str()).collect();
+    write_csv(&args.output, &samples, &joints, &muscles)?;
+    println!("{}", args.output.display());
+    if let Some(png) = &args.plot {
+        let labelled = plot(png, &samples, set)?;
+        if !labelled {
+            eprintln!(
+                "myoface: warning: no TrueType font found, so {} has no text; install \
+                 fonts-dejavu-core or set MYOFACE_FONT",
+                png.display()
+            );
+        }
+        println!("{}", png.display());
+    }
+    Ok(())
+}
+
+fn write_csv(path: &Path, samples: &[Sample], joints: &[&str], muscles: &[&str]) -> Result<()> {
+    let mut text = String::from("time_s,head_yaw_deg,head_pitch_deg,head_roll_deg");
+    for j in joints.iter().take(JOINTS) {
+        for axis in ["x", "y", "z"] {
+            text.push_str(&format!(",{j}_{axis}_deg"));
+        }
+    }
+    for m in muscles {
+        text.push_str(&format!(",act_{m}"));
+    }
+    text.push('\n');
+    for s in samples {
+        text.push_str(&format!("{:.6}", s.time));
+        for h in s.head {
+            text.push_str(&format!(",{:.4}", h.to_degrees()));
+        }
+        for j in &s.joints {
+            for v in j.to_array() {
+                text.push_str(&format!(",{:.4}", v.to_degrees()));
+            }
+        }
+        for a in &s.activations {
+            text.push_str(&format!(",{a:.5}"));
+        }
+        text.push('\n');
+    }
+    let tmp = path.with_extension("csv.partial");
+    let write = || -> std::io::Result<()> {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(text.as_bytes())?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    };
+    write().with_context(|| format!("could not write {}", path.display()))
+}
+
+/// Head yaw, pitch and roll against time, with the target as dashed lines.
+fn plot(path: &Path, samples: &[Sample], target: HeadTarget) -> Result<bool> {
+    let with_text = myoface::mlp::train::register_font();
+    let (w, h) = (900u32, 500u32);
+    let mut rgb = vec![255u8; (w * h * 3) as usize];
+    let err = |e: &dyn std::fmt::Display| anyhow::anyhow!("drawing {}: {e}", path.display());
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let t_end = samples.last().map_or(1.0, |s| s.time).max(1e-3);
+        let deg = |v: f64| v.to_degrees();
+        let values = samples.iter().flat_map(|s| s.head.map(deg)).chain([
+            deg(target.yaw),
+            deg(target.pitch),
+            deg(target.roll),
+        ]);
+        let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+        let pad = ((hi - lo) * 0.1).max(2.0);
+        let mut builder = ChartBuilder::on(&root);
+        builder.margin(12);
+        if with_text {
+            builder
+                .caption("Head orientation", ("sans-serif", 22))
+                .x_label_area_size(42)
+                .y_label_area_size(56);
+        }
+        let mut chart = builder
+            .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))
+            .map_err(|e| err(&e))?;
+        let mut mesh = chart.configure_mesh();
+        if with_text {
+            mesh.x_desc("time (s)").y_desc("angle (degrees)");
+        } else {
+            mesh.x_labels(0).y_labels(0);
+        }
+        mesh.draw().map_err(|e| err(&e))?;
+        let colours = [BLUE, RED, RGBColor(0, 150, 0)];
+        let goals = [target.yaw, target.pitch, target.roll];
+        for (k, name) in ["yaw", "pitch", "roll"].iter().enumerate() {
+            let c = colours[k];
+            let series = chart
+                .draw_series(LineSeries::new(
+                    samples.iter().map(|s| (s.time, deg(s.head[k]))),
+                    c.stroke_width(2),
+                ))
+                .map_err(|e| err(&e))?;
+            if with_text {
+                series.label(*name).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
+            }
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [(0.0, deg(goals[k])), (t_end, deg(goals[k]))],
+                    6,
+                    4,
+                    c.stroke_width(1),
+                ))
+                .map_err(|e| err(&e))?;
+        }
+        if with_text {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()
+                .map_err(|e| err(&e))?;
+        }
+        root.present().map_err(|e| err(&e))?;
+    }
+    let image = image::RgbImage::from_raw(w, h, rgb).context("image buffer")?;
+    let tmp = path.with_extension("png.partial");
+    image
+        .save_with_format(&tmp, image::ImageFormat::Png)
+        .with_context(|| format!("could not write {}", path.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("could not write {}", path.display()))?;
+    Ok(with_text)
+}

@@ -1,0 +1,96 @@
+//! `myoface neck` as a user runs it: the trace, the plot and bad targets.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn myoface(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_myoface"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("myoface-neck-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn neck_writes_a_trace_and_a_plot() {
+    let dir = scratch("ok");
+    let (csv, png) = (dir.join("trace.csv"), dir.join("response.png"));
+    let o = myoface(&[
+        "neck",
+        "--target",
+        "yaw=30,pitch=-10",
+        "--duration",
+        "1.5",
+        "-o",
+        csv.to_str().unwrap(),
+        "--plot",
+        png.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(
+        &header[..4],
+        ["time_s", "head_yaw_deg", "head_pitch_deg", "head_roll_deg"]
+    );
+    assert_eq!(header.len(), 4 + 24 + 72);
+    assert!(header.contains(&"act_stern_mast_L"));
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 301, "200 rows per second and the start");
+    let last = rows.last().unwrap();
+    assert!((last[0] - 1.5).abs() < 1e-9);
+    assert!(
+        (last[1] - 30.0).abs() < 2.0 && (last[2] + 10.0).abs() < 2.0,
+        "{:?}",
+        &last[..4]
+    );
+    assert!(
+        rows.iter()
+            .all(|r| r[28..].iter().all(|a| (0.0..=1.0).contains(a)))
+    );
+    let image = image::open(&png).unwrap();
+    assert_eq!((image.width(), image.height()), (900, 500));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bad_targets_are_usage_errors_and_far_targets_are_clamped() {
+    let dir = scratch("bad");
+    let csv = dir.join("t.csv");
+    for (target, message) in [
+        ("yaw=nan", "not a finite angle"),
+        ("tilt=10", "unknown angle `tilt`"),
+        ("yaw", "not NAME=DEGREES"),
+        ("yaw=abc", "not a number"),
+    ] {
+        let o = myoface(&["neck", "--target", target, "-o", csv.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{target}: {err}");
+        assert!(err.contains(message), "{target}: {err}");
+    }
+    assert!(!csv.exists(), "nothing written on bad input");
+    let o = myoface(&[
+        "neck",
+        "--target",
+        "yaw=120",
+        "--duration",
+        "0.2",
+        "-o",
+        csv.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("target clamped to the neck's range: yaw 65.1"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
