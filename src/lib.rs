@@ -4,8 +4,8 @@
 //! ties the component crates together. Today it offers the simulated face
 //! ([`tissue`], re-exported from `myoface-tissue`) on the shared GPU context ([`GpuContext`]) and
 //! the AU-to-muscle network ([`mlp`], from `myoface-mlp`; its trainer with this crate's `train`
-//! feature); the neck, the AU detector and the renderer join it as their issues land (see
-//! `README.md`).
+//! feature) and the neuromuscular neck ([`neck`], from `myoface-neck`); the AU detector and the
+//! renderer join it as their issues land (see `README.md`).
 
 pub use myoface_au as au_detect;
 pub use myoface_mlp as mlp;

@@ -133,4 +133,14 @@ fn bad_targets_are_refused_or_clamped() {
     })
     .unwrap();
     assert!(finite);
+    // At the edge of the range, every muscle force is finite and a pull.
+    let k = n.plant.body.kinematics(&n.plant.state);
+    let states = n.plant.muscle_states(&k);
+    assert!(
+        states
+            .iter()
+            .all(|m| m.force.is_finite() && m.force >= 0.0 && m.length > 0.0)
+    );
+    let strongest = states.iter().map(|m| m.force).fold(0.0, f64::max);
+    println!("strongest muscle force at the range's edge: {strongest:.1} N");
 }
