@@ -1,0 +1,92 @@
+//! The TFLite interpreter of `myoface-au` against LiteRT: each of the three FaceLandmarker
+//! networks run on the real inputs of `../shared/golden/tensors` gives every output within 1e-3
+//! of the reference's largest magnitude (issue "Read action units", must-show 1).
+//!
+//! Needs the model bundle (fetched by `scripts/setup.sh`) and `../shared/golden/tensors` (or
+//! `MYOFACE_SHARED`); without the tensors the test says so and passes.
+
+use std::path::PathBuf;
+
+use myoface::au_detect::tflite::{Interpreter, Model, Tensor};
+use myoface::tissue::assets::ModelBundle;
+
+fn golden_dir() -> Option<PathBuf> {
+    let shared = std::env::var_os("MYOFACE_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared"));
+    let dir = shared.join("golden/tensors");
+    if dir.is_dir() {
+        Some(dir)
+    } else {
+        eprintln!(
+            "skipped: {} is missing; set MYOFACE_SHARED to the shared data folder",
+            dir.display()
+        );
+        None
+    }
+}
+
+fn npy(path: &std::path::Path) -> (Vec<usize>, Vec<f32>) {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let npy = npyz::NpyFile::new(&bytes[..]).unwrap();
+    let shape = npy.shape().iter().map(|&d| d as usize).collect();
+    let data = npy.into_vec::<f32>().unwrap();
+    (shape, data)
+}
+
+fn check(network: &str, outputs: &[&str]) {
+    let Some(dir) = golden_dir() else { return };
+    let bundle = ModelBundle::open_default().unwrap_or_else(|e| panic!("{e}"));
+    let bytes = bundle.member(&format!("{network}.tflite")).unwrap();
+    let model = Model::from_bytes(&bytes).unwrap_or_else(|e| panic!("{network}: {e}"));
+    let interp = Interpreter::new(model).unwrap_or_else(|e| panic!("{network}: {e}"));
+    let (shape, data) = npy(&dir.join(format!("{network}.input.npy")));
+    let t = std::time::Instant::now();
+    let got = interp
+        .run(&[Tensor::f32(shape, data)])
+        .unwrap_or_else(|e| panic!("{network}: {e}"));
+    let elapsed = t.elapsed();
+    assert_eq!(got.len(), outputs.len());
+    for (g, name) in got.iter().zip(outputs) {
+        let (want_shape, want) = npy(&dir.join(format!("{network}.output.{name}.npy")));
+        let g_data = g.as_f32().unwrap();
+        assert_eq!(
+            g_data.len(),
+            want.len(),
+            "{network} {name}: {:?} vs {want_shape:?}",
+            g.shape
+        );
+        let scale = want.iter().fold(0f32, |m, v| m.max(v.abs()));
+        let worst = g_data
+            .iter()
+            .zip(&want)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0f32, f32::max);
+        println!(
+            "{network} {name}: worst difference {worst:.3e}, largest magnitude {scale:.3} ({:.2e} of it); run {elapsed:.0?}",
+            worst / scale
+        );
+        assert!(
+            worst <= 1e-3 * scale,
+            "{network} {name}: {worst} > 1e-3 * {scale}"
+        );
+    }
+}
+
+#[test]
+fn face_detector_matches_litert() {
+    check("face_detector", &["regressors", "classificators"]);
+}
+
+#[test]
+fn face_landmarks_detector_matches_litert() {
+    check(
+        "face_landmarks_detector",
+        &["Identity", "Identity_1", "Identity_2"],
+    );
+}
+
+#[test]
+fn face_blendshapes_matches_litert() {
+    check("face_blendshapes", &["StatefulPartitionedCall_0"]);
+}
