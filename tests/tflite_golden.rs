@@ -90,3 +90,38 @@ fn face_landmarks_detector_matches_litert() {
 fn face_blendshapes_matches_litert() {
     check("face_blendshapes", &["StatefulPartitionedCall_0"]);
 }
+
+#[test]
+fn truncated_or_corrupt_model_files_are_errors() {
+    let bundle = ModelBundle::open_default().unwrap_or_else(|e| panic!("{e}"));
+    let bytes = bundle.member("face_detector.tflite").unwrap();
+    for len in [
+        0,
+        7,
+        100,
+        bytes.len() / 3,
+        bytes.len() / 2,
+        bytes.len() * 9 / 10,
+    ] {
+        match Model::from_bytes(&bytes[..len]) {
+            Ok(_) => panic!(
+                "a model truncated to {len} of {} bytes was read",
+                bytes.len()
+            ),
+            Err(e) => assert!(e.to_string().contains("corrupt TFLite model"), "{len}: {e}"),
+        }
+    }
+    let mut not_tflite = bytes.clone();
+    not_tflite[4..8].copy_from_slice(b"ABCD");
+    let e = Model::from_bytes(&not_tflite).unwrap_err();
+    assert!(e.to_string().contains("not a TFLite model"), "{e}");
+    // Flipped bytes anywhere: an error or a model, never a panic.
+    let mut rejected = 0;
+    for k in 0..300usize {
+        let mut b = bytes.clone();
+        let at = (k * 7919 * 31) % (b.len() / 8);
+        b[at] ^= 0xA5;
+        rejected += usize::from(Model::from_bytes(&b).is_err());
+    }
+    println!("{rejected} of 300 single-byte corruptions in the first eighth were rejected");
+}
