@@ -114,6 +114,15 @@ impl Interpreter {
 
     /// Runs the model on `inputs` (one per graph input, in order) and returns the graph outputs.
     pub fn run(&self, inputs: &[Tensor]) -> Result<Vec<Tensor>, TfliteError> {
+        self.run_timed(inputs, &mut |_, _| {})
+    }
+
+    /// As [`Interpreter::run`], reporting each operator and the time it took (for profiling).
+    pub fn run_timed(
+        &self,
+        inputs: &[Tensor],
+        on_node: &mut dyn FnMut(&Op, std::time::Duration),
+    ) -> Result<Vec<Tensor>, TfliteError> {
         let m = &self.model;
         if inputs.len() != m.inputs.len() {
             return Err(TfliteError::Shape(format!(
@@ -144,6 +153,7 @@ impl Interpreter {
             values[i] = Some(t.clone());
         }
         for (node, prep) in m.nodes.iter().zip(&self.prepared) {
+            let started = std::time::Instant::now();
             let get = |k: usize| -> Result<&Tensor, TfliteError> {
                 let i = node.inputs.get(k).copied().flatten().ok_or_else(|| {
                     TfliteError::Shape(format!("{:?} is missing input {k}", node.op))
@@ -284,6 +294,7 @@ impl Interpreter {
                 .first()
                 .ok_or_else(|| TfliteError::Shape(format!("{:?} has no output", node.op)))?;
             values[out] = Some(Tensor::f32(shape, data));
+            on_node(&node.op, started.elapsed());
         }
         m.outputs
             .iter()

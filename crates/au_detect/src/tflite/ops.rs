@@ -86,6 +86,9 @@ pub fn conv2d(
             f.cin
         )));
     }
+    if f.k == [1, 1] && win.stride == [1, 1] {
+        return Ok((pointwise(x, n * h * w, f, act), vec![n, h, w, f.cout]));
+    }
     let (oh, pt) = out_and_pad(h, f.k[0], win.stride[0], win.dilation[0], win.padding);
     let (ow, pl) = out_and_pad(w, f.k[1], win.stride[1], win.dilation[1], win.padding);
     let co = f.cout;
@@ -122,6 +125,77 @@ pub fn conv2d(
             }
         });
     Ok((out, vec![n, oh, ow, co]))
+}
+
+/// Pixels per tile of the pointwise kernel.
+const TILE_ROWS: usize = 4;
+/// Output channels per tile column.
+const LANES: usize = 8;
+
+/// A 1x1 convolution as a matrix product `[pixels, cin] x [cin, cout]`, tiled four pixels by
+/// eight output channels so each weight load serves four pixels, the accumulators in registers.
+// The tile loops index several arrays by the same counters, as the textbook kernel does.
+#[allow(clippy::needless_range_loop)]
+fn pointwise(x: &[f32], pixels: usize, f: &PackedConv, act: Activation) -> Vec<f32> {
+    let (ci, co) = (f.cin, f.cout);
+    let mut out = vec![0.0; pixels * co];
+    let rows_per_task = 64;
+    out.par_chunks_mut(rows_per_task * co)
+        .zip(x.par_chunks(rows_per_task * ci))
+        .for_each(|(o, xs)| {
+            let rows = xs.len() / ci;
+            let mut r = 0;
+            while r + TILE_ROWS <= rows {
+                let xr: [&[f32]; TILE_ROWS] = std::array::from_fn(|t| &xs[(r + t) * ci..][..ci]);
+                let mut c = 0;
+                while c + LANES <= co {
+                    let mut acc = [[0f32; LANES]; TILE_ROWS];
+                    for a in acc.iter_mut() {
+                        a.copy_from_slice(&f.bias[c..c + LANES]);
+                    }
+                    for k in 0..ci {
+                        let wk = &f.w[k * co + c..][..LANES];
+                        for t in 0..TILE_ROWS {
+                            let xv = xr[t][k];
+                            for l in 0..LANES {
+                                acc[t][l] += xv * wk[l];
+                            }
+                        }
+                    }
+                    for (t, a) in acc.iter().enumerate() {
+                        let dst = &mut o[(r + t) * co + c..][..LANES];
+                        for l in 0..LANES {
+                            dst[l] = act.apply(a[l]);
+                        }
+                    }
+                    c += LANES;
+                }
+                for t in 0..TILE_ROWS {
+                    for cc in c..co {
+                        let mut acc = f.bias[cc];
+                        for k in 0..ci {
+                            acc += xr[t][k] * f.w[k * co + cc];
+                        }
+                        o[(r + t) * co + cc] = act.apply(acc);
+                    }
+                }
+                r += TILE_ROWS;
+            }
+            for rr in r..rows {
+                let xrow = &xs[rr * ci..][..ci];
+                let dst = &mut o[rr * co..][..co];
+                dst.copy_from_slice(&f.bias);
+                for (k, &xv) in xrow.iter().enumerate() {
+                    for (d, &wv) in dst.iter_mut().zip(&f.w[k * co..][..co]) {
+                        *d += xv * wv;
+                    }
+                }
+                for d in dst.iter_mut() {
+                    *d = act.apply(*d);
+                }
+            }
+        });
+    out
 }
 
 /// A depthwise filter repacked for the kernel.
