@@ -36,7 +36,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let total: Duration = by_kind.values().map(|v| v.1).sum();
         println!("{name}: {:.2} ms per run", total.as_secs_f64() * 100.0);
         let mut rows: Vec<_> = by_kind.into_iter().collect();
-        rows.sort_by(|a, b| b.1.1.cmp(&a.1.1));
+        rows.sort_by_key(|r| std::cmp::Reverse(r.1.1));
         for (kind, (count, d)) in rows {
             println!(
                 "  {kind:<20} {:>4} ops {:>8.3} ms",
