@@ -84,7 +84,10 @@ pub fn anchors(o: &AnchorOptions) -> Vec<Anchor> {
             last += 1;
         }
         let stride = o.strides[layer];
-        let (fh, fw) = (o.input_size[0].div_ceil(stride), o.input_size[1].div_ceil(stride));
+        let (fh, fw) = (
+            o.input_size[0].div_ceil(stride),
+            o.input_size[1].div_ceil(stride),
+        );
         for y in 0..fh {
             for x in 0..fw {
                 for &(h, w) in &sizes {
@@ -113,8 +116,8 @@ pub struct Detection {
     pub width: f32,
     /// Height.
     pub height: f32,
-    /// The six keypoints: right eye, left eye, nose tip, mouth centre, right ear tragion, left
-    /// ear tragion (the subject's right and left).
+    /// The six keypoints: the eye on the image's left (the subject's right), the other eye, nose
+    /// tip, mouth centre, and the two ear tragions.
     pub keypoints: [[f32; 2]; 6],
     /// Confidence in [0, 1].
     pub score: f32,
@@ -129,7 +132,8 @@ pub struct DecodeOptions {
     pub score_clip: f32,
     /// Detections below this confidence are dropped. Default 0.5.
     pub min_score: f32,
-    /// Overlap (intersection over union) above which detections merge. Default 0.3.
+    /// Overlap (intersection over union) above which detections merge. Default 0.5 (the
+    /// face detector's `min_suppression_threshold`).
     pub min_suppression_iou: f32,
 }
 
@@ -139,14 +143,19 @@ impl Default for DecodeOptions {
             scale: 128.0,
             score_clip: 100.0,
             min_score: 0.5,
-            min_suppression_iou: 0.3,
+            min_suppression_iou: 0.5,
         }
     }
 }
 
 /// Decodes the network's outputs (`regressors` `[896, 16]`, `classificators` `[896]`) into
 /// detections in network-input coordinates, before non-maximum suppression.
-pub fn decode(regressors: &[f32], scores: &[f32], anchors: &[Anchor], o: &DecodeOptions) -> Vec<Detection> {
+pub fn decode(
+    regressors: &[f32],
+    scores: &[f32],
+    anchors: &[Anchor],
+    o: &DecodeOptions,
+) -> Vec<Detection> {
     let mut out = Vec::new();
     for (i, a) in anchors.iter().enumerate() {
         let Some(&raw) = scores.get(i) else { break };
@@ -158,7 +167,10 @@ pub fn decode(regressors: &[f32], scores: &[f32], anchors: &[Anchor], o: &Decode
         let (cx, cy) = (r[0] / o.scale * a.w + a.x, r[1] / o.scale * a.h + a.y);
         let (w, h) = (r[2] / o.scale * a.w, r[3] / o.scale * a.h);
         let keypoints = std::array::from_fn(|k| {
-            [r[4 + 2 * k] / o.scale * a.w + a.x, r[5 + 2 * k] / o.scale * a.h + a.y]
+            [
+                r[4 + 2 * k] / o.scale * a.w + a.x,
+                r[5 + 2 * k] / o.scale * a.h + a.y,
+            ]
         });
         out.push(Detection {
             xmin: cx - w / 2.0,
@@ -193,10 +205,16 @@ pub fn weighted_nms(mut dets: Vec<Detection>, min_iou: f32) -> Vec<Detection> {
         let (cluster, rest): (Vec<Detection>, Vec<Detection>) =
             dets.into_iter().partition(|d| iou(&top, d) > min_iou);
         dets = rest;
-        let cluster = if cluster.is_empty() { vec![top.clone()] } else { cluster };
+        let cluster = if cluster.is_empty() {
+            vec![top.clone()]
+        } else {
+            cluster
+        };
         let total: f32 = cluster.iter().map(|d| d.score).sum();
         let mut m = top.clone();
-        let avg = |f: &dyn Fn(&Detection) -> f32| cluster.iter().map(|d| f(d) * d.score).sum::<f32>() / total;
+        let avg = |f: &dyn Fn(&Detection) -> f32| {
+            cluster.iter().map(|d| f(d) * d.score).sum::<f32>() / total
+        };
         m.xmin = avg(&|d| d.xmin);
         m.ymin = avg(&|d| d.ymin);
         m.width = avg(&|d| d.width);
@@ -217,7 +235,15 @@ mod tests {
     fn short_range_anchors() {
         let a = anchors(&AnchorOptions::default());
         assert_eq!(a.len(), 896);
-        assert_eq!(a[0], Anchor { x: 0.5 / 16.0, y: 0.5 / 16.0, w: 1.0, h: 1.0 });
+        assert_eq!(
+            a[0],
+            Anchor {
+                x: 0.5 / 16.0,
+                y: 0.5 / 16.0,
+                w: 1.0,
+                h: 1.0
+            }
+        );
         assert_eq!(a[1], a[0], "two anchors per cell on the first layer");
         assert_eq!(a[512].x, 0.5 / 8.0);
         assert_eq!(a[895].x, 7.5 / 8.0);

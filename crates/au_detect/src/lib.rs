@@ -1,10 +1,18 @@
 //! # myoface-au
 //!
-//! Action units and head pose from photos and videos (design section 8). So far: the TFLite
-//! reader and interpreter ([`tflite`]) that runs MediaPipe's FaceLandmarker networks
-//! (`face_detector`, `face_landmarks_detector`, `face_blendshapes`), checked against LiteRT's
-//! outputs. Face detection, landmarks in the image, blendshapes, head pose, AU estimation and
-//! the OpenFace / ARKit CSV files are still to come (see the issue "Read action units and head
-//! pose").
+//! Action units and head pose from photos and videos (design section 8). So far:
+//! - [`tflite`]: the TFLite reader and interpreter that runs MediaPipe's FaceLandmarker networks
+//!   (`face_detector`, `face_landmarks_detector`, `face_blendshapes`), checked against LiteRT's
+//!   outputs;
+//! - [`frame`]: images and rotated crops resampled as MediaPipe does;
+//! - [`detect`]: BlazeFace anchors, decoding and weighted non-maximum suppression;
+//! - [`landmarker`]: the still-image pipeline from detections to 478 landmarks and 52
+//!   blendshapes per face.
+//!
+//! Still to come (see the issue "Read action units and head pose"): tracking between video
+//! frames, head pose, AU estimation, and the OpenFace / ARKit CSV files.
 
+pub mod detect;
+pub mod frame;
+pub mod landmarker;
 pub mod tflite;

@@ -1,0 +1,166 @@
+//! Images as the face pipeline sees them: 8-bit RGB, and crops of rotated rectangles resampled
+//! into network input tensors the way MediaPipe's CPU `ImageToTensor` does it (OpenCV's
+//! perspective warp of the rectangle's corners onto the tensor's corners, bilinear, pixel centres
+//! at integer coordinates).
+
+use std::path::Path;
+
+/// An 8-bit RGB image.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// Width, pixels.
+    pub width: usize,
+    /// Height, pixels.
+    pub height: usize,
+    /// Row-major RGB bytes.
+    pub rgb: Vec<u8>,
+}
+
+/// A problem reading an image.
+#[derive(Debug, thiserror::Error)]
+pub enum FrameError {
+    /// The file could not be read or decoded.
+    #[error("{path}: {detail}")]
+    Decode {
+        /// The file.
+        path: String,
+        /// What the decoder said.
+        detail: String,
+    },
+    /// The image has no pixels.
+    #[error("{path}: the image is empty ({width} x {height})")]
+    Empty {
+        /// The file.
+        path: String,
+        /// Width.
+        width: u32,
+        /// Height.
+        height: u32,
+    },
+}
+
+impl Frame {
+    /// Reads any image format the `image` crate decodes (grey, alpha and 16-bit images become
+    /// 8-bit RGB; alpha is dropped, as OpenCV's colour read does).
+    pub fn open(path: &Path) -> Result<Self, FrameError> {
+        let img = image::ImageReader::open(path)
+            .and_then(|r| r.with_guessed_format())
+            .map_err(|e| FrameError::Decode {
+                path: path.display().to_string(),
+                detail: e.to_string(),
+            })?;
+        let mut img = img;
+        img.no_limits();
+        let img = img.decode().map_err(|e| FrameError::Decode {
+            path: path.display().to_string(),
+            detail: e.to_string(),
+        })?;
+        Self::from_image(&img, &path.display().to_string())
+    }
+
+    /// From a decoded image.
+    pub fn from_image(img: &image::DynamicImage, origin: &str) -> Result<Self, FrameError> {
+        let rgb = img.to_rgb8();
+        let (w, h) = rgb.dimensions();
+        if w == 0 || h == 0 {
+            return Err(FrameError::Empty {
+                path: origin.to_owned(),
+                width: w,
+                height: h,
+            });
+        }
+        Ok(Self {
+            width: w as usize,
+            height: h as usize,
+            rgb: rgb.into_raw(),
+        })
+    }
+
+    /// Bilinear sample of channel values at `(x, y)` (pixel centres at integers); outside the
+    /// image, `border` decides. As OpenCV's `warpPerspective` on 8-bit images: the position is
+    /// rounded to 1/32 pixel and the result to a whole 8-bit value.
+    #[inline]
+    fn sample(&self, x: f32, y: f32, border: Border) -> [f32; 3] {
+        let (xq, yq) = ((x * 32.0).round(), (y * 32.0).round());
+        let (x0, y0) = ((xq / 32.0).floor(), (yq / 32.0).floor());
+        let (fx, fy) = ((xq - x0 * 32.0) / 32.0, (yq - y0 * 32.0) / 32.0);
+        let (x0, y0) = (x0 as i64, y0 as i64);
+        let mut out = [0f32; 3];
+        for (dy, wy) in [(0, 1.0 - fy), (1, fy)] {
+            for (dx, wx) in [(0, 1.0 - fx), (1, fx)] {
+                let w = wx * wy;
+                if w == 0.0 {
+                    continue;
+                }
+                let (mut px, mut py) = (x0 + dx, y0 + dy);
+                let inside =
+                    px >= 0 && py >= 0 && (px as usize) < self.width && (py as usize) < self.height;
+                if !inside {
+                    match border {
+                        Border::Zero => continue,
+                        Border::Replicate => {
+                            px = px.clamp(0, self.width as i64 - 1);
+                            py = py.clamp(0, self.height as i64 - 1);
+                        }
+                    }
+                }
+                let i = (py as usize * self.width + px as usize) * 3;
+                for c in 0..3 {
+                    out[c] += w * f32::from(self.rgb[i + c]);
+                }
+            }
+        }
+        out.map(f32::round)
+    }
+
+    /// The rotated rectangle `rect` (pixels) resampled to an `out_w` x `out_h` RGB tensor with
+    /// values mapped from 0..255 to `range`.
+    pub fn crop(
+        &self,
+        rect: &RotatedRect,
+        out_w: usize,
+        out_h: usize,
+        border: Border,
+        range: [f32; 2],
+    ) -> Vec<f32> {
+        let (s, c) = rect.rotation.sin_cos();
+        let scale = (range[1] - range[0]) / 255.0;
+        let mut out = Vec::with_capacity(out_w * out_h * 3);
+        for y in 0..out_h {
+            let v = (y as f32 / out_h as f32 - 0.5) * rect.height;
+            for x in 0..out_w {
+                let u = (x as f32 / out_w as f32 - 0.5) * rect.width;
+                let sx = rect.cx + u * c - v * s;
+                let sy = rect.cy + u * s + v * c;
+                let px = self.sample(sx, sy, border);
+                out.extend(px.iter().map(|&p| p * scale + range[0]));
+            }
+        }
+        out
+    }
+}
+
+/// What a crop reads outside the image.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Border {
+    /// Black (pixel value 0).
+    Zero,
+    /// The nearest edge pixel.
+    Replicate,
+}
+
+/// A rectangle rotated about its centre, in pixels; `rotation` in radians, clockwise in image
+/// coordinates (y down).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RotatedRect {
+    /// Centre x.
+    pub cx: f32,
+    /// Centre y.
+    pub cy: f32,
+    /// Width.
+    pub width: f32,
+    /// Height.
+    pub height: f32,
+    /// Rotation.
+    pub rotation: f32,
+}

@@ -1,0 +1,323 @@
+//! MediaPipe's FaceLandmarker pipeline for still images, step for step: the detector on the
+//! letterboxed image, weighted non-maximum suppression, a rotated region per face (rotation from
+//! the eye keypoints, 1.5 times the box), the 478-landmark network on that crop, its presence
+//! score, the projection back into the image, and the 52 blendshapes from 146 of the landmarks.
+//!
+//! Where MediaPipe's behaviour is an accident rather than a design (the landmark projection is
+//! exact only for square regions; OpenCV rounds resampled pixels to 8 bits), it is followed, so
+//! the results compare with MediaPipe's own.
+
+use crate::detect::{self, Anchor, AnchorOptions, DecodeOptions, Detection};
+use crate::frame::{Border, Frame, RotatedRect};
+use crate::tflite::{Interpreter, Model, Tensor, TfliteError};
+
+/// Settings of the landmarker.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LandmarkerOptions {
+    /// Most faces reported, strongest detections first. Default 4.
+    pub max_faces: usize,
+    /// Detector confidence a face needs. Default 0.5.
+    pub min_detection_confidence: f32,
+    /// Landmark-network presence a face needs (strictly above). Default 0.5.
+    pub min_presence_confidence: f32,
+    /// Overlap above which detections merge. Default 0.5 (MediaPipe's face detector).
+    pub min_suppression_iou: f32,
+    /// Scale of the detection box to the landmark region. Default 1.5.
+    pub region_scale: f32,
+}
+
+impl Default for LandmarkerOptions {
+    fn default() -> Self {
+        Self {
+            max_faces: 4,
+            min_detection_confidence: 0.5,
+            min_presence_confidence: 0.5,
+            min_suppression_iou: 0.5,
+            region_scale: 1.5,
+        }
+    }
+}
+
+/// A rectangle normalised to the image, rotated about its centre (radians).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NormRect {
+    /// Centre x, as a fraction of the image width.
+    pub x: f32,
+    /// Centre y, as a fraction of the image height.
+    pub y: f32,
+    /// Width, as a fraction of the image width.
+    pub width: f32,
+    /// Height, as a fraction of the image height.
+    pub height: f32,
+    /// Rotation.
+    pub rotation: f32,
+}
+
+/// A face found in an image.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Face {
+    /// The detection (normalised to the image).
+    pub detection: Detection,
+    /// The region the landmarks were read in.
+    pub region: NormRect,
+    /// 478 landmarks: x and y as fractions of the image width and height, z in the scale of x.
+    pub landmarks: Vec<[f32; 3]>,
+    /// The landmark network's presence score in [0, 1].
+    pub presence: f32,
+    /// The 52 blendshape scores, in the order of [`BLENDSHAPE_NAMES`].
+    pub blendshapes: [f32; 52],
+}
+
+/// The 52 blendshapes, in the network's output order (ARKit names and `_neutral`).
+pub const BLENDSHAPE_NAMES: [&str; 52] = [
+    "_neutral",
+    "browDownLeft",
+    "browDownRight",
+    "browInnerUp",
+    "browOuterUpLeft",
+    "browOuterUpRight",
+    "cheekPuff",
+    "cheekSquintLeft",
+    "cheekSquintRight",
+    "eyeBlinkLeft",
+    "eyeBlinkRight",
+    "eyeLookDownLeft",
+    "eyeLookDownRight",
+    "eyeLookInLeft",
+    "eyeLookInRight",
+    "eyeLookOutLeft",
+    "eyeLookOutRight",
+    "eyeLookUpLeft",
+    "eyeLookUpRight",
+    "eyeSquintLeft",
+    "eyeSquintRight",
+    "eyeWideLeft",
+    "eyeWideRight",
+    "jawForward",
+    "jawLeft",
+    "jawOpen",
+    "jawRight",
+    "mouthClose",
+    "mouthDimpleLeft",
+    "mouthDimpleRight",
+    "mouthFrownLeft",
+    "mouthFrownRight",
+    "mouthFunnel",
+    "mouthLeft",
+    "mouthLowerDownLeft",
+    "mouthLowerDownRight",
+    "mouthPressLeft",
+    "mouthPressRight",
+    "mouthPucker",
+    "mouthRight",
+    "mouthRollLower",
+    "mouthRollUpper",
+    "mouthShrugLower",
+    "mouthShrugUpper",
+    "mouthSmileLeft",
+    "mouthSmileRight",
+    "mouthStretchLeft",
+    "mouthStretchRight",
+    "mouthUpperUpLeft",
+    "mouthUpperUpRight",
+    "noseSneerLeft",
+    "noseSneerRight",
+];
+
+/// The landmarks the blendshape network reads, in its input order.
+pub const BLENDSHAPE_LANDMARKS: [usize; 146] = [
+    0, 1, 4, 5, 6, 7, 8, 10, 13, 14, 17, 21, 33, 37, 39, 40, 46, 52, 53, 54, 55, 58, 61, 63, 65,
+    66, 67, 70, 78, 80, 81, 82, 84, 87, 88, 91, 93, 95, 103, 105, 107, 109, 127, 132, 133, 136,
+    144, 145, 146, 148, 149, 150, 152, 153, 154, 155, 157, 158, 159, 160, 161, 162, 163, 168, 172,
+    173, 176, 178, 181, 185, 191, 195, 197, 234, 246, 249, 251, 263, 267, 269, 270, 276, 282, 283,
+    284, 285, 288, 291, 293, 295, 296, 297, 300, 308, 310, 311, 312, 314, 317, 318, 321, 323, 324,
+    332, 334, 336, 338, 356, 361, 362, 365, 373, 374, 375, 377, 378, 379, 380, 381, 382, 384, 385,
+    386, 387, 388, 389, 390, 397, 398, 400, 402, 405, 409, 415, 454, 466, 468, 469, 470, 471, 472,
+    473, 474, 475, 476, 477,
+];
+
+/// Number of landmarks.
+pub const LANDMARK_COUNT: usize = 478;
+
+/// The three networks and their settings.
+#[derive(Debug, Clone)]
+pub struct FaceLandmarker {
+    detector: Interpreter,
+    landmarks: Interpreter,
+    blendshapes: Interpreter,
+    anchors: Vec<Anchor>,
+    /// Settings.
+    pub options: LandmarkerOptions,
+}
+
+fn one_output(outputs: &[Tensor], i: usize, what: &str) -> Result<Vec<f32>, TfliteError> {
+    outputs
+        .get(i)
+        .ok_or_else(|| TfliteError::Shape(format!("{what}: missing output {i}")))?
+        .as_f32()
+        .map(<[f32]>::to_vec)
+}
+
+impl FaceLandmarker {
+    /// From the three `.tflite` files of `face_landmarker.task`.
+    pub fn new(
+        detector: &[u8],
+        landmarks: &[u8],
+        blendshapes: &[u8],
+        options: LandmarkerOptions,
+    ) -> Result<Self, TfliteError> {
+        Ok(Self {
+            detector: Interpreter::new(Model::from_bytes(detector)?)?,
+            landmarks: Interpreter::new(Model::from_bytes(landmarks)?)?,
+            blendshapes: Interpreter::new(Model::from_bytes(blendshapes)?)?,
+            anchors: detect::anchors(&AnchorOptions::default()),
+            options,
+        })
+    }
+
+    /// The faces in `frame`, strongest detection first.
+    pub fn detect(&self, frame: &Frame) -> Result<Vec<Face>, TfliteError> {
+        let (w, h) = (frame.width as f32, frame.height as f32);
+        // The whole image, padded to a centred square (the letterbox), at 128 x 128 in [-1, 1].
+        let side = w.max(h);
+        let full = RotatedRect {
+            cx: w / 2.0,
+            cy: h / 2.0,
+            width: side,
+            height: side,
+            rotation: 0.0,
+        };
+        let input = frame.crop(&full, 128, 128, Border::Zero, [-1.0, 1.0]);
+        let out = self
+            .detector
+            .run(&[Tensor::f32(vec![1, 128, 128, 3], input)])?;
+        let (boxes, scores) = (
+            one_output(&out, 0, "face detector")?,
+            one_output(&out, 1, "face detector")?,
+        );
+        let decode = DecodeOptions {
+            min_score: self.options.min_detection_confidence,
+            min_suppression_iou: self.options.min_suppression_iou,
+            ..Default::default()
+        };
+        let mut dets = detect::decode(&boxes, &scores, &self.anchors, &decode);
+        dets = detect::weighted_nms(dets, decode.min_suppression_iou);
+        dets.truncate(self.options.max_faces);
+        let (sx, sy) = (side / w, side / h);
+        let mut faces = Vec::new();
+        for d in dets {
+            let d = unletterbox(&d, sx, sy);
+            let region = region_of(&d, w, h, self.options.region_scale);
+            if let Some(face) = self.landmarks_in(frame, d, region)? {
+                faces.push(face);
+            }
+        }
+        Ok(faces)
+    }
+
+    /// The landmark network on one region, then the blendshapes; `None` if no face is present.
+    fn landmarks_in(
+        &self,
+        frame: &Frame,
+        detection: Detection,
+        r: NormRect,
+    ) -> Result<Option<Face>, TfliteError> {
+        let (w, h) = (frame.width as f32, frame.height as f32);
+        let rect = RotatedRect {
+            cx: r.x * w,
+            cy: r.y * h,
+            width: r.width * w,
+            height: r.height * h,
+            rotation: r.rotation,
+        };
+        if rect.width <= 0.0 || rect.height <= 0.0 {
+            return Ok(None);
+        }
+        let input = frame.crop(&rect, 256, 256, Border::Replicate, [0.0, 1.0]);
+        let out = self
+            .landmarks
+            .run(&[Tensor::f32(vec![1, 256, 256, 3], input)])?;
+        let raw = one_output(&out, 0, "landmark network")?;
+        let presence_logit = *one_output(&out, 1, "landmark network")?
+            .first()
+            .ok_or_else(|| TfliteError::Shape("landmark network: empty presence".into()))?;
+        let presence = 1.0 / (1.0 + (-presence_logit).exp());
+        if presence <= self.options.min_presence_confidence {
+            return Ok(None);
+        }
+        if raw.len() < LANDMARK_COUNT * 3 {
+            return Err(TfliteError::Shape(format!(
+                "landmark network gave {} values",
+                raw.len()
+            )));
+        }
+        let (s, c) = r.rotation.sin_cos();
+        let landmarks: Vec<[f32; 3]> = raw
+            .chunks_exact(3)
+            .take(LANDMARK_COUNT)
+            .map(|p| {
+                let (x, y) = (p[0] / 256.0 - 0.5, p[1] / 256.0 - 0.5);
+                [
+                    (c * x - s * y) * r.width + r.x,
+                    (s * x + c * y) * r.height + r.y,
+                    p[2] / 256.0 * r.width,
+                ]
+            })
+            .collect();
+        let subset: Vec<f32> = BLENDSHAPE_LANDMARKS
+            .iter()
+            .flat_map(|&i| [landmarks[i][0] * w, landmarks[i][1] * h])
+            .collect();
+        let out = self
+            .blendshapes
+            .run(&[Tensor::f32(vec![1, 146, 2], subset)])?;
+        let scores = one_output(&out, 0, "blendshape network")?;
+        if scores.len() != 52 {
+            return Err(TfliteError::Shape(format!(
+                "blendshape network gave {} scores",
+                scores.len()
+            )));
+        }
+        Ok(Some(Face {
+            detection,
+            region: r,
+            landmarks,
+            presence,
+            blendshapes: std::array::from_fn(|i| scores[i]),
+        }))
+    }
+}
+
+/// A detection in letterboxed-tensor coordinates, in image coordinates (the tensor covered a
+/// centred square `sx` image widths wide and `sy` heights tall).
+fn unletterbox(d: &Detection, sx: f32, sy: f32) -> Detection {
+    let px = |x: f32| 0.5 + (x - 0.5) * sx;
+    let py = |y: f32| 0.5 + (y - 0.5) * sy;
+    let (x0, y0) = (px(d.xmin), py(d.ymin));
+    let (x1, y1) = (px(d.xmin + d.width), py(d.ymin + d.height));
+    Detection {
+        xmin: x0,
+        ymin: y0,
+        width: x1 - x0,
+        height: y1 - y0,
+        keypoints: d.keypoints.map(|[x, y]| [px(x), py(y)]),
+        score: d.score,
+    }
+}
+
+/// The landmark region of a detection: the box centre, rotated so the eyes are level, 1.5 times
+/// the box.
+fn region_of(d: &Detection, w: f32, h: f32, scale: f32) -> NormRect {
+    let [x0, y0] = [d.keypoints[0][0] * w, d.keypoints[0][1] * h];
+    let [x1, y1] = [d.keypoints[1][0] * w, d.keypoints[1][1] * h];
+    let angle = -(-(y1 - y0)).atan2(x1 - x0);
+    let tau = std::f32::consts::TAU;
+    let rotation = angle - tau * ((angle + std::f32::consts::PI) / tau).floor();
+    NormRect {
+        x: d.xmin + d.width / 2.0,
+        y: d.ymin + d.height / 2.0,
+        width: d.width * scale,
+        height: d.height * scale,
+        rotation,
+    }
+}
