@@ -43,6 +43,9 @@ impl Frame {
     /// Reads any image format the `image` crate decodes (grey, alpha and 16-bit images become
     /// 8-bit RGB; alpha is dropped, as OpenCV's colour read does).
     pub fn open(path: &Path) -> Result<Self, FrameError> {
+        if let Some(frame) = Self::open_jpeg(path)? {
+            return Ok(frame);
+        }
         let img = image::ImageReader::open(path)
             .and_then(|r| r.with_guessed_format())
             .map_err(|e| FrameError::Decode {
@@ -56,6 +59,51 @@ impl Frame {
             detail: e.to_string(),
         })?;
         Self::from_image(&img, &path.display().to_string())
+    }
+
+    /// JPEG files go through `jpeg-decoder`, whose pixels are much closer to libjpeg-turbo's
+    /// (what OpenCV and so MediaPipe's reference read) than the `image` crate's decoder: on
+    /// `pyfeat/multi_face.jpg` a mean difference of 0.08 against 0.18 levels. `None` when the
+    /// file is not a JPEG (by its first bytes) or has a colour model this path does not take
+    /// (CMYK), so the general decoder reads it.
+    fn open_jpeg(path: &Path) -> Result<Option<Self>, FrameError> {
+        let err = |detail: String| FrameError::Decode {
+            path: path.display().to_string(),
+            detail,
+        };
+        let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
+        if !bytes.starts_with(&[0xFF, 0xD8]) {
+            return Ok(None);
+        }
+        let mut d = jpeg_decoder::Decoder::new(&bytes[..]);
+        let pixels = d.decode().map_err(|e| err(format!("JPEG: {e}")))?;
+        let info = d
+            .info()
+            .ok_or_else(|| err("JPEG without a header".into()))?;
+        let (width, height) = (usize::from(info.width), usize::from(info.height));
+        if width == 0 || height == 0 {
+            return Err(FrameError::Empty {
+                path: path.display().to_string(),
+                width: u32::from(info.width),
+                height: u32::from(info.height),
+            });
+        }
+        let rgb = match info.pixel_format {
+            jpeg_decoder::PixelFormat::RGB24 => pixels,
+            jpeg_decoder::PixelFormat::L8 => pixels.iter().flat_map(|&v| [v, v, v]).collect(),
+            jpeg_decoder::PixelFormat::L16 => pixels
+                .chunks_exact(2)
+                .flat_map(|b| {
+                    let v = (u16::from_be_bytes([b[0], b[1]]) >> 8) as u8;
+                    [v, v, v]
+                })
+                .collect(),
+            jpeg_decoder::PixelFormat::CMYK32 => return Ok(None),
+        };
+        if rgb.len() != width * height * 3 {
+            return Err(err("JPEG pixel count does not match its size".into()));
+        }
+        Ok(Some(Self { width, height, rgb }))
     }
 
     /// From a decoded image.

@@ -1,0 +1,144 @@
+//! The still-image face pipeline against MediaPipe's own answers (`../shared/golden/*.json`) on
+//! every photo of `../shared/faces`: the same number of faces; for each matched face the mean
+//! landmark error at most 1.5% of the inter-ocular distance (between the pupils, landmarks 468
+//! and 473) and the mean blendshape difference at most 0.03.
+//!
+//! Needs the model bundle and `../shared` (or `MYOFACE_SHARED`); without the photos it says so
+//! and passes.
+
+use std::path::{Path, PathBuf};
+
+use myoface::au_detect::frame::Frame;
+use myoface::au_detect::landmarker::{BLENDSHAPE_NAMES, FaceLandmarker, LandmarkerOptions};
+use myoface::tissue::assets::ModelBundle;
+
+fn shared() -> Option<PathBuf> {
+    let dir = std::env::var_os("MYOFACE_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared"));
+    if dir.join("faces").is_dir() && dir.join("golden").is_dir() {
+        Some(dir)
+    } else {
+        eprintln!(
+            "skipped: {} has no faces/ and golden/; set MYOFACE_SHARED",
+            dir.display()
+        );
+        None
+    }
+}
+
+fn landmarker() -> FaceLandmarker {
+    let b = ModelBundle::open_default().unwrap_or_else(|e| panic!("{e}"));
+    let m = |n: &str| b.member(&format!("{n}.tflite")).unwrap();
+    FaceLandmarker::new(
+        &m("face_detector"),
+        &m("face_landmarks_detector"),
+        &m("face_blendshapes"),
+        LandmarkerOptions::default(),
+    )
+    .unwrap()
+}
+
+fn photos(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for sub in ["faceapi", "pyfeat"] {
+        let mut files: Vec<PathBuf> = std::fs::read_dir(dir.join("faces").join(sub))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| matches!(p.extension().and_then(|e| e.to_str()), Some("jpg" | "png")))
+            .collect();
+        files.sort();
+        out.extend(files);
+    }
+    out
+}
+
+#[test]
+fn photos_match_mediapipe() {
+    let Some(dir) = shared() else { return };
+    let lm = landmarker();
+    let mut failures = Vec::new();
+    for path in photos(&dir) {
+        let name = path.file_name().unwrap().to_str().unwrap().to_owned();
+        let golden: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join("golden").join(format!("{name}.json"))).unwrap(),
+        )
+        .unwrap();
+        let frame = Frame::open(&path).unwrap();
+        let (w, h) = (frame.width as f32, frame.height as f32);
+        let t = std::time::Instant::now();
+        let faces = lm.detect(&frame).unwrap();
+        let elapsed = t.elapsed();
+        let want = golden["faces"].as_array().unwrap();
+        let mut line = format!(
+            "{name:<28} faces {} (MediaPipe {}) {elapsed:>6.0?}",
+            faces.len(),
+            want.len()
+        );
+        if faces.len() != want.len() {
+            failures.push(format!(
+                "{name}: {} faces, MediaPipe {}",
+                faces.len(),
+                want.len()
+            ));
+        }
+        for g in want {
+            let gl: Vec<[f32; 2]> = g["landmarks"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|p| {
+                    [
+                        p[0].as_f64().unwrap() as f32 * w,
+                        p[1].as_f64().unwrap() as f32 * h,
+                    ]
+                })
+                .collect();
+            let centre = |l: &[[f32; 2]]| {
+                let n = l.len() as f32;
+                l.iter()
+                    .fold([0.0, 0.0], |a, p| [a[0] + p[0] / n, a[1] + p[1] / n])
+            };
+            let gc = centre(&gl);
+            let Some(ours) = faces.iter().min_by(|a, b| {
+                let d = |f: &myoface::au_detect::landmarker::Face| {
+                    let l: Vec<[f32; 2]> =
+                        f.landmarks.iter().map(|p| [p[0] * w, p[1] * h]).collect();
+                    let c = centre(&l);
+                    (c[0] - gc[0]).hypot(c[1] - gc[1])
+                };
+                d(a).total_cmp(&d(b))
+            }) else {
+                continue;
+            };
+            let iod = (gl[468][0] - gl[473][0]).hypot(gl[468][1] - gl[473][1]);
+            let err: f32 = ours
+                .landmarks
+                .iter()
+                .zip(&gl)
+                .map(|(p, q)| (p[0] * w - q[0]).hypot(p[1] * h - q[1]))
+                .sum::<f32>()
+                / gl.len() as f32;
+            let bs: f32 = BLENDSHAPE_NAMES
+                .iter()
+                .enumerate()
+                .map(|(i, n)| {
+                    (ours.blendshapes[i] - g["blendshapes"][n].as_f64().unwrap() as f32).abs()
+                })
+                .sum::<f32>()
+                / 52.0;
+            line += &format!(
+                "  landmarks {:.2}% IOD, blendshapes {bs:.4}",
+                100.0 * err / iod
+            );
+            if err > 0.015 * iod || bs > 0.03 {
+                failures.push(format!(
+                    "{name}: landmark error {:.2}% of IOD, blendshape difference {bs:.4}",
+                    100.0 * err / iod
+                ));
+            }
+        }
+        println!("{line}");
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
