@@ -153,8 +153,8 @@ impl Frame {
                     }
                 }
                 let i = (py as usize * self.width + px as usize) * 3;
-                for c in 0..3 {
-                    out[c] += w * f32::from(self.rgb[i + c]);
+                for (o, &p) in out.iter_mut().zip(&self.rgb[i..i + 3]) {
+                    *o += w * f32::from(p);
                 }
             }
         }
