@@ -142,3 +142,59 @@ fn photos_match_mediapipe() {
     }
     assert!(failures.is_empty(), "{failures:#?}");
 }
+
+/// AUs of one photo, by name.
+fn aus_of(dir: &Path, lm: &FaceLandmarker, file: &str) -> Vec<(&'static str, f32)> {
+    let frame = Frame::open(&dir.join("faces").join(file)).unwrap();
+    let faces = lm.detect(&frame).unwrap();
+    assert_eq!(faces.len(), 1, "{file}");
+    let v =
+        myoface::au_detect::aus::intensities(&faces[0], frame.width as f32, frame.height as f32);
+    let named: Vec<(&str, f32)> = myoface::au_detect::aus::AU_NAMES
+        .iter()
+        .copied()
+        .zip(v)
+        .collect();
+    println!(
+        "{file}: {}",
+        named
+            .iter()
+            .map(|(n, v)| format!("{n} {v:.2}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    named
+}
+
+#[test]
+fn aus_read_the_expressions_a_person_sees() {
+    let Some(dir) = shared() else { return };
+    let lm = landmarker();
+    let get = |aus: &[(&str, f32)], n: &str| aus.iter().find(|a| a.0 == n).unwrap().1;
+    let others_max = |aus: &[(&str, f32)], except: &[&str]| {
+        aus.iter()
+            .filter(|a| !except.contains(&a.0))
+            .map(|a| a.1)
+            .fold(0.0, f32::max)
+    };
+
+    let smile = aus_of(&dir, &lm, "pyfeat/single_face.jpg");
+    let top = others_max(&smile, &["AU06", "AU12"]);
+    assert!(
+        get(&smile, "AU06") > top + 0.5 && get(&smile, "AU12") > top + 0.5,
+        "smile: AU06 and AU12 above the rest ({top})"
+    );
+
+    let surprised = aus_of(&dir, &lm, "faceapi/surprised.jpg");
+    assert!(
+        get(&surprised, "AU01") >= 1.0 && get(&surprised, "AU02") >= 1.0,
+        "surprise raises the brows"
+    );
+    assert!(
+        get(&surprised, "AU26") >= 1.0 || get(&surprised, "AU25") >= 1.0,
+        "surprise opens the mouth"
+    );
+
+    let angry = aus_of(&dir, &lm, "faceapi/angry.jpg");
+    assert!(get(&angry, "AU04") >= 1.0, "anger lowers the brows");
+}

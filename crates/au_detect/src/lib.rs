@@ -12,6 +12,7 @@
 //! Still to come (see the issue "Read action units and head pose"): tracking between video
 //! frames, head pose, AU estimation, and the OpenFace / ARKit CSV files.
 
+pub mod aus;
 pub mod detect;
 pub mod frame;
 pub mod landmarker;
