@@ -2,6 +2,7 @@
 //!
 //! Exit codes: 0 ok, 1 the work failed, 2 bad usage (including invalid activation values).
 
+mod detect;
 mod neck;
 mod train;
 
@@ -49,6 +50,13 @@ enum Command {
     /// orientation, the joint rotations and the muscle activations over time, and with
     /// `--plot` a PNG of the head's angles.
     Neck(neck::NeckArgs),
+    /// Read the action units of the faces in photos and write them as an OpenFace-style CSV.
+    ///
+    /// Runs MediaPipe's FaceLandmarker networks on the project's own TFLite interpreter: face
+    /// detection, 478 landmarks, 52 blendshapes, and 17 AU intensities (0-5) with presence
+    /// flags. Every row names its input file. A photo that cannot be read is reported and the
+    /// others are still written (exit code 1).
+    Detect(detect::DetectArgs),
 }
 
 #[derive(clap::Args)]
@@ -105,6 +113,7 @@ fn main() -> ExitCode {
         Command::Sim(args) => sim(args),
         Command::Train(args) => train::run(args),
         Command::Neck(args) => neck::run(args),
+        Command::Detect(args) => detect::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -9,11 +9,15 @@
 //! - [`landmarker`]: the still-image pipeline from detections to 478 landmarks and 52
 //!   blendshapes per face.
 //!
-//! Still to come (see the issue "Read action units and head pose"): tracking between video
-//! frames, head pose, AU estimation, and the OpenFace / ARKit CSV files.
+//! - [`aus`]: the 17 AU intensities and presence flags from blendshapes and landmarks;
+//! - [`openface`]: per-frame AU records and OpenFace-style CSV files (written and read).
+//!
+//! Still to come (see the issue "Read action units and head pose"): video input and tracking
+//! between frames, head pose, and ARKit blendshape CSV files.
 
 pub mod aus;
 pub mod detect;
 pub mod frame;
 pub mod landmarker;
+pub mod openface;
 pub mod tflite;

@@ -1,0 +1,218 @@
+//! `myoface detect`: AUs and blendshapes of the faces in photos, as an OpenFace-style CSV.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use myoface::au_detect::aus;
+use myoface::au_detect::frame::Frame;
+use myoface::au_detect::landmarker::{Face, FaceLandmarker, LandmarkerOptions};
+use myoface::au_detect::openface::{AuFrame, write_csv};
+use myoface::tissue::assets::ModelBundle;
+
+use crate::usage;
+
+#[derive(clap::Args)]
+pub struct DetectArgs {
+    /// Photos (JPEG, PNG, and what else the `image` crate reads) and folders of them. Videos
+    /// are not read yet.
+    #[arg(required = true, value_name = "PATH")]
+    inputs: Vec<PathBuf>,
+    /// The CSV to write: one row per face (a row with `success` 0 for a photo without one).
+    #[arg(short, long, default_value = "aus.csv")]
+    output: PathBuf,
+    /// Most faces per photo, strongest first.
+    #[arg(long, default_value_t = 4)]
+    max_faces: usize,
+    /// Also write each photo with its landmarks drawn into this folder (as PNG).
+    #[arg(long, value_name = "DIR")]
+    overlay: Option<PathBuf>,
+}
+
+const IMAGE_EXTENSIONS: [&str; 8] = ["jpg", "jpeg", "png", "bmp", "tif", "tiff", "webp", "gif"];
+const VIDEO_EXTENSIONS: [&str; 5] = ["mp4", "mov", "avi", "mkv", "webm"];
+
+fn extension(p: &Path) -> String {
+    p.extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase()
+}
+
+/// The files to read: files as given, folders' images sorted by name.
+fn expand(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    for p in inputs {
+        if p.is_dir() {
+            let mut found: Vec<PathBuf> = std::fs::read_dir(p)
+                .with_context(|| format!("could not list {}", p.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| f.is_file() && IMAGE_EXTENSIONS.contains(&extension(f).as_str()))
+                .collect();
+            found.sort();
+            files.extend(found);
+        } else if p.exists() {
+            files.push(p.clone());
+        } else {
+            return Err(usage(format!("{}: no such file or folder", p.display())));
+        }
+    }
+    Ok(files)
+}
+
+pub fn run(args: DetectArgs) -> Result<()> {
+    if args.max_faces == 0 {
+        return Err(usage("--max-faces must be at least 1"));
+    }
+    let files = expand(&args.inputs)?;
+    if files.is_empty() {
+        return Err(usage("no images among the inputs"));
+    }
+    if let Some(dir) = &args.overlay {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("could not create {}", dir.display()))?;
+    }
+    let bundle = ModelBundle::open_default()?;
+    let member = |n: &str| bundle.member(&format!("{n}.tflite"));
+    let landmarker = FaceLandmarker::new(
+        &member("face_detector")?,
+        &member("face_landmarks_detector")?,
+        &member("face_blendshapes")?,
+        LandmarkerOptions {
+            max_faces: args.max_faces,
+            ..Default::default()
+        },
+    )
+    .with_context(|| {
+        format!(
+            "the networks in {} could not be read",
+            bundle.origin().display()
+        )
+    })?;
+    let bar = ProgressBar::new(files.len() as u64).with_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} {msg} [{elapsed} < {eta}]")
+            .expect("valid template"),
+    );
+    let mut rows = Vec::new();
+    let mut failed = Vec::new();
+    for file in &files {
+        bar.set_message(
+            file.file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+        );
+        let name = file.display().to_string();
+        if VIDEO_EXTENSIONS.contains(&extension(file).as_str()) {
+            failed.push(format!("{name}: video files are not read yet"));
+            bar.inc(1);
+            continue;
+        }
+        match detect_one(&landmarker, file, args.overlay.as_deref()) {
+            Ok(mut r) => rows.append(&mut r),
+            Err(e) => failed.push(format!("{e:#}")),
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    write_csv(&args.output, &rows)?;
+    let faces = rows.iter().filter(|r| r.success).count();
+    eprintln!(
+        "myoface: {} of {} inputs read, {faces} faces, written to {}",
+        files.len() - failed.len(),
+        files.len(),
+        args.output.display()
+    );
+    println!("{}", args.output.display());
+    if !failed.is_empty() {
+        for f in &failed {
+            eprintln!("error: {f}");
+        }
+        bail!(
+            "{} of {} inputs could not be read (the others are in {})",
+            failed.len(),
+            files.len(),
+            args.output.display()
+        );
+    }
+    Ok(())
+}
+
+fn detect_one(
+    landmarker: &FaceLandmarker,
+    file: &Path,
+    overlay: Option<&Path>,
+) -> Result<Vec<AuFrame>> {
+    let frame = Frame::open(file)?;
+    let faces = landmarker
+        .detect(&frame)
+        .with_context(|| format!("{}: face networks", file.display()))?;
+    let (w, h) = (frame.width as f32, frame.height as f32);
+    let input = file.display().to_string();
+    let rows: Vec<AuFrame> = if faces.is_empty() {
+        vec![AuFrame::no_face(&input, 0, 0.0)]
+    } else {
+        faces
+            .iter()
+            .enumerate()
+            .map(|(i, f)| {
+                let intensity = aus::intensities(f, w, h);
+                AuFrame {
+                    input: input.clone(),
+                    frame: 0,
+                    face_id: i as u32,
+                    timestamp: 0.0,
+                    confidence: f.detection.score,
+                    success: true,
+                    intensity,
+                    present: aus::presence(&intensity),
+                    blendshapes: Some(f.blendshapes),
+                }
+            })
+            .collect()
+    };
+    if let Some(dir) = overlay {
+        draw_overlay(&frame, &faces, file, dir)?;
+    }
+    Ok(rows)
+}
+
+/// The photo with each face's landmarks as small green dots, as `DIR/<name>.png`.
+fn draw_overlay(frame: &Frame, faces: &[Face], file: &Path, dir: &Path) -> Result<()> {
+    let mut img =
+        image::RgbImage::from_raw(frame.width as u32, frame.height as u32, frame.rgb.clone())
+            .context("image buffer")?;
+    let r = ((frame.width.max(frame.height) as f32) / 400.0)
+        .ceil()
+        .max(1.0) as i64;
+    for f in faces {
+        for p in &f.landmarks {
+            let (cx, cy) = (
+                (p[0] * frame.width as f32) as i64,
+                (p[1] * frame.height as f32) as i64,
+            );
+            for dy in -r..=r {
+                for dx in -r..=r {
+                    let (x, y) = (cx + dx, cy + dy);
+                    if x >= 0
+                        && y >= 0
+                        && (x as u32) < img.width()
+                        && (y as u32) < img.height()
+                        && dx * dx + dy * dy <= r * r
+                    {
+                        img.put_pixel(x as u32, y as u32, image::Rgb([40, 230, 60]));
+                    }
+                }
+            }
+        }
+    }
+    let stem = file
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "frame".into());
+    let out = dir.join(format!("{stem}.png"));
+    let tmp = dir.join(format!("{stem}.png.partial"));
+    img.save_with_format(&tmp, image::ImageFormat::Png)
+        .with_context(|| format!("could not write {}", out.display()))?;
+    std::fs::rename(&tmp, &out).with_context(|| format!("could not write {}", out.display()))?;
+    Ok(())
+}

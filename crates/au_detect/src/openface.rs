@@ -1,0 +1,300 @@
+//! Per-frame AU records and OpenFace-style CSV files.
+//!
+//! Written columns: `input, frame, face_id, timestamp, confidence, success`, then `AU01_r` ..
+//! `AU45_r`, `AU01_c` .. `AU45_c`, then the 52 blendshape scores by their ARKit names. Head pose
+//! columns (`pose_*`) are not written yet: the head pose is still to come, and a column of
+//! made-up values would be worse than none.
+//!
+//! Reading finds columns by name (surrounding spaces are ignored, as OpenFace writes `", "`), so
+//! it takes OpenFace 2.x files, the 1.x layout without `face_id` (taken as 0) and `input`, and
+//! the files written here. A row needs `frame` and the 17 intensity columns; presence columns
+//! are read when there, otherwise derived from the intensities.
+
+use std::path::{Path, PathBuf};
+
+use crate::aus::{AU_NAMES, presence};
+use crate::landmarker::BLENDSHAPE_NAMES;
+
+/// One face in one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AuFrame {
+    /// The input file the frame came from (empty when the file does not say).
+    pub input: String,
+    /// Frame number (0 for a photo).
+    pub frame: u64,
+    /// Index of the face in the frame.
+    pub face_id: u32,
+    /// Time of the frame, s.
+    pub timestamp: f64,
+    /// Detection confidence in [0, 1].
+    pub confidence: f32,
+    /// Whether a face was found (a row with `success` 0 has zero AUs).
+    pub success: bool,
+    /// AU intensities 0-5, in [`AU_NAMES`] order.
+    pub intensity: [f32; 17],
+    /// AU presence flags.
+    pub present: [u8; 17],
+    /// The 52 blendshapes, when known.
+    pub blendshapes: Option<[f32; 52]>,
+}
+
+impl AuFrame {
+    /// A row for a frame without a face.
+    pub fn no_face(input: &str, frame: u64, timestamp: f64) -> Self {
+        Self {
+            input: input.to_owned(),
+            frame,
+            face_id: 0,
+            timestamp,
+            confidence: 0.0,
+            success: false,
+            intensity: [0.0; 17],
+            present: [0; 17],
+            blendshapes: None,
+        }
+    }
+}
+
+/// A problem with an AU file.
+#[derive(Debug, thiserror::Error)]
+pub enum CsvError {
+    /// The file could not be read or written.
+    #[error("{path}: {detail}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What failed.
+        detail: String,
+    },
+    /// A needed column is missing.
+    #[error("{path}: no column `{column}` (is this an OpenFace CSV?)")]
+    MissingColumn {
+        /// The file.
+        path: PathBuf,
+        /// The column.
+        column: String,
+    },
+    /// A value is not a number.
+    #[error("{path}: line {line}, column `{column}`: `{value}` is not a number")]
+    BadValue {
+        /// The file.
+        path: PathBuf,
+        /// Line number, 1-based.
+        line: usize,
+        /// The column.
+        column: String,
+        /// The text.
+        value: String,
+    },
+}
+
+/// The CSV text of `rows`.
+pub fn to_csv(rows: &[AuFrame]) -> String {
+    let mut head = vec![
+        "input".to_owned(),
+        "frame".into(),
+        "face_id".into(),
+        "timestamp".into(),
+        "confidence".into(),
+        "success".into(),
+    ];
+    head.extend(AU_NAMES.iter().map(|a| format!("{a}_r")));
+    head.extend(AU_NAMES.iter().map(|a| format!("{a}_c")));
+    head.extend(BLENDSHAPE_NAMES.iter().map(|b| (*b).to_owned()));
+    let mut text = head.join(",") + "\n";
+    for r in rows {
+        let quoted = if r.input.contains([',', '"', '\n']) {
+            format!("\"{}\"", r.input.replace('"', "\"\""))
+        } else {
+            r.input.clone()
+        };
+        let mut fields = vec![
+            quoted,
+            r.frame.to_string(),
+            r.face_id.to_string(),
+            format!("{:.3}", r.timestamp),
+            format!("{:.4}", r.confidence),
+            u8::from(r.success).to_string(),
+        ];
+        fields.extend(r.intensity.iter().map(|v| format!("{v:.4}")));
+        fields.extend(r.present.iter().map(|v| v.to_string()));
+        match &r.blendshapes {
+            Some(b) => fields.extend(b.iter().map(|v| format!("{v:.6}"))),
+            None => fields.extend(std::iter::repeat_n(String::new(), 52)),
+        }
+        text += &fields.join(",");
+        text.push('\n');
+    }
+    text
+}
+
+/// Writes `rows` to `path` through a temporary file.
+pub fn write_csv(path: &Path, rows: &[AuFrame]) -> Result<(), CsvError> {
+    let io = |e: std::io::Error| CsvError::Io {
+        path: path.to_owned(),
+        detail: e.to_string(),
+    };
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".partial");
+    let tmp = PathBuf::from(tmp);
+    std::fs::write(&tmp, to_csv(rows)).map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
+/// Splits one CSV line (double quotes allowed around fields).
+fn split(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut field = String::new();
+    let mut quoted = false;
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                field.push('"');
+                chars.next();
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => out.push(std::mem::take(&mut field)),
+            _ => field.push(c),
+        }
+    }
+    out.push(field);
+    out.into_iter().map(|f| f.trim().to_owned()).collect()
+}
+
+/// Reads an OpenFace-style CSV (see the module docs).
+pub fn read_csv(path: &Path) -> Result<Vec<AuFrame>, CsvError> {
+    let text = std::fs::read_to_string(path).map_err(|e| CsvError::Io {
+        path: path.to_owned(),
+        detail: e.to_string(),
+    })?;
+    let mut lines = text.lines();
+    let header = split(lines.next().unwrap_or(""));
+    let col = |name: &str| header.iter().position(|h| h == name);
+    let need = |name: &str| {
+        col(name).ok_or_else(|| CsvError::MissingColumn {
+            path: path.to_owned(),
+            column: name.to_owned(),
+        })
+    };
+    let frame_col = need("frame")?;
+    let r_cols: Vec<usize> = AU_NAMES
+        .iter()
+        .map(|a| need(&format!("{a}_r")))
+        .collect::<Result<_, _>>()?;
+    let c_cols: Vec<Option<usize>> = AU_NAMES.iter().map(|a| col(&format!("{a}_c"))).collect();
+    let b_cols: Vec<Option<usize>> = BLENDSHAPE_NAMES.iter().map(|b| col(b)).collect();
+    let (input_col, face_col, time_col, conf_col, ok_col) = (
+        col("input"),
+        col("face_id"),
+        col("timestamp"),
+        col("confidence"),
+        col("success"),
+    );
+    let mut rows = Vec::new();
+    for (i, line) in lines.enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let f = split(line);
+        let lineno = i + 2;
+        let num = |c: usize| -> Result<f64, CsvError> {
+            let v = f.get(c).map(String::as_str).unwrap_or("");
+            v.parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| CsvError::BadValue {
+                    path: path.to_owned(),
+                    line: lineno,
+                    column: header[c].clone(),
+                    value: v.to_owned(),
+                })
+        };
+        let opt = |c: Option<usize>, default: f64| c.map_or(Ok(default), num);
+        let intensity: [f32; 17] =
+            std::array::from_fn(|k| num(r_cols[k]).map(|v| v as f32).unwrap_or(f32::NAN));
+        if let Some(k) = intensity.iter().position(|v| v.is_nan()) {
+            num(r_cols[k])?;
+        }
+        let present = match c_cols.iter().all(Option::is_some) {
+            true => {
+                let mut p = [0u8; 17];
+                for (k, c) in c_cols.iter().enumerate() {
+                    p[k] = u8::from(num(c.expect("checked"))? >= 0.5);
+                }
+                p
+            }
+            false => presence(&intensity),
+        };
+        let blendshapes = if b_cols.iter().all(Option::is_some)
+            && f.get(b_cols[0].expect("checked"))
+                .is_some_and(|v| !v.is_empty())
+        {
+            let mut b = [0f32; 52];
+            for (k, c) in b_cols.iter().enumerate() {
+                b[k] = num(c.expect("checked"))? as f32;
+            }
+            Some(b)
+        } else {
+            None
+        };
+        rows.push(AuFrame {
+            input: input_col
+                .and_then(|c| f.get(c))
+                .cloned()
+                .unwrap_or_default(),
+            frame: num(frame_col)? as u64,
+            face_id: opt(face_col, 0.0)? as u32,
+            timestamp: opt(time_col, 0.0)?,
+            confidence: opt(conf_col, 1.0)? as f32,
+            success: opt(ok_col, 1.0)? >= 0.5,
+            intensity,
+            present,
+            blendshapes,
+        });
+    }
+    Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn written_rows_read_back_the_same() {
+        let mut a = AuFrame::no_face("photos/a, \"b\".jpg", 3, 0.1);
+        a.success = true;
+        a.face_id = 1;
+        a.confidence = 0.9375;
+        a.intensity[4] = 2.5;
+        a.intensity[8] = 4.25;
+        a.present = presence(&a.intensity);
+        a.blendshapes = Some(std::array::from_fn(|i| i as f32 / 64.0));
+        let b = AuFrame::no_face("x.png", 0, 0.0);
+        let dir = std::env::temp_dir().join(format!("myoface-csv-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("aus.csv");
+        write_csv(&path, &[a.clone(), b.clone()]).unwrap();
+        let back = read_csv(&path).unwrap();
+        assert_eq!(back, vec![a, b]);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn missing_columns_and_bad_values_are_named() {
+        let dir = std::env::temp_dir().join(format!("myoface-csv-bad-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("bad.csv");
+        std::fs::write(&path, "frame, AU01_r\n1, 0.5\n").unwrap();
+        let e = read_csv(&path).unwrap_err().to_string();
+        assert!(e.contains("no column `AU02_r`"), "{e}");
+        let text = to_csv(&[AuFrame::no_face("a", 0, 0.0)]);
+        let (head, row) = text.split_once('\n').unwrap();
+        let mut fields: Vec<&str> = row.trim_end().split(',').collect();
+        fields[6] = "abc"; // AU01_r
+        std::fs::write(&path, format!("{head}\n{}\n", fields.join(","))).unwrap();
+        let e = read_csv(&path).unwrap_err().to_string();
+        assert!(e.contains("line 2, column `AU01_r`: `abc`"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
