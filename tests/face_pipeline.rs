@@ -198,3 +198,74 @@ fn aus_read_the_expressions_a_person_sees() {
     let angry = aus_of(&dir, &lm, "faceapi/angry.jpg");
     assert!(get(&angry, "AU04") >= 1.0, "anger lowers the brows");
 }
+
+#[test]
+fn head_pose_matches_mediapipe() {
+    use myoface::au_detect::pose::HeadPoseSolver;
+    use myoface::tissue::canonical::CanonicalMesh;
+    let Some(dir) = shared() else { return };
+    let lm = landmarker();
+    let mesh = CanonicalMesh::from_bundle(&ModelBundle::open_default().unwrap()).unwrap();
+    let cm: Vec<[f32; 3]> = mesh.positions.iter().map(|p| p.map(|v| v / 10.0)).collect();
+    let solver = HeadPoseSolver::new(&cm, &mesh.procrustes_weights).unwrap();
+    let mut worst = 0f32;
+    for path in photos(&dir) {
+        let name = path.file_name().unwrap().to_str().unwrap().to_owned();
+        let golden: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join("golden").join(format!("{name}.json"))).unwrap(),
+        )
+        .unwrap();
+        let frame = Frame::open(&path).unwrap();
+        let (w, h) = (frame.width as f32, frame.height as f32);
+        let faces = lm.detect(&frame).unwrap();
+        for g in golden["faces"].as_array().unwrap() {
+            let gm: Vec<Vec<f32>> = g["transform"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|r| {
+                    r.as_array()
+                        .unwrap()
+                        .iter()
+                        .map(|v| v.as_f64().unwrap() as f32)
+                        .collect()
+                })
+                .collect();
+            let gs = (gm[0][0].powi(2) + gm[1][0].powi(2) + gm[2][0].powi(2)).sqrt();
+            // The face of ours nearest to MediaPipe's nose tip.
+            let nose = [
+                g["landmarks"][4][0].as_f64().unwrap() as f32,
+                g["landmarks"][4][1].as_f64().unwrap() as f32,
+            ];
+            let ours = faces
+                .iter()
+                .min_by(|a, b| {
+                    let d = |f: &&myoface::au_detect::landmarker::Face| {
+                        (f.landmarks[4][0] - nose[0]).hypot(f.landmarks[4][1] - nose[1])
+                    };
+                    d(a).total_cmp(&d(b))
+                })
+                .unwrap();
+            let pose = solver.solve(&ours.landmarks, w, h).expect("a pose");
+            let r = pose.rotation();
+            // Angle of R_ours^T R_golden.
+            let mut tr = 0.0;
+            for i in 0..3 {
+                for k in 0..3 {
+                    tr += r[k][i] * gm[k][i] / gs;
+                }
+            }
+            let angle = ((tr - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees();
+            let dt = ((pose.matrix[0][3] - gm[0][3]).powi(2)
+                + (pose.matrix[1][3] - gm[1][3]).powi(2)
+                + (pose.matrix[2][3] - gm[2][3]).powi(2))
+            .sqrt();
+            println!("{name:<28} rotation differs by {angle:.3} deg, translation by {dt:.3} cm");
+            worst = worst.max(angle);
+        }
+    }
+    assert!(
+        worst <= 2.0,
+        "head rotation within 2 degrees of MediaPipe: worst {worst}"
+    );
+}

@@ -8,7 +8,9 @@ use myoface::au_detect::aus;
 use myoface::au_detect::frame::Frame;
 use myoface::au_detect::landmarker::{Face, FaceLandmarker, LandmarkerOptions};
 use myoface::au_detect::openface::{AuFrame, write_csv};
+use myoface::au_detect::pose::HeadPoseSolver;
 use myoface::tissue::assets::ModelBundle;
+use myoface::tissue::canonical::CanonicalMesh;
 
 use crate::usage;
 
@@ -89,6 +91,10 @@ pub fn run(args: DetectArgs) -> Result<()> {
             bundle.origin().display()
         )
     })?;
+    let mesh = CanonicalMesh::from_bundle(&bundle)?;
+    let canonical_cm: Vec<[f32; 3]> = mesh.positions.iter().map(|p| p.map(|v| v / 10.0)).collect();
+    let solver = HeadPoseSolver::new(&canonical_cm, &mesh.procrustes_weights)
+        .context("the canonical face of the bundle does not have 468 vertices")?;
     let bar = ProgressBar::new(files.len() as u64).with_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} {msg} [{elapsed} < {eta}]")
             .expect("valid template"),
@@ -107,7 +113,7 @@ pub fn run(args: DetectArgs) -> Result<()> {
             bar.inc(1);
             continue;
         }
-        match detect_one(&landmarker, file, args.overlay.as_deref()) {
+        match detect_one(&landmarker, &solver, file, args.overlay.as_deref()) {
             Ok(mut r) => rows.append(&mut r),
             Err(e) => failed.push(format!("{e:#}")),
         }
@@ -139,6 +145,7 @@ pub fn run(args: DetectArgs) -> Result<()> {
 
 fn detect_one(
     landmarker: &FaceLandmarker,
+    solver: &HeadPoseSolver,
     file: &Path,
     overlay: Option<&Path>,
 ) -> Result<Vec<AuFrame>> {
@@ -166,6 +173,7 @@ fn detect_one(
                     intensity,
                     present: aus::presence(&intensity),
                     blendshapes: Some(f.blendshapes),
+                    pose: solver.solve(&f.landmarks, w, h).map(|p| p.openface()),
                 }
             })
             .collect()

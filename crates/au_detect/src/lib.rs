@@ -10,14 +10,20 @@
 //!   blendshapes per face.
 //!
 //! - [`aus`]: the 17 AU intensities and presence flags from blendshapes and landmarks;
+//! - [`pose`]: head pose by MediaPipe's geometry pipeline (weighted Procrustes of the canonical
+//!   face), reported like OpenFace;
 //! - [`openface`]: per-frame AU records and OpenFace-style CSV files (written and read).
 //!
 //! Still to come (see the issue "Read action units and head pose"): video input and tracking
-//! between frames, head pose, and ARKit blendshape CSV files.
+//! between frames, and ARKit blendshape CSV files.
+
+// Index loops over matrix rows and columns mirror the formulas they implement.
+#![allow(clippy::needless_range_loop)]
 
 pub mod aus;
 pub mod detect;
 pub mod frame;
 pub mod landmarker;
 pub mod openface;
+pub mod pose;
 pub mod tflite;

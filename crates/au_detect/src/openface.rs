@@ -1,9 +1,9 @@
 //! Per-frame AU records and OpenFace-style CSV files.
 //!
-//! Written columns: `input, frame, face_id, timestamp, confidence, success`, then `AU01_r` ..
-//! `AU45_r`, `AU01_c` .. `AU45_c`, then the 52 blendshape scores by their ARKit names. Head pose
-//! columns (`pose_*`) are not written yet: the head pose is still to come, and a column of
-//! made-up values would be worse than none.
+//! Written columns: `input, frame, face_id, timestamp, confidence, success`, `pose_Tx, pose_Ty,
+//! pose_Tz` (mm) and `pose_Rx, pose_Ry, pose_Rz` (radians, see [`crate::pose`]), then `AU01_r`
+//! .. `AU45_r`, `AU01_c` .. `AU45_c`, then the 52 blendshape scores by their ARKit names. Values
+//! that are not known (the pose and blendshapes of a row without a face) are left empty.
 //!
 //! Reading finds columns by name (surrounding spaces are ignored, as OpenFace writes `", "`), so
 //! it takes OpenFace 2.x files, the 1.x layout without `face_id` (taken as 0) and `input`, and
@@ -36,6 +36,8 @@ pub struct AuFrame {
     pub present: [u8; 17],
     /// The 52 blendshapes, when known.
     pub blendshapes: Option<[f32; 52]>,
+    /// Head translation (mm) and rotation (radians) as OpenFace reports them, when known.
+    pub pose: Option<([f32; 3], [f32; 3])>,
 }
 
 impl AuFrame {
@@ -51,9 +53,15 @@ impl AuFrame {
             intensity: [0.0; 17],
             present: [0; 17],
             blendshapes: None,
+            pose: None,
         }
     }
 }
+
+/// OpenFace's head-pose columns.
+pub const POSE_COLUMNS: [&str; 6] = [
+    "pose_Tx", "pose_Ty", "pose_Tz", "pose_Rx", "pose_Ry", "pose_Rz",
+];
 
 /// A problem with an AU file.
 #[derive(Debug, thiserror::Error)]
@@ -98,6 +106,7 @@ pub fn to_csv(rows: &[AuFrame]) -> String {
         "confidence".into(),
         "success".into(),
     ];
+    head.extend(POSE_COLUMNS.iter().map(|c| (*c).to_owned()));
     head.extend(AU_NAMES.iter().map(|a| format!("{a}_r")));
     head.extend(AU_NAMES.iter().map(|a| format!("{a}_c")));
     head.extend(BLENDSHAPE_NAMES.iter().map(|b| (*b).to_owned()));
@@ -116,6 +125,14 @@ pub fn to_csv(rows: &[AuFrame]) -> String {
             format!("{:.4}", r.confidence),
             u8::from(r.success).to_string(),
         ];
+        match &r.pose {
+            Some((t, rot)) => fields.extend(
+                t.iter()
+                    .map(|v| format!("{v:.3}"))
+                    .chain(rot.iter().map(|v| format!("{v:.5}"))),
+            ),
+            None => fields.extend(std::iter::repeat_n(String::new(), 6)),
+        }
         fields.extend(r.intensity.iter().map(|v| format!("{v:.4}")));
         fields.extend(r.present.iter().map(|v| v.to_string()));
         match &r.blendshapes {
@@ -184,6 +201,7 @@ pub fn read_csv(path: &Path) -> Result<Vec<AuFrame>, CsvError> {
         .collect::<Result<_, _>>()?;
     let c_cols: Vec<Option<usize>> = AU_NAMES.iter().map(|a| col(&format!("{a}_c"))).collect();
     let b_cols: Vec<Option<usize>> = BLENDSHAPE_NAMES.iter().map(|b| col(b)).collect();
+    let p_cols: Vec<Option<usize>> = POSE_COLUMNS.iter().map(|c| col(c)).collect();
     let (input_col, face_col, time_col, conf_col, ok_col) = (
         col("input"),
         col("face_id"),
@@ -238,6 +256,18 @@ pub fn read_csv(path: &Path) -> Result<Vec<AuFrame>, CsvError> {
         } else {
             None
         };
+        let pose = if p_cols.iter().all(Option::is_some)
+            && f.get(p_cols[0].expect("checked"))
+                .is_some_and(|v| !v.is_empty())
+        {
+            let mut v = [0f32; 6];
+            for (k, c) in p_cols.iter().enumerate() {
+                v[k] = num(c.expect("checked"))? as f32;
+            }
+            Some(([v[0], v[1], v[2]], [v[3], v[4], v[5]]))
+        } else {
+            None
+        };
         rows.push(AuFrame {
             input: input_col
                 .and_then(|c| f.get(c))
@@ -251,6 +281,7 @@ pub fn read_csv(path: &Path) -> Result<Vec<AuFrame>, CsvError> {
             intensity,
             present,
             blendshapes,
+            pose,
         });
     }
     Ok(rows)
@@ -270,6 +301,7 @@ mod tests {
         a.intensity[8] = 4.25;
         a.present = presence(&a.intensity);
         a.blendshapes = Some(std::array::from_fn(|i| i as f32 / 64.0));
+        a.pose = Some(([12.5, -3.25, 480.0], [0.125, -0.25, 0.0625]));
         let b = AuFrame::no_face("x.png", 0, 0.0);
         let dir = std::env::temp_dir().join(format!("myoface-csv-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
@@ -291,7 +323,7 @@ mod tests {
         let text = to_csv(&[AuFrame::no_face("a", 0, 0.0)]);
         let (head, row) = text.split_once('\n').unwrap();
         let mut fields: Vec<&str> = row.trim_end().split(',').collect();
-        fields[6] = "abc"; // AU01_r
+        fields[12] = "abc"; // AU01_r
         std::fs::write(&path, format!("{head}\n{}\n", fields.join(","))).unwrap();
         let e = read_csv(&path).unwrap_err().to_string();
         assert!(e.contains("line 2, column `AU01_r`: `abc`"), "{e}");
