@@ -16,8 +16,8 @@ use crate::usage;
 
 #[derive(clap::Args)]
 pub struct DetectArgs {
-    /// Photos (JPEG, PNG, and what else the `image` crate reads) and folders of them. Videos
-    /// are not read yet.
+    /// Photos (JPEG, PNG, and what else the `image` crate reads), videos (mp4, mov, avi, mkv,
+    /// webm; decoded by ffmpeg) and folders of photos.
     #[arg(required = true, value_name = "PATH")]
     inputs: Vec<PathBuf>,
     /// The CSV to write: one row per face (a row with `success` 0 for a photo without one).
@@ -26,9 +26,12 @@ pub struct DetectArgs {
     /// Most faces per photo, strongest first.
     #[arg(long, default_value_t = 4)]
     max_faces: usize,
-    /// Also write each photo with its landmarks drawn into this folder (as PNG).
+    /// Also write each photo (and video frame) with its landmarks drawn into this folder (PNG).
     #[arg(long, value_name = "DIR")]
     overlay: Option<PathBuf>,
+    /// Read at most this many frames of each video.
+    #[arg(long)]
+    max_frames: Option<u64>,
 }
 
 const IMAGE_EXTENSIONS: [&str; 8] = ["jpg", "jpeg", "png", "bmp", "tif", "tiff", "webp", "gif"];
@@ -107,9 +110,18 @@ pub fn run(args: DetectArgs) -> Result<()> {
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default(),
         );
-        let name = file.display().to_string();
         if VIDEO_EXTENSIONS.contains(&extension(file).as_str()) {
-            failed.push(format!("{name}: video files are not read yet"));
+            let video = detect_video(
+                &landmarker,
+                &solver,
+                file,
+                args.overlay.as_deref(),
+                args.max_frames,
+                &mut rows,
+            );
+            if let Err(e) = video {
+                failed.push(format!("{e:#}"));
+            }
             bar.inc(1);
             continue;
         }
@@ -143,6 +155,85 @@ pub fn run(args: DetectArgs) -> Result<()> {
     Ok(())
 }
 
+/// The rows of the faces of one frame (a `success` 0 row when there is none).
+fn frame_rows(
+    faces: &[Face],
+    solver: &HeadPoseSolver,
+    frame: &Frame,
+    input: &str,
+    index: u64,
+    timestamp: f64,
+) -> Vec<AuFrame> {
+    let (w, h) = (frame.width as f32, frame.height as f32);
+    if faces.is_empty() {
+        return vec![AuFrame::no_face(input, index, timestamp)];
+    }
+    faces
+        .iter()
+        .enumerate()
+        .map(|(i, f)| {
+            let intensity = aus::intensities(f, w, h);
+            AuFrame {
+                input: input.to_owned(),
+                frame: index,
+                face_id: i as u32,
+                timestamp,
+                confidence: f.detection.score,
+                success: true,
+                intensity,
+                present: aus::presence(&intensity),
+                blendshapes: Some(f.blendshapes),
+                pose: solver.solve(&f.landmarks, w, h).map(|p| p.openface()),
+            }
+        })
+        .collect()
+}
+
+/// Every frame of a video (frames numbered from 1, timestamps from the frame rate). Rows of the
+/// frames read before a decoding error are kept.
+fn detect_video(
+    landmarker: &FaceLandmarker,
+    solver: &HeadPoseSolver,
+    file: &Path,
+    overlay: Option<&Path>,
+    max_frames: Option<u64>,
+    rows: &mut Vec<AuFrame>,
+) -> Result<()> {
+    let mut reader = myoface::au_detect::video::VideoReader::open(file)?;
+    let mut tracker = myoface::au_detect::landmarker::FaceTracker::default();
+    let input = file.display().to_string();
+    let stem = file
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    while max_frames.is_none_or(|m| reader.frames_read < m) {
+        let Some(frame) = reader.next_frame()? else {
+            break;
+        };
+        let index = reader.frames_read;
+        let faces = tracker
+            .next(landmarker, &frame)
+            .with_context(|| format!("{}: frame {index}: face networks", file.display()))?;
+        rows.extend(frame_rows(
+            &faces,
+            solver,
+            &frame,
+            &input,
+            index,
+            (index - 1) as f64 / reader.fps,
+        ));
+        if let Some(dir) = overlay {
+            draw_overlay(
+                &frame,
+                &faces,
+                Path::new(&format!("{stem}_{index:05}")),
+                dir,
+            )?;
+        }
+    }
+    Ok(())
+}
+
 fn detect_one(
     landmarker: &FaceLandmarker,
     solver: &HeadPoseSolver,
@@ -153,31 +244,7 @@ fn detect_one(
     let faces = landmarker
         .detect(&frame)
         .with_context(|| format!("{}: face networks", file.display()))?;
-    let (w, h) = (frame.width as f32, frame.height as f32);
-    let input = file.display().to_string();
-    let rows: Vec<AuFrame> = if faces.is_empty() {
-        vec![AuFrame::no_face(&input, 0, 0.0)]
-    } else {
-        faces
-            .iter()
-            .enumerate()
-            .map(|(i, f)| {
-                let intensity = aus::intensities(f, w, h);
-                AuFrame {
-                    input: input.clone(),
-                    frame: 0,
-                    face_id: i as u32,
-                    timestamp: 0.0,
-                    confidence: f.detection.score,
-                    success: true,
-                    intensity,
-                    present: aus::presence(&intensity),
-                    blendshapes: Some(f.blendshapes),
-                    pose: solver.solve(&f.landmarks, w, h).map(|p| p.openface()),
-                }
-            })
-            .collect()
-    };
+    let rows = frame_rows(&faces, solver, &frame, &file.display().to_string(), 1, 0.0);
     if let Some(dir) = overlay {
         draw_overlay(&frame, &faces, file, dir)?;
     }

@@ -177,6 +177,18 @@ impl FaceLandmarker {
 
     /// The faces in `frame`, strongest detection first.
     pub fn detect(&self, frame: &Frame) -> Result<Vec<Face>, TfliteError> {
+        let mut faces = Vec::new();
+        for (d, region) in self.detect_regions(frame)? {
+            if let Some(face) = self.landmarks_in(frame, d, region)? {
+                faces.push(face);
+            }
+        }
+        Ok(faces)
+    }
+
+    /// The detector's faces and their landmark regions, strongest first, at most
+    /// [`LandmarkerOptions::max_faces`].
+    pub fn detect_regions(&self, frame: &Frame) -> Result<Vec<(Detection, NormRect)>, TfliteError> {
         let (w, h) = (frame.width as f32, frame.height as f32);
         // The whole image, padded to a centred square (the letterbox), at 128 x 128 in [-1, 1].
         let side = w.max(h);
@@ -204,19 +216,18 @@ impl FaceLandmarker {
         dets = detect::weighted_nms(dets, decode.min_suppression_iou);
         dets.truncate(self.options.max_faces);
         let (sx, sy) = (side / w, side / h);
-        let mut faces = Vec::new();
-        for d in dets {
-            let d = unletterbox(&d, sx, sy);
-            let region = region_of(&d, w, h, self.options.region_scale);
-            if let Some(face) = self.landmarks_in(frame, d, region)? {
-                faces.push(face);
-            }
-        }
-        Ok(faces)
+        Ok(dets
+            .into_iter()
+            .map(|d| {
+                let d = unletterbox(&d, sx, sy);
+                let region = region_of(&d, w, h, self.options.region_scale);
+                (d, region)
+            })
+            .collect())
     }
 
     /// The landmark network on one region, then the blendshapes; `None` if no face is present.
-    fn landmarks_in(
+    pub fn landmarks_in(
         &self,
         frame: &Frame,
         detection: Detection,
@@ -319,5 +330,115 @@ fn region_of(d: &Detection, w: f32, h: f32, scale: f32) -> NormRect {
         width: d.width * scale,
         height: d.height * scale,
         rotation,
+    }
+}
+
+/// The region to look for a face in the next video frame, from this frame's landmarks
+/// (MediaPipe's tracking path): the landmarks' bounding box, rotated so the outer eye corners
+/// (33 and 263) are level, made square in pixels and scaled by `scale`.
+pub fn region_from_landmarks(landmarks: &[[f32; 3]], w: f32, h: f32, scale: f32) -> NormRect {
+    let (mut x0, mut y0, mut x1, mut y1) = (
+        f32::INFINITY,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        f32::NEG_INFINITY,
+    );
+    for p in landmarks {
+        x0 = x0.min(p[0]);
+        y0 = y0.min(p[1]);
+        x1 = x1.max(p[0]);
+        y1 = y1.max(p[1]);
+    }
+    let [ax, ay] = [landmarks[33][0] * w, landmarks[33][1] * h];
+    let [bx, by] = [landmarks[263][0] * w, landmarks[263][1] * h];
+    let angle = -(-(by - ay)).atan2(bx - ax);
+    let tau = std::f32::consts::TAU;
+    let rotation = angle - tau * ((angle + std::f32::consts::PI) / tau).floor();
+    let long = ((x1 - x0) * w).max((y1 - y0) * h);
+    NormRect {
+        x: (x0 + x1) / 2.0,
+        y: (y0 + y1) / 2.0,
+        width: long / w * scale,
+        height: long / h * scale,
+        rotation,
+    }
+}
+
+/// Overlap of two regions as axis-aligned boxes (rotation ignored, as MediaPipe's association
+/// does).
+pub fn region_iou(a: &NormRect, b: &NormRect) -> f32 {
+    let (ax0, ay0, ax1, ay1) = (
+        a.x - a.width / 2.0,
+        a.y - a.height / 2.0,
+        a.x + a.width / 2.0,
+        a.y + a.height / 2.0,
+    );
+    let (bx0, by0, bx1, by1) = (
+        b.x - b.width / 2.0,
+        b.y - b.height / 2.0,
+        b.x + b.width / 2.0,
+        b.y + b.height / 2.0,
+    );
+    let iw = (ax1.min(bx1) - ax0.max(bx0)).max(0.0);
+    let ih = (ay1.min(by1) - ay0.max(by0)).max(0.0);
+    let inter = iw * ih;
+    let union = a.width * a.height + b.width * b.height - inter;
+    if union > 0.0 { inter / union } else { 0.0 }
+}
+
+/// The landmarker over the frames of a video: each frame's detections, plus the regions
+/// tracked from the previous frame's landmarks where no detection overlaps them by more than
+/// [`FaceTracker::min_tracking_iou`] (MediaPipe's association of the two).
+#[derive(Debug, Clone)]
+pub struct FaceTracker {
+    /// Overlap above which a detection replaces a tracked region. Default 0.5.
+    pub min_tracking_iou: f32,
+    previous: Vec<NormRect>,
+}
+
+impl Default for FaceTracker {
+    fn default() -> Self {
+        Self {
+            min_tracking_iou: 0.5,
+            previous: Vec::new(),
+        }
+    }
+}
+
+impl FaceTracker {
+    /// The faces of the next frame.
+    pub fn next(&mut self, lm: &FaceLandmarker, frame: &Frame) -> Result<Vec<Face>, TfliteError> {
+        let (w, h) = (frame.width as f32, frame.height as f32);
+        let found = lm.detect_regions(frame)?;
+        let mut regions: Vec<(Option<Detection>, NormRect)> = Vec::new();
+        for prev in &self.previous {
+            if !found
+                .iter()
+                .any(|(_, r)| region_iou(prev, r) > self.min_tracking_iou)
+            {
+                regions.push((None, *prev));
+            }
+        }
+        regions.extend(found.into_iter().map(|(d, r)| (Some(d), r)));
+        regions.truncate(lm.options.max_faces);
+        let mut faces = Vec::new();
+        for (d, r) in regions {
+            let d = d.unwrap_or(Detection {
+                xmin: r.x - r.width / 2.0,
+                ymin: r.y - r.height / 2.0,
+                width: r.width,
+                height: r.height,
+                keypoints: [[r.x, r.y]; 6],
+                score: 1.0,
+            });
+            if let Some(face) = lm.landmarks_in(frame, d, r)? {
+                faces.push(face);
+            }
+        }
+        self.previous = faces
+            .iter()
+            .map(|f| region_from_landmarks(&f.landmarks, w, h, lm.options.region_scale))
+            .collect();
+        Ok(faces)
     }
 }

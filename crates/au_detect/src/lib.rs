@@ -14,8 +14,10 @@
 //!   face), reported like OpenFace;
 //! - [`openface`]: per-frame AU records and OpenFace-style CSV files (written and read).
 //!
-//! Still to come (see the issue "Read action units and head pose"): video input and tracking
-//! between frames, and ARKit blendshape CSV files.
+//! - [`video`]: video frames through an `ffmpeg` subprocess; [`landmarker::FaceTracker`]
+//!   carries faces from frame to frame.
+//!
+//! Still to come (see the issue "Read action units and head pose"): ARKit blendshape CSV files.
 
 // Index loops over matrix rows and columns mirror the formulas they implement.
 #![allow(clippy::needless_range_loop)]
@@ -27,3 +29,4 @@ pub mod landmarker;
 pub mod openface;
 pub mod pose;
 pub mod tflite;
+pub mod video;

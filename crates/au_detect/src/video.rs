@@ -1,0 +1,176 @@
+//! Video frames through an `ffmpeg` subprocess (Debian's `ffmpeg`, which `scripts/setup.sh`
+//! installs): `ffprobe` for the size, rotation and frame rate, then `ffmpeg` decoding to raw
+//! 8-bit RGB on its standard output, one frame at a time. Rotated phone videos come out upright
+//! (ffmpeg's default autorotation), as OpenCV reads them.
+
+use std::io::Read;
+use std::path::Path;
+use std::process::{Child, ChildStdout, Command, Stdio};
+
+use crate::frame::Frame;
+
+/// A problem with a video.
+#[derive(Debug, thiserror::Error)]
+pub enum VideoError {
+    /// `ffmpeg` or `ffprobe` is not installed.
+    #[error("{tool} is not installed or not on PATH; install it (Debian: apt-get install ffmpeg)")]
+    MissingTool {
+        /// The program.
+        tool: &'static str,
+    },
+    /// The file is not a readable video.
+    #[error("{path}: {detail}")]
+    Unreadable {
+        /// The file.
+        path: String,
+        /// What ffprobe or ffmpeg said.
+        detail: String,
+    },
+}
+
+/// An open video.
+pub struct VideoReader {
+    path: String,
+    child: Child,
+    stdout: ChildStdout,
+    /// Frame width after rotation, pixels.
+    pub width: usize,
+    /// Frame height after rotation, pixels.
+    pub height: usize,
+    /// Frames per second.
+    pub fps: f64,
+    /// Frames read so far.
+    pub frames_read: u64,
+}
+
+fn run_tool(tool: &'static str) -> Command {
+    Command::new(tool)
+}
+
+impl VideoReader {
+    /// Opens a video file.
+    pub fn open(path: &Path) -> Result<Self, VideoError> {
+        let name = path.display().to_string();
+        let bad = |detail: String| VideoError::Unreadable {
+            path: name.clone(),
+            detail,
+        };
+        let probe = run_tool("ffprobe")
+            .args(["-v", "error", "-select_streams", "v:0", "-show_entries"])
+            .arg("stream=width,height,avg_frame_rate,r_frame_rate:stream_side_data=rotation")
+            .args(["-of", "json"])
+            .arg(path)
+            .output()
+            .map_err(|_| VideoError::MissingTool { tool: "ffprobe" })?;
+        if !probe.status.success() {
+            return Err(bad(String::from_utf8_lossy(&probe.stderr)
+                .trim()
+                .to_owned()));
+        }
+        let json: serde_json::Value = serde_json::from_slice(&probe.stdout)
+            .map_err(|e| bad(format!("ffprobe output: {e}")))?;
+        let stream = json["streams"]
+            .get(0)
+            .ok_or_else(|| bad("no video stream".into()))?;
+        let dim = |k: &str| {
+            stream[k]
+                .as_u64()
+                .filter(|v| *v > 0)
+                .ok_or_else(|| bad(format!("no {k}")))
+        };
+        let (mut width, mut height) = (dim("width")? as usize, dim("height")? as usize);
+        let rotation = stream["side_data_list"]
+            .as_array()
+            .and_then(|l| l.iter().find_map(|s| s["rotation"].as_f64()))
+            .unwrap_or(0.0);
+        if (rotation.abs() - 90.0).abs() < 1.0 {
+            std::mem::swap(&mut width, &mut height);
+        }
+        let rate = |k: &str| {
+            let r = stream[k].as_str().unwrap_or("0/0");
+            let (n, d) = r.split_once('/').unwrap_or((r, "1"));
+            let (n, d): (f64, f64) = (n.parse().unwrap_or(0.0), d.parse().unwrap_or(0.0));
+            if n > 0.0 && d > 0.0 {
+                Some(n / d)
+            } else {
+                None
+            }
+        };
+        let fps = rate("avg_frame_rate")
+            .or_else(|| rate("r_frame_rate"))
+            .unwrap_or(30.0);
+        let mut child = run_tool("ffmpeg")
+            .args(["-v", "error", "-nostdin", "-i"])
+            .arg(path)
+            .args(["-map", "0:v:0", "-f", "rawvideo", "-pix_fmt", "rgb24", "-"])
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .map_err(|_| VideoError::MissingTool { tool: "ffmpeg" })?;
+        let stdout = child.stdout.take().expect("piped stdout");
+        Ok(Self {
+            path: name,
+            child,
+            stdout,
+            width,
+            height,
+            fps,
+            frames_read: 0,
+        })
+    }
+
+    /// The next frame, or `None` at the end. A video that ends in a decoding error (truncated,
+    /// corrupt) gives that error after its last good frame.
+    pub fn next_frame(&mut self) -> Result<Option<Frame>, VideoError> {
+        let mut rgb = vec![0u8; self.width * self.height * 3];
+        let mut filled = 0;
+        while filled < rgb.len() {
+            match self.stdout.read(&mut rgb[filled..]) {
+                Ok(0) => break,
+                Ok(n) => filled += n,
+                Err(e) => {
+                    return Err(VideoError::Unreadable {
+                        path: self.path.clone(),
+                        detail: e.to_string(),
+                    });
+                }
+            }
+        }
+        if filled == rgb.len() {
+            self.frames_read += 1;
+            return Ok(Some(Frame {
+                width: self.width,
+                height: self.height,
+                rgb,
+            }));
+        }
+        let status = self.child.wait().map_err(|e| VideoError::Unreadable {
+            path: self.path.clone(),
+            detail: e.to_string(),
+        })?;
+        let mut err = String::new();
+        if let Some(mut s) = self.child.stderr.take() {
+            let _ = s.read_to_string(&mut err);
+        }
+        if !status.success() || filled != 0 || (!err.trim().is_empty() && self.frames_read == 0) {
+            let detail = if err.trim().is_empty() {
+                format!("ffmpeg stopped after {} frames", self.frames_read)
+            } else {
+                err.trim().lines().last().unwrap_or("").to_owned()
+            };
+            return Err(VideoError::Unreadable {
+                path: self.path.clone(),
+                detail,
+            });
+        }
+        Ok(None)
+    }
+}
+
+impl Drop for VideoReader {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
