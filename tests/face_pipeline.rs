@@ -277,36 +277,78 @@ fn videos_match_mediapipe() {
     let Some(dir) = shared() else { return };
     let lm = landmarker();
     let mut failures = Vec::new();
-    for name in ["WolfgangLanger_Pexels.mp4", "single_face.mp4", "no_face.mp4"] {
+    for name in [
+        "WolfgangLanger_Pexels.mp4",
+        "single_face.mp4",
+        "no_face.mp4",
+    ] {
         let golden: serde_json::Value = serde_json::from_str(
             &std::fs::read_to_string(dir.join("golden").join(format!("{name}.json"))).unwrap(),
         )
         .unwrap();
         let frames = golden["frames"].as_array().unwrap();
-        let mut reader = VideoReader::open(&dir.join("faces/pyfeat").join(name)).unwrap_or_else(|e| panic!("{e}"));
+        let mut reader = VideoReader::open(&dir.join("faces/pyfeat").join(name))
+            .unwrap_or_else(|e| panic!("{e}"));
         let mut tracker = FaceTracker::default();
         let (w, h) = (reader.width as f32, reader.height as f32);
         let (mut same_count, mut errs, mut bss) = (0usize, Vec::new(), Vec::new());
         for g in frames {
-            let frame = reader.next_frame().unwrap().expect("as many frames as MediaPipe read");
+            let frame = reader
+                .next_frame()
+                .unwrap()
+                .expect("as many frames as MediaPipe read");
             let faces = tracker.next(&lm, &frame).unwrap();
             let want = g["faces"].as_array().unwrap();
             same_count += usize::from(faces.len() == want.len());
             for gf in want {
-                let gl: Vec<[f32; 2]> = gf["landmarks"].as_array().unwrap().iter().map(|p| [p[0].as_f64().unwrap() as f32 * w, p[1].as_f64().unwrap() as f32 * h]).collect();
+                let gl: Vec<[f32; 2]> = gf["landmarks"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|p| {
+                        [
+                            p[0].as_f64().unwrap() as f32 * w,
+                            p[1].as_f64().unwrap() as f32 * h,
+                        ]
+                    })
+                    .collect();
                 let Some(ours) = faces.iter().min_by(|a, b| {
-                    let d = |f: &&myoface::au_detect::landmarker::Face| (f.landmarks[4][0] * w - gl[4][0]).hypot(f.landmarks[4][1] * h - gl[4][1]);
+                    let d = |f: &&myoface::au_detect::landmarker::Face| {
+                        (f.landmarks[4][0] * w - gl[4][0]).hypot(f.landmarks[4][1] * h - gl[4][1])
+                    };
                     d(a).total_cmp(&d(b))
-                }) else { continue };
+                }) else {
+                    continue;
+                };
                 let iod = (gl[468][0] - gl[473][0]).hypot(gl[468][1] - gl[473][1]);
-                let err = ours.landmarks.iter().zip(&gl).map(|(p, q)| (p[0] * w - q[0]).hypot(p[1] * h - q[1])).sum::<f32>() / gl.len() as f32 / iod;
+                let err = ours
+                    .landmarks
+                    .iter()
+                    .zip(&gl)
+                    .map(|(p, q)| (p[0] * w - q[0]).hypot(p[1] * h - q[1]))
+                    .sum::<f32>()
+                    / gl.len() as f32
+                    / iod;
                 errs.push(err);
-                let bs = BLENDSHAPE_NAMES.iter().enumerate().map(|(i, n)| (ours.blendshapes[i] - gf["blendshapes"][n].as_f64().unwrap() as f32).abs()).sum::<f32>() / 52.0;
+                let bs = BLENDSHAPE_NAMES
+                    .iter()
+                    .enumerate()
+                    .map(|(i, n)| {
+                        (ours.blendshapes[i] - gf["blendshapes"][n].as_f64().unwrap() as f32).abs()
+                    })
+                    .sum::<f32>()
+                    / 52.0;
                 bss.push(bs);
             }
         }
         let n = frames.len();
-        let mean = |v: &[f32]| if v.is_empty() { 0.0 } else { v.iter().sum::<f32>() / v.len() as f32 };
+        let mean = |v: &[f32]| {
+            if v.is_empty() {
+                0.0
+            } else {
+                v.iter().sum::<f32>() / v.len() as f32
+            }
+        };
         let max = |v: &[f32]| v.iter().copied().fold(0.0, f32::max);
         println!(
             "{name}: {n} frames, face count equal on {same_count} ({:.1}%), landmark error mean {:.2}% (worst {:.2}%) of IOD, blendshapes mean {:.4} (worst {:.4})",

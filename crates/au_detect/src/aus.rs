@@ -73,15 +73,23 @@ const SOURCES: [&[&str]; 17] = [
 /// AU intensities of a face, 0 to 5, in [`AU_NAMES`] order. `width` and `height` are the image's
 /// (landmarks are normalised to it).
 pub fn intensities(face: &Face, width: f32, height: f32) -> [f32; 17] {
+    let px = |i: usize| [face.landmarks[i][0] * width, face.landmarks[i][1] * height];
+    let dist = |a: [f32; 2], b: [f32; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+    let iod = dist(px(468), px(473)).max(1e-6);
+    from_blendshapes(&face.blendshapes, Some(dist(px(13), px(14)) / iod))
+}
+
+/// AU intensities from blendshapes alone (in [`BLENDSHAPE_NAMES`] order) and, when known, the
+/// inner-lip gap over the inter-pupil distance. Without the gap (ARKit files), AU25 is read as
+/// `jawOpen - mouthClose` (the jaw open with the lips not held together), times 5.
+pub fn from_blendshapes(blendshapes: &[f32; 52], lip_gap_over_iod: Option<f32>) -> [f32; 17] {
     let score = |name: &str| {
         let i = BLENDSHAPE_NAMES
             .iter()
             .position(|n| *n == name)
             .expect("known blendshape");
-        face.blendshapes[i]
+        blendshapes[i]
     };
-    let px = |i: usize| [face.landmarks[i][0] * width, face.landmarks[i][1] * height];
-    let dist = |a: [f32; 2], b: [f32; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
     let mean =
         |k: usize| SOURCES[k].iter().map(|n| score(n)).sum::<f32>() / SOURCES[k].len() as f32;
     let smile = mean(8);
@@ -95,8 +103,10 @@ pub fn intensities(face: &Face, width: f32, height: f32) -> [f32; 17] {
         } else if k == 7 {
             (1.0 - g) * mean(7)
         } else if SOURCES[k].is_empty() {
-            let iod = dist(px(468), px(473)).max(1e-6);
-            dist(px(13), px(14)) / iod / FULL_LIP_GAP
+            match lip_gap_over_iod {
+                Some(gap) => gap / FULL_LIP_GAP,
+                None => score("jawOpen") - score("mouthClose"),
+            }
         } else {
             mean(k)
         };

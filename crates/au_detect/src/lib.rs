@@ -12,12 +12,11 @@
 //! - [`aus`]: the 17 AU intensities and presence flags from blendshapes and landmarks;
 //! - [`pose`]: head pose by MediaPipe's geometry pipeline (weighted Procrustes of the canonical
 //!   face), reported like OpenFace;
-//! - [`openface`]: per-frame AU records and OpenFace-style CSV files (written and read).
+//! - [`openface`]: per-frame AU records, OpenFace-style CSV files (written and read) and ARKit
+//!   blendshape CSV files (Live Link Face; read).
 //!
 //! - [`video`]: video frames through an `ffmpeg` subprocess; [`landmarker::FaceTracker`]
 //!   carries faces from frame to frame.
-//!
-//! Still to come (see the issue "Read action units and head pose"): ARKit blendshape CSV files.
 
 // Index loops over matrix rows and columns mirror the formulas they implement.
 #![allow(clippy::needless_range_loop)]

@@ -330,3 +330,128 @@ mod tests {
         std::fs::remove_dir_all(&dir).ok();
     }
 }
+
+/// Reads an ARKit blendshape CSV in Live Link Face's layout: `Timecode`, `BlendShapeCount`,
+/// then one column per blendshape (`EyeBlinkLeft`, `JawOpen`, ...; matched to the ARKit names
+/// without regard to case) and head and eye angles, which are ignored. One face per row; frames
+/// are numbered from 1; the timestamp is read from the `HH:MM:SS:FF` timecode at 60 frames per
+/// second (Live Link Face's rate), or is the row's index / 60 where the timecode does not parse.
+/// AUs come from the blendshapes ([`crate::aus::from_blendshapes`]).
+pub fn read_arkit_csv(path: &Path) -> Result<Vec<AuFrame>, CsvError> {
+    let text = std::fs::read_to_string(path).map_err(|e| CsvError::Io {
+        path: path.to_owned(),
+        detail: e.to_string(),
+    })?;
+    let mut lines = text.lines();
+    let header = split(lines.next().unwrap_or(""));
+    let cols: Vec<Option<usize>> = BLENDSHAPE_NAMES
+        .iter()
+        .map(|n| header.iter().position(|h| h.eq_ignore_ascii_case(n)))
+        .collect();
+    if let Some(k) = cols.iter().skip(1).position(Option::is_none) {
+        return Err(CsvError::MissingColumn {
+            path: path.to_owned(),
+            column: BLENDSHAPE_NAMES[k + 1].to_owned(),
+        });
+    }
+    let time_col = header
+        .iter()
+        .position(|h| h.eq_ignore_ascii_case("Timecode"));
+    let input = path.display().to_string();
+    let mut rows = Vec::new();
+    for (i, line) in lines.enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let f = split(line);
+        let mut b = [0f32; 52];
+        for (k, c) in cols.iter().enumerate() {
+            let Some(c) = *c else { continue };
+            let v = f.get(c).map(String::as_str).unwrap_or("");
+            b[k] = v
+                .parse::<f32>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| CsvError::BadValue {
+                    path: path.to_owned(),
+                    line: i + 2,
+                    column: header[c].clone(),
+                    value: v.to_owned(),
+                })?;
+        }
+        let timestamp = time_col
+            .and_then(|c| f.get(c))
+            .and_then(|t| {
+                let parts: Vec<f64> = t
+                    .split([':', '.'])
+                    .take(4)
+                    .map(|p| p.parse().ok())
+                    .collect::<Option<_>>()?;
+                (parts.len() == 4)
+                    .then(|| parts[0] * 3600.0 + parts[1] * 60.0 + parts[2] + parts[3] / 60.0)
+            })
+            .unwrap_or(i as f64 / 60.0);
+        let intensity = crate::aus::from_blendshapes(&b, None);
+        rows.push(AuFrame {
+            input: input.clone(),
+            frame: i as u64 + 1,
+            face_id: 0,
+            timestamp,
+            confidence: 1.0,
+            success: true,
+            intensity,
+            present: presence(&intensity),
+            blendshapes: Some(b),
+            pose: None,
+        });
+    }
+    Ok(rows)
+}
+
+#[cfg(test)]
+mod arkit_tests {
+    use super::*;
+
+    #[test]
+    fn live_link_face_rows_become_aus() {
+        let names: Vec<String> = BLENDSHAPE_NAMES[1..]
+            .iter()
+            .map(|n| {
+                let mut c = n.chars();
+                c.next()
+                    .map(|f| f.to_ascii_uppercase().to_string() + c.as_str())
+                    .unwrap_or_default()
+            })
+            .collect();
+        let mut text = format!(
+            "Timecode,BlendShapeCount,{},TongueOut,HeadYaw\n",
+            names.join(",")
+        );
+        let mut values = vec!["0".to_owned(); names.len()];
+        let smile = names.iter().position(|n| n == "MouthSmileLeft").unwrap();
+        values[smile] = "0.8".into();
+        values[smile + 1] = "0.8".into();
+        text += &format!("10:20:30:15.123,61,{},0,0.1\n", values.join(","));
+        let dir = std::env::temp_dir().join(format!("myoface-arkit-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("take.csv");
+        std::fs::write(&path, text).unwrap();
+        let rows = read_arkit_csv(&path).unwrap();
+        assert_eq!(rows.len(), 1);
+        assert!(
+            (rows[0].intensity[8] - 4.0).abs() < 1e-5,
+            "AU12 from mouthSmile"
+        );
+        assert!(
+            (rows[0].timestamp - (10.0 * 3600.0 + 20.0 * 60.0 + 30.0 + 15.0 / 60.0)).abs() < 1e-9
+        );
+        std::fs::write(&path, "Timecode,EyeBlinkLeft\n1,2\n").unwrap();
+        assert!(
+            read_arkit_csv(&path)
+                .unwrap_err()
+                .to_string()
+                .contains("no column")
+        );
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
