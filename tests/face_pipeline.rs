@@ -364,3 +364,67 @@ fn videos_match_mediapipe() {
     }
     assert!(failures.is_empty(), "{failures:?}");
 }
+
+#[test]
+fn unusual_images_work() {
+    let Some(dir) = shared() else { return };
+    let lm = landmarker();
+    let src = image::open(dir.join("faces/pyfeat/single_face.jpg")).unwrap();
+    let tmp = std::env::temp_dir().join(format!("myoface-unusual-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    let count = |img: image::DynamicImage, name: &str| -> usize {
+        let path = tmp.join(name);
+        img.save(&path).unwrap();
+        let frame = Frame::open(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let faces = lm.detect(&frame).unwrap_or_else(|e| panic!("{name}: {e}"));
+        println!(
+            "{name}: {} x {}, {} faces",
+            frame.width,
+            frame.height,
+            faces.len()
+        );
+        faces.len()
+    };
+    assert_eq!(
+        count(image::DynamicImage::ImageLuma8(src.to_luma8()), "grey.png"),
+        1
+    );
+    assert_eq!(
+        count(image::DynamicImage::ImageRgba8(src.to_rgba8()), "alpha.png"),
+        1
+    );
+    assert_eq!(
+        count(image::DynamicImage::ImageRgb16(src.to_rgb16()), "deep.png"),
+        1
+    );
+    // The photo enlarged onto a 8000 x 6000 canvas.
+    let mut big = image::RgbImage::new(8000, 6000);
+    let enlarged = src
+        .resize_exact(6100, 6000, image::imageops::FilterType::Nearest)
+        .to_rgb8();
+    image::imageops::overlay(&mut big, &enlarged, 950, 0);
+    assert_eq!(count(image::DynamicImage::ImageRgb8(big), "big.png"), 1);
+    // 16 x 16: too small for a face, but not an error.
+    let tiny = src.resize_exact(16, 16, image::imageops::FilterType::Triangle);
+    assert!(count(tiny, "tiny.png") <= 1);
+    // Corrupt and truncated files are errors that name the file.
+    let jpeg = std::fs::read(dir.join("faces/pyfeat/single_face.jpg")).unwrap();
+    std::fs::write(tmp.join("cut.jpg"), &jpeg[..jpeg.len() / 2]).unwrap();
+    let e = Frame::open(&tmp.join("cut.jpg")).unwrap_err().to_string();
+    assert!(e.contains("cut.jpg"), "{e}");
+    std::fs::write(tmp.join("noise.png"), [0x89, b'P', b'N', b'G', 1, 2, 3]).unwrap();
+    assert!(Frame::open(&tmp.join("noise.png")).is_err());
+    let video = std::fs::read(dir.join("faces/pyfeat/single_face.mp4")).unwrap();
+    std::fs::write(tmp.join("cut.mp4"), &video[..video.len() / 3]).unwrap();
+    let mut read = 0;
+    let result =
+        myoface::au_detect::video::VideoReader::open(&tmp.join("cut.mp4")).and_then(|mut r| {
+            while r.next_frame()?.is_some() {
+                read += 1;
+            }
+            Ok(())
+        });
+    println!("truncated video: {read} frames, then {result:?}");
+    assert!(result.is_err(), "a truncated video is an error");
+    std::fs::remove_dir_all(&tmp).ok();
+}
