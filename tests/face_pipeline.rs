@@ -273,9 +273,14 @@ fn head_pose_matches_mediapipe() {
 #[test]
 fn videos_match_mediapipe() {
     use myoface::au_detect::landmarker::FaceTracker;
+    use myoface::au_detect::pose::HeadPoseSolver;
     use myoface::au_detect::video::VideoReader;
+    use myoface::tissue::canonical::CanonicalMesh;
     let Some(dir) = shared() else { return };
     let lm = landmarker();
+    let mesh = CanonicalMesh::from_bundle(&ModelBundle::open_default().unwrap()).unwrap();
+    let cm: Vec<[f32; 3]> = mesh.positions.iter().map(|p| p.map(|v| v / 10.0)).collect();
+    let solver = HeadPoseSolver::new(&cm, &mesh.procrustes_weights).unwrap();
     let mut failures = Vec::new();
     for name in [
         "WolfgangLanger_Pexels.mp4",
@@ -291,7 +296,8 @@ fn videos_match_mediapipe() {
             .unwrap_or_else(|e| panic!("{e}"));
         let mut tracker = FaceTracker::default();
         let (w, h) = (reader.width as f32, reader.height as f32);
-        let (mut same_count, mut errs, mut bss) = (0usize, Vec::new(), Vec::new());
+        let (mut same_count, mut errs, mut bss, mut angles) =
+            (0usize, Vec::new(), Vec::new(), Vec::new());
         for g in frames {
             let frame = reader
                 .next_frame()
@@ -339,6 +345,29 @@ fn videos_match_mediapipe() {
                     .sum::<f32>()
                     / 52.0;
                 bss.push(bs);
+                let gm: Vec<Vec<f32>> = gf["transform"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|r| {
+                        r.as_array()
+                            .unwrap()
+                            .iter()
+                            .map(|v| v.as_f64().unwrap() as f32)
+                            .collect()
+                    })
+                    .collect();
+                let gs = (gm[0][0].powi(2) + gm[1][0].powi(2) + gm[2][0].powi(2)).sqrt();
+                if let Some(pose) = solver.solve(&ours.landmarks, w, h) {
+                    let r = pose.rotation();
+                    let tr: f32 = (0..3)
+                        .flat_map(|i| (0..3).map(move |k| (i, k)))
+                        .map(|(i, k)| r[k][i] * gm[k][i] / gs)
+                        .sum();
+                    angles.push(((tr - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees());
+                } else {
+                    angles.push(180.0);
+                }
             }
         }
         let n = frames.len();
@@ -351,14 +380,19 @@ fn videos_match_mediapipe() {
         };
         let max = |v: &[f32]| v.iter().copied().fold(0.0, f32::max);
         println!(
-            "{name}: {n} frames, face count equal on {same_count} ({:.1}%), landmark error mean {:.2}% (worst {:.2}%) of IOD, blendshapes mean {:.4} (worst {:.4})",
+            "{name}: {n} frames, face count equal on {same_count} ({:.1}%), landmark error mean {:.2}% (worst {:.2}%) of IOD, blendshapes mean {:.4} (worst {:.4}), head rotation worst {:.3} deg",
             100.0 * same_count as f32 / n as f32,
             100.0 * mean(&errs),
             100.0 * max(&errs),
             mean(&bss),
-            max(&bss)
+            max(&bss),
+            max(&angles)
         );
-        if (same_count as f32) < 0.98 * n as f32 || mean(&errs) > 0.015 || mean(&bss) > 0.03 {
+        if (same_count as f32) < 0.98 * n as f32
+            || mean(&errs) > 0.015
+            || mean(&bss) > 0.03
+            || max(&angles) > 2.0
+        {
             failures.push(name);
         }
     }

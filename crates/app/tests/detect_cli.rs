@@ -37,6 +37,8 @@ fn detect_writes_rows_and_reports_bad_inputs() {
         .arg(faces.join("faceapi/white.png"))
         .arg(&corrupt)
         .arg(faces.join("pyfeat/single_face.jpg"))
+        .arg(faces.join("pyfeat/no_face.mp4"))
+        .args(["--max-frames", "10"])
         .args([
             "-o",
             csv.to_str().unwrap(),
@@ -73,6 +75,16 @@ fn detect_writes_rows_and_reports_bad_inputs() {
         "AU12 of the smile"
     );
     assert!(of("truncated.jpg").is_empty());
+    let video = of("no_face.mp4");
+    assert_eq!(video.len(), 10, "a row per frame read");
+    assert!(
+        video.iter().all(|r| !r.success),
+        "no false face in no_face.mp4"
+    );
+    assert_eq!(
+        video.iter().map(|r| r.frame).collect::<Vec<_>>(),
+        (1..=10).collect::<Vec<_>>()
+    );
     assert!(overlay.join("faces.png").is_file());
     std::fs::remove_dir_all(&dir).ok();
 }
