@@ -1,7 +1,9 @@
-//! The still-image face pipeline against MediaPipe's own answers (`../shared/golden/*.json`) on
-//! every photo of `../shared/faces`: the same number of faces; for each matched face the mean
-//! landmark error at most 1.5% of the inter-ocular distance (between the pupils, landmarks 468
-//! and 473) and the mean blendshape difference at most 0.03.
+//! The face pipeline against MediaPipe's own answers (`../shared/golden/*.json`) on every photo
+//! and video of `../shared/faces` (the first 120 frames of each video): the same number of faces
+//! (on every photo, on at least 98% of video frames); for matched faces (nearest nose tip) the
+//! mean landmark error at most 1.5% of the inter-ocular distance (between the pupils, landmarks
+//! 468 and 473), the mean blendshape difference at most 0.03 and the head rotation within 2
+//! degrees. Also: AUs on real photos, and unusual and broken inputs.
 //!
 //! Needs the model bundle and `../shared` (or `MYOFACE_SHARED`); without the photos it says so
 //! and passes.
@@ -9,8 +11,14 @@
 use std::path::{Path, PathBuf};
 
 use myoface::au_detect::frame::Frame;
-use myoface::au_detect::landmarker::{BLENDSHAPE_NAMES, FaceLandmarker, LandmarkerOptions};
+use myoface::au_detect::landmarker::{
+    BLENDSHAPE_NAMES, Face, FaceLandmarker, FaceTracker, LandmarkerOptions,
+};
+use myoface::au_detect::pose::HeadPoseSolver;
+use myoface::au_detect::video::VideoReader;
 use myoface::tissue::assets::ModelBundle;
+use myoface::tissue::canonical::CanonicalMesh;
+use serde_json::Value;
 
 fn shared() -> Option<PathBuf> {
     let dir = std::env::var_os("MYOFACE_SHARED")
@@ -53,23 +61,112 @@ fn photos(dir: &Path) -> Vec<PathBuf> {
     out
 }
 
+fn pose_solver() -> HeadPoseSolver {
+    let mesh = CanonicalMesh::from_bundle(&ModelBundle::open_default().unwrap()).unwrap();
+    let cm: Vec<[f32; 3]> = mesh.positions.iter().map(|p| p.map(|v| v / 10.0)).collect();
+    HeadPoseSolver::new(&cm, &mesh.procrustes_weights).unwrap()
+}
+
+fn golden(dir: &Path, name: &str) -> Value {
+    let path = dir.join("golden").join(format!("{name}.json"));
+    serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap()
+}
+
+/// How one of our faces compares with one of MediaPipe's.
+struct Comparison {
+    /// Mean landmark distance over the inter-pupil distance.
+    landmarks: f32,
+    /// Mean absolute blendshape difference.
+    blendshapes: f32,
+    /// Angle between the two head rotations, degrees.
+    rotation: f32,
+}
+
+/// Our face nearest to MediaPipe's face `g` (by the nose tip, landmark 4), compared with it;
+/// `None` when we found no face.
+fn compare(
+    faces: &[Face],
+    g: &Value,
+    w: f32,
+    h: f32,
+    solver: &HeadPoseSolver,
+) -> Option<Comparison> {
+    let gl: Vec<[f32; 2]> = g["landmarks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            [
+                p[0].as_f64().unwrap() as f32 * w,
+                p[1].as_f64().unwrap() as f32 * h,
+            ]
+        })
+        .collect();
+    let nose_gap =
+        |f: &Face| (f.landmarks[4][0] * w - gl[4][0]).hypot(f.landmarks[4][1] * h - gl[4][1]);
+    let ours = faces
+        .iter()
+        .min_by(|a, b| nose_gap(a).total_cmp(&nose_gap(b)))?;
+    let iod = (gl[468][0] - gl[473][0]).hypot(gl[468][1] - gl[473][1]);
+    let landmarks = ours
+        .landmarks
+        .iter()
+        .zip(&gl)
+        .map(|(p, q)| (p[0] * w - q[0]).hypot(p[1] * h - q[1]))
+        .sum::<f32>()
+        / gl.len() as f32
+        / iod;
+    let blendshapes = BLENDSHAPE_NAMES
+        .iter()
+        .enumerate()
+        .map(|(i, n)| (ours.blendshapes[i] - g["blendshapes"][n].as_f64().unwrap() as f32).abs())
+        .sum::<f32>()
+        / 52.0;
+    let gm: Vec<Vec<f32>> = g["transform"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            r.as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap() as f32)
+                .collect()
+        })
+        .collect();
+    let gs = (gm[0][0].powi(2) + gm[1][0].powi(2) + gm[2][0].powi(2)).sqrt();
+    let rotation = match solver.solve(&ours.landmarks, w, h) {
+        Some(pose) => {
+            let r = pose.rotation();
+            let trace: f32 = (0..3)
+                .flat_map(|i| (0..3).map(move |k| (i, k)))
+                .map(|(i, k)| r[k][i] * gm[k][i] / gs)
+                .sum();
+            ((trace - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees()
+        }
+        None => 180.0,
+    };
+    Some(Comparison {
+        landmarks,
+        blendshapes,
+        rotation,
+    })
+}
+
 #[test]
 fn photos_match_mediapipe() {
     let Some(dir) = shared() else { return };
-    let lm = landmarker();
+    let (lm, solver) = (landmarker(), pose_solver());
     let mut failures = Vec::new();
     for path in photos(&dir) {
         let name = path.file_name().unwrap().to_str().unwrap().to_owned();
-        let golden: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(dir.join("golden").join(format!("{name}.json"))).unwrap(),
-        )
-        .unwrap();
+        let g = golden(&dir, &name);
         let frame = Frame::open(&path).unwrap();
         let (w, h) = (frame.width as f32, frame.height as f32);
         let t = std::time::Instant::now();
         let faces = lm.detect(&frame).unwrap();
         let elapsed = t.elapsed();
-        let want = golden["faces"].as_array().unwrap();
+        let want = g["faces"].as_array().unwrap();
         let mut line = format!(
             "{name:<28} faces {} (MediaPipe {}) {elapsed:>6.0?}",
             faces.len(),
@@ -82,65 +179,82 @@ fn photos_match_mediapipe() {
                 want.len()
             ));
         }
-        for g in want {
-            let gl: Vec<[f32; 2]> = g["landmarks"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|p| {
-                    [
-                        p[0].as_f64().unwrap() as f32 * w,
-                        p[1].as_f64().unwrap() as f32 * h,
-                    ]
-                })
-                .collect();
-            let centre = |l: &[[f32; 2]]| {
-                let n = l.len() as f32;
-                l.iter()
-                    .fold([0.0, 0.0], |a, p| [a[0] + p[0] / n, a[1] + p[1] / n])
-            };
-            let gc = centre(&gl);
-            let Some(ours) = faces.iter().min_by(|a, b| {
-                let d = |f: &myoface::au_detect::landmarker::Face| {
-                    let l: Vec<[f32; 2]> =
-                        f.landmarks.iter().map(|p| [p[0] * w, p[1] * h]).collect();
-                    let c = centre(&l);
-                    (c[0] - gc[0]).hypot(c[1] - gc[1])
-                };
-                d(a).total_cmp(&d(b))
-            }) else {
+        for gf in want {
+            let Some(c) = compare(&faces, gf, w, h, &solver) else {
                 continue;
             };
-            let iod = (gl[468][0] - gl[473][0]).hypot(gl[468][1] - gl[473][1]);
-            let err: f32 = ours
-                .landmarks
-                .iter()
-                .zip(&gl)
-                .map(|(p, q)| (p[0] * w - q[0]).hypot(p[1] * h - q[1]))
-                .sum::<f32>()
-                / gl.len() as f32;
-            let bs: f32 = BLENDSHAPE_NAMES
-                .iter()
-                .enumerate()
-                .map(|(i, n)| {
-                    (ours.blendshapes[i] - g["blendshapes"][n].as_f64().unwrap() as f32).abs()
-                })
-                .sum::<f32>()
-                / 52.0;
             line += &format!(
-                "  landmarks {:.2}% IOD, blendshapes {bs:.4}",
-                100.0 * err / iod
+                "  landmarks {:.2}% IOD, blendshapes {:.4}, rotation {:.2} deg",
+                100.0 * c.landmarks,
+                c.blendshapes,
+                c.rotation
             );
-            if err > 0.015 * iod || bs > 0.03 {
-                failures.push(format!(
-                    "{name}: landmark error {:.2}% of IOD, blendshape difference {bs:.4}",
-                    100.0 * err / iod
-                ));
+            if c.landmarks > 0.015 || c.blendshapes > 0.03 || c.rotation > 2.0 {
+                failures.push(format!("{name}: {line}"));
             }
         }
         println!("{line}");
     }
     assert!(failures.is_empty(), "{failures:#?}");
+}
+
+#[test]
+fn videos_match_mediapipe() {
+    let Some(dir) = shared() else { return };
+    let (lm, solver) = (landmarker(), pose_solver());
+    let mut failures = Vec::new();
+    for name in [
+        "WolfgangLanger_Pexels.mp4",
+        "single_face.mp4",
+        "no_face.mp4",
+    ] {
+        let g = golden(&dir, name);
+        let frames = g["frames"].as_array().unwrap();
+        let mut reader = VideoReader::open(&dir.join("faces/pyfeat").join(name))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let mut tracker = FaceTracker::default();
+        let (w, h) = (reader.width as f32, reader.height as f32);
+        let (mut same_count, mut found) = (0usize, Vec::new());
+        for gframe in frames {
+            let frame = reader
+                .next_frame()
+                .unwrap()
+                .expect("as many frames as MediaPipe read");
+            let faces = tracker.next(&lm, &frame).unwrap();
+            let want = gframe["faces"].as_array().unwrap();
+            same_count += usize::from(faces.len() == want.len());
+            found.extend(
+                want.iter()
+                    .filter_map(|gf| compare(&faces, gf, w, h, &solver)),
+            );
+        }
+        let n = frames.len();
+        let mean = |f: fn(&Comparison) -> f32| {
+            if found.is_empty() {
+                0.0
+            } else {
+                found.iter().map(f).sum::<f32>() / found.len() as f32
+            }
+        };
+        let worst = |f: fn(&Comparison) -> f32| found.iter().map(f).fold(0.0, f32::max);
+        println!(
+            "{name}: {n} frames, face count equal on {same_count} ({:.1}%), landmark error mean {:.2}% (worst {:.2}%) of IOD, blendshapes mean {:.4} (worst {:.4}), head rotation worst {:.3} deg",
+            100.0 * same_count as f32 / n as f32,
+            100.0 * mean(|c| c.landmarks),
+            100.0 * worst(|c| c.landmarks),
+            mean(|c| c.blendshapes),
+            worst(|c| c.blendshapes),
+            worst(|c| c.rotation)
+        );
+        if (same_count as f32) < 0.98 * n as f32
+            || mean(|c| c.landmarks) > 0.015
+            || mean(|c| c.blendshapes) > 0.03
+            || worst(|c| c.rotation) > 2.0
+        {
+            failures.push(name);
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
 }
 
 /// AUs of one photo, by name.
@@ -197,206 +311,6 @@ fn aus_read_the_expressions_a_person_sees() {
 
     let angry = aus_of(&dir, &lm, "faceapi/angry.jpg");
     assert!(get(&angry, "AU04") >= 1.0, "anger lowers the brows");
-}
-
-#[test]
-fn head_pose_matches_mediapipe() {
-    use myoface::au_detect::pose::HeadPoseSolver;
-    use myoface::tissue::canonical::CanonicalMesh;
-    let Some(dir) = shared() else { return };
-    let lm = landmarker();
-    let mesh = CanonicalMesh::from_bundle(&ModelBundle::open_default().unwrap()).unwrap();
-    let cm: Vec<[f32; 3]> = mesh.positions.iter().map(|p| p.map(|v| v / 10.0)).collect();
-    let solver = HeadPoseSolver::new(&cm, &mesh.procrustes_weights).unwrap();
-    let mut worst = 0f32;
-    for path in photos(&dir) {
-        let name = path.file_name().unwrap().to_str().unwrap().to_owned();
-        let golden: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(dir.join("golden").join(format!("{name}.json"))).unwrap(),
-        )
-        .unwrap();
-        let frame = Frame::open(&path).unwrap();
-        let (w, h) = (frame.width as f32, frame.height as f32);
-        let faces = lm.detect(&frame).unwrap();
-        for g in golden["faces"].as_array().unwrap() {
-            let gm: Vec<Vec<f32>> = g["transform"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|r| {
-                    r.as_array()
-                        .unwrap()
-                        .iter()
-                        .map(|v| v.as_f64().unwrap() as f32)
-                        .collect()
-                })
-                .collect();
-            let gs = (gm[0][0].powi(2) + gm[1][0].powi(2) + gm[2][0].powi(2)).sqrt();
-            // The face of ours nearest to MediaPipe's nose tip.
-            let nose = [
-                g["landmarks"][4][0].as_f64().unwrap() as f32,
-                g["landmarks"][4][1].as_f64().unwrap() as f32,
-            ];
-            let ours = faces
-                .iter()
-                .min_by(|a, b| {
-                    let d = |f: &&myoface::au_detect::landmarker::Face| {
-                        (f.landmarks[4][0] - nose[0]).hypot(f.landmarks[4][1] - nose[1])
-                    };
-                    d(a).total_cmp(&d(b))
-                })
-                .unwrap();
-            let pose = solver.solve(&ours.landmarks, w, h).expect("a pose");
-            let r = pose.rotation();
-            // Angle of R_ours^T R_golden.
-            let mut tr = 0.0;
-            for i in 0..3 {
-                for k in 0..3 {
-                    tr += r[k][i] * gm[k][i] / gs;
-                }
-            }
-            let angle = ((tr - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees();
-            let dt = ((pose.matrix[0][3] - gm[0][3]).powi(2)
-                + (pose.matrix[1][3] - gm[1][3]).powi(2)
-                + (pose.matrix[2][3] - gm[2][3]).powi(2))
-            .sqrt();
-            println!("{name:<28} rotation differs by {angle:.3} deg, translation by {dt:.3} cm");
-            worst = worst.max(angle);
-        }
-    }
-    assert!(
-        worst <= 2.0,
-        "head rotation within 2 degrees of MediaPipe: worst {worst}"
-    );
-}
-
-#[test]
-fn videos_match_mediapipe() {
-    use myoface::au_detect::landmarker::FaceTracker;
-    use myoface::au_detect::pose::HeadPoseSolver;
-    use myoface::au_detect::video::VideoReader;
-    use myoface::tissue::canonical::CanonicalMesh;
-    let Some(dir) = shared() else { return };
-    let lm = landmarker();
-    let mesh = CanonicalMesh::from_bundle(&ModelBundle::open_default().unwrap()).unwrap();
-    let cm: Vec<[f32; 3]> = mesh.positions.iter().map(|p| p.map(|v| v / 10.0)).collect();
-    let solver = HeadPoseSolver::new(&cm, &mesh.procrustes_weights).unwrap();
-    let mut failures = Vec::new();
-    for name in [
-        "WolfgangLanger_Pexels.mp4",
-        "single_face.mp4",
-        "no_face.mp4",
-    ] {
-        let golden: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(dir.join("golden").join(format!("{name}.json"))).unwrap(),
-        )
-        .unwrap();
-        let frames = golden["frames"].as_array().unwrap();
-        let mut reader = VideoReader::open(&dir.join("faces/pyfeat").join(name))
-            .unwrap_or_else(|e| panic!("{e}"));
-        let mut tracker = FaceTracker::default();
-        let (w, h) = (reader.width as f32, reader.height as f32);
-        let (mut same_count, mut errs, mut bss, mut angles) =
-            (0usize, Vec::new(), Vec::new(), Vec::new());
-        for g in frames {
-            let frame = reader
-                .next_frame()
-                .unwrap()
-                .expect("as many frames as MediaPipe read");
-            let faces = tracker.next(&lm, &frame).unwrap();
-            let want = g["faces"].as_array().unwrap();
-            same_count += usize::from(faces.len() == want.len());
-            for gf in want {
-                let gl: Vec<[f32; 2]> = gf["landmarks"]
-                    .as_array()
-                    .unwrap()
-                    .iter()
-                    .map(|p| {
-                        [
-                            p[0].as_f64().unwrap() as f32 * w,
-                            p[1].as_f64().unwrap() as f32 * h,
-                        ]
-                    })
-                    .collect();
-                let Some(ours) = faces.iter().min_by(|a, b| {
-                    let d = |f: &&myoface::au_detect::landmarker::Face| {
-                        (f.landmarks[4][0] * w - gl[4][0]).hypot(f.landmarks[4][1] * h - gl[4][1])
-                    };
-                    d(a).total_cmp(&d(b))
-                }) else {
-                    continue;
-                };
-                let iod = (gl[468][0] - gl[473][0]).hypot(gl[468][1] - gl[473][1]);
-                let err = ours
-                    .landmarks
-                    .iter()
-                    .zip(&gl)
-                    .map(|(p, q)| (p[0] * w - q[0]).hypot(p[1] * h - q[1]))
-                    .sum::<f32>()
-                    / gl.len() as f32
-                    / iod;
-                errs.push(err);
-                let bs = BLENDSHAPE_NAMES
-                    .iter()
-                    .enumerate()
-                    .map(|(i, n)| {
-                        (ours.blendshapes[i] - gf["blendshapes"][n].as_f64().unwrap() as f32).abs()
-                    })
-                    .sum::<f32>()
-                    / 52.0;
-                bss.push(bs);
-                let gm: Vec<Vec<f32>> = gf["transform"]
-                    .as_array()
-                    .unwrap()
-                    .iter()
-                    .map(|r| {
-                        r.as_array()
-                            .unwrap()
-                            .iter()
-                            .map(|v| v.as_f64().unwrap() as f32)
-                            .collect()
-                    })
-                    .collect();
-                let gs = (gm[0][0].powi(2) + gm[1][0].powi(2) + gm[2][0].powi(2)).sqrt();
-                if let Some(pose) = solver.solve(&ours.landmarks, w, h) {
-                    let r = pose.rotation();
-                    let tr: f32 = (0..3)
-                        .flat_map(|i| (0..3).map(move |k| (i, k)))
-                        .map(|(i, k)| r[k][i] * gm[k][i] / gs)
-                        .sum();
-                    angles.push(((tr - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees());
-                } else {
-                    angles.push(180.0);
-                }
-            }
-        }
-        let n = frames.len();
-        let mean = |v: &[f32]| {
-            if v.is_empty() {
-                0.0
-            } else {
-                v.iter().sum::<f32>() / v.len() as f32
-            }
-        };
-        let max = |v: &[f32]| v.iter().copied().fold(0.0, f32::max);
-        println!(
-            "{name}: {n} frames, face count equal on {same_count} ({:.1}%), landmark error mean {:.2}% (worst {:.2}%) of IOD, blendshapes mean {:.4} (worst {:.4}), head rotation worst {:.3} deg",
-            100.0 * same_count as f32 / n as f32,
-            100.0 * mean(&errs),
-            100.0 * max(&errs),
-            mean(&bss),
-            max(&bss),
-            max(&angles)
-        );
-        if (same_count as f32) < 0.98 * n as f32
-            || mean(&errs) > 0.015
-            || mean(&bss) > 0.03
-            || max(&angles) > 2.0
-        {
-            failures.push(name);
-        }
-    }
-    assert!(failures.is_empty(), "{failures:?}");
 }
 
 #[test]

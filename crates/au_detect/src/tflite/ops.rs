@@ -69,6 +69,59 @@ impl PackedConv {
     }
 }
 
+/// The sliding-window geometry of a convolution or pool over an `[n, h, w, c]` input.
+struct Geometry {
+    h: usize,
+    w: usize,
+    k: [usize; 2],
+    stride: [usize; 2],
+    dilation: [usize; 2],
+    /// Leading padding (top, left).
+    pad: [usize; 2],
+    /// Output height and width.
+    out: [usize; 2],
+}
+
+impl Geometry {
+    fn new(h: usize, w: usize, k: [usize; 2], win: Window) -> Self {
+        let (oh, pt) = out_and_pad(h, k[0], win.stride[0], win.dilation[0], win.padding);
+        let (ow, pl) = out_and_pad(w, k[1], win.stride[1], win.dilation[1], win.padding);
+        Self {
+            h,
+            w,
+            k,
+            stride: win.stride,
+            dilation: win.dilation,
+            pad: [pt, pl],
+            out: [oh, ow],
+        }
+    }
+
+    /// Calls `f(tap, pixel)` for each filter tap (`ky * kw + kx`) of output pixel `(oy, ox)` of
+    /// image `b` that falls inside the input, with the input pixel's index (`(b * h + iy) * w +
+    /// ix`); taps in the padding are skipped.
+    #[inline(always)]
+    fn for_each_tap(&self, b: usize, oy: usize, ox: usize, mut f: impl FnMut(usize, usize)) {
+        for ky in 0..self.k[0] {
+            let iy = (oy * self.stride[0] + ky * self.dilation[0]) as isize - self.pad[0] as isize;
+            if iy < 0 || iy >= self.h as isize {
+                continue;
+            }
+            for kx in 0..self.k[1] {
+                let ix =
+                    (ox * self.stride[1] + kx * self.dilation[1]) as isize - self.pad[1] as isize;
+                if ix < 0 || ix >= self.w as isize {
+                    continue;
+                }
+                f(
+                    ky * self.k[1] + kx,
+                    (b * self.h + iy as usize) * self.w + ix as usize,
+                );
+            }
+        }
+    }
+}
+
 /// CONV_2D on an `[n, h, w, cin]` input.
 pub fn conv2d(
     x: &[f32],
@@ -89,8 +142,8 @@ pub fn conv2d(
     if f.k == [1, 1] && win.stride == [1, 1] {
         return Ok((pointwise(x, n * h * w, f, act), vec![n, h, w, f.cout]));
     }
-    let (oh, pt) = out_and_pad(h, f.k[0], win.stride[0], win.dilation[0], win.padding);
-    let (ow, pl) = out_and_pad(w, f.k[1], win.stride[1], win.dilation[1], win.padding);
+    let g = Geometry::new(h, w, f.k, win);
+    let [oh, ow] = g.out;
     let co = f.cout;
     let mut out = vec![0.0; n * oh * ow * co];
     out.par_chunks_mut(ow * co)
@@ -100,25 +153,15 @@ pub fn conv2d(
             for ox in 0..ow {
                 let acc = &mut orow[ox * co..(ox + 1) * co];
                 acc.copy_from_slice(&f.bias);
-                for ky in 0..f.k[0] {
-                    let iy = (oy * win.stride[0] + ky * win.dilation[0]) as isize - pt as isize;
-                    if iy < 0 || iy >= h as isize {
-                        continue;
-                    }
-                    for kx in 0..f.k[1] {
-                        let ix = (ox * win.stride[1] + kx * win.dilation[1]) as isize - pl as isize;
-                        if ix < 0 || ix >= w as isize {
-                            continue;
-                        }
-                        let src = &x[((b * h + iy as usize) * w + ix as usize) * c..][..c];
-                        let wk = &f.w[(ky * f.k[1] + kx) * c * co..][..c * co];
-                        for (&xi, wrow) in src.iter().zip(wk.chunks_exact(co)) {
-                            for (a, &wv) in acc.iter_mut().zip(wrow) {
-                                *a += xi * wv;
-                            }
+                g.for_each_tap(b, oy, ox, |tap, px| {
+                    let src = &x[px * c..][..c];
+                    let wk = &f.w[tap * c * co..][..c * co];
+                    for (&xi, wrow) in src.iter().zip(wk.chunks_exact(co)) {
+                        for (a, &wv) in acc.iter_mut().zip(wrow) {
+                            *a += xi * wv;
                         }
                     }
-                }
+                });
                 for a in acc.iter_mut() {
                     *a = act.apply(*a);
                 }
@@ -230,8 +273,8 @@ pub fn depthwise(
             f.cout
         )));
     }
-    let (oh, pt) = out_and_pad(h, f.k[0], win.stride[0], win.dilation[0], win.padding);
-    let (ow, pl) = out_and_pad(w, f.k[1], win.stride[1], win.dilation[1], win.padding);
+    let g = Geometry::new(h, w, f.k, win);
+    let [oh, ow] = g.out;
     let co = f.cout;
     let mut out = vec![0.0; n * oh * ow * co];
     out.par_chunks_mut(ow * co)
@@ -241,29 +284,19 @@ pub fn depthwise(
             for ox in 0..ow {
                 let acc = &mut orow[ox * co..(ox + 1) * co];
                 acc.copy_from_slice(&f.bias);
-                for ky in 0..f.k[0] {
-                    let iy = (oy * win.stride[0] + ky * win.dilation[0]) as isize - pt as isize;
-                    if iy < 0 || iy >= h as isize {
-                        continue;
-                    }
-                    for kx in 0..f.k[1] {
-                        let ix = (ox * win.stride[1] + kx * win.dilation[1]) as isize - pl as isize;
-                        if ix < 0 || ix >= w as isize {
-                            continue;
+                g.for_each_tap(b, oy, ox, |tap, px| {
+                    let src = &x[px * c..][..c];
+                    let wk = &f.w[tap * co..][..co];
+                    if f.mult == 1 {
+                        for ((a, &xi), &wv) in acc.iter_mut().zip(src).zip(wk) {
+                            *a += xi * wv;
                         }
-                        let src = &x[((b * h + iy as usize) * w + ix as usize) * c..][..c];
-                        let wk = &f.w[(ky * f.k[1] + kx) * co..][..co];
-                        if f.mult == 1 {
-                            for ((a, &xi), &wv) in acc.iter_mut().zip(src).zip(wk) {
-                                *a += xi * wv;
-                            }
-                        } else {
-                            for (o, (a, &wv)) in acc.iter_mut().zip(wk).enumerate() {
-                                *a += src[o / f.mult] * wv;
-                            }
+                    } else {
+                        for (o, (a, &wv)) in acc.iter_mut().zip(wk).enumerate() {
+                            *a += src[o / f.mult] * wv;
                         }
                     }
-                }
+                });
                 for a in acc.iter_mut() {
                     *a = act.apply(*a);
                 }
@@ -283,29 +316,26 @@ pub fn max_pool(
     let [n, h, w, c] = *shape else {
         return Err(TfliteError::Shape(format!("pool input {shape:?}")));
     };
-    let (oh, pt) = out_and_pad(h, k[0], win.stride[0], 1, win.padding);
-    let (ow, pl) = out_and_pad(w, k[1], win.stride[1], 1, win.padding);
+    let g = Geometry::new(
+        h,
+        w,
+        k,
+        Window {
+            dilation: [1, 1],
+            ..win
+        },
+    );
+    let [oh, ow] = g.out;
     let mut out = vec![f32::NEG_INFINITY; n * oh * ow * c];
     for b in 0..n {
         for oy in 0..oh {
             for ox in 0..ow {
                 let o = &mut out[((b * oh + oy) * ow + ox) * c..][..c];
-                for ky in 0..k[0] {
-                    let iy = (oy * win.stride[0] + ky) as isize - pt as isize;
-                    if iy < 0 || iy >= h as isize {
-                        continue;
+                g.for_each_tap(b, oy, ox, |_, px| {
+                    for (v, &s) in o.iter_mut().zip(&x[px * c..][..c]) {
+                        *v = v.max(s);
                     }
-                    for kx in 0..k[1] {
-                        let ix = (ox * win.stride[1] + kx) as isize - pl as isize;
-                        if ix < 0 || ix >= w as isize {
-                            continue;
-                        }
-                        let src = &x[((b * h + iy as usize) * w + ix as usize) * c..][..c];
-                        for (v, &s) in o.iter_mut().zip(src) {
-                            *v = v.max(s);
-                        }
-                    }
-                }
+                });
                 for v in o.iter_mut() {
                     *v = act.apply(*v);
                 }
