@@ -158,6 +158,13 @@ pub fn write_csv(path: &Path, rows: &[AuFrame]) -> Result<(), CsvError> {
     std::fs::rename(&tmp, path).map_err(io)
 }
 
+fn read_text(path: &Path) -> Result<String, CsvError> {
+    std::fs::read_to_string(path).map_err(|e| CsvError::Io {
+        path: path.to_owned(),
+        detail: e.to_string(),
+    })
+}
+
 /// Splits one CSV line (double quotes allowed around fields).
 fn split(line: &str) -> Vec<String> {
     let mut out = Vec::new();
@@ -181,10 +188,7 @@ fn split(line: &str) -> Vec<String> {
 
 /// Reads an OpenFace-style CSV (see the module docs).
 pub fn read_csv(path: &Path) -> Result<Vec<AuFrame>, CsvError> {
-    let text = std::fs::read_to_string(path).map_err(|e| CsvError::Io {
-        path: path.to_owned(),
-        detail: e.to_string(),
-    })?;
+    let text = read_text(path)?;
     let mut lines = text.lines();
     let header = split(lines.next().unwrap_or(""));
     let col = |name: &str| header.iter().position(|h| h == name);
@@ -338,10 +342,7 @@ mod tests {
 /// second (Live Link Face's rate), or is the row's index / 60 where the timecode does not parse.
 /// AUs come from the blendshapes ([`crate::aus::from_blendshapes`]).
 pub fn read_arkit_csv(path: &Path) -> Result<Vec<AuFrame>, CsvError> {
-    let text = std::fs::read_to_string(path).map_err(|e| CsvError::Io {
-        path: path.to_owned(),
-        detail: e.to_string(),
-    })?;
+    let text = read_text(path)?;
     let mut lines = text.lines();
     let header = split(lines.next().unwrap_or(""));
     let cols: Vec<Option<usize>> = BLENDSHAPE_NAMES
