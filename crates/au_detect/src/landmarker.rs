@@ -388,7 +388,9 @@ pub fn region_iou(a: &NormRect, b: &NormRect) -> f32 {
 
 /// The landmarker over the frames of a video: each frame's detections, plus the regions
 /// tracked from the previous frame's landmarks where no detection overlaps them by more than
-/// [`FaceTracker::min_tracking_iou`] (MediaPipe's association of the two).
+/// [`FaceTracker::min_tracking_iou`] (MediaPipe's association of the two). While as many faces
+/// as [`LandmarkerOptions::max_faces`] are tracked, the detector is not run; a face whose
+/// presence drops is no longer tracked, and the detector looks for it again.
 #[derive(Debug, Clone)]
 pub struct FaceTracker {
     /// Overlap above which a detection replaces a tracked region. Default 0.5.
@@ -409,7 +411,12 @@ impl FaceTracker {
     /// The faces of the next frame.
     pub fn next(&mut self, lm: &FaceLandmarker, frame: &Frame) -> Result<Vec<Face>, TfliteError> {
         let (w, h) = (frame.width as f32, frame.height as f32);
-        let found = lm.detect_regions(frame)?;
+        // As MediaPipe: the detector is skipped while as many faces as wanted are tracked.
+        let found = if self.previous.len() >= lm.options.max_faces {
+            Vec::new()
+        } else {
+            lm.detect_regions(frame)?
+        };
         let mut regions: Vec<(Option<Detection>, NormRect)> = Vec::new();
         for prev in &self.previous {
             if !found
