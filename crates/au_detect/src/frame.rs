@@ -41,7 +41,8 @@ pub enum FrameError {
 
 impl Frame {
     /// Reads any image format the `image` crate decodes (grey, alpha and 16-bit images become
-    /// 8-bit RGB; alpha is dropped, as OpenCV's colour read does).
+    /// 8-bit RGB; alpha is dropped, as OpenCV's colour read does). JPEGs are decoded by
+    /// `jpeg-decoder`, whose pixels are closer to libjpeg-turbo's (see `open_jpeg`).
     pub fn open(path: &Path) -> Result<Self, FrameError> {
         if let Some(frame) = Self::open_jpeg(path)? {
             return Ok(frame);
@@ -52,8 +53,8 @@ impl Frame {
                 path: path.display().to_string(),
                 detail: e.to_string(),
             })?;
-        let mut img = img;
-        img.no_limits();
+        // The `image` crate's default limits stay on (at most 512 MiB decoded): a photo too big
+        // for them is an error that says so, not an exhausted memory.
         let img = img.decode().map_err(|e| FrameError::Decode {
             path: path.display().to_string(),
             detail: e.to_string(),
