@@ -345,6 +345,19 @@ pub fn max_pool(
     Ok((out, vec![n, oh, ow, c]))
 }
 
+/// Steps a row-major multi-index to the next element (the last axis fastest); wraps to zeros
+/// after the last element.
+#[inline]
+fn next_index(idx: &mut [usize], dims: &[usize]) {
+    for d in (0..dims.len()).rev() {
+        idx[d] += 1;
+        if idx[d] < dims[d] {
+            return;
+        }
+        idx[d] = 0;
+    }
+}
+
 /// Numpy broadcasting of two shapes.
 pub fn broadcast_shape(a: &[usize], b: &[usize]) -> Result<Vec<usize>, TfliteError> {
     let r = a.len().max(b.len());
@@ -426,13 +439,7 @@ pub fn binary(
             ib += idx[d] * tb[d];
         }
         out.push(f(a[ia], b[ib]));
-        for d in (0..shape.len()).rev() {
-            idx[d] += 1;
-            if idx[d] < shape[d] {
-                break;
-            }
-            idx[d] = 0;
-        }
+        next_index(&mut idx, &shape);
     }
     Ok((out, shape))
 }
@@ -463,13 +470,7 @@ pub fn pad(
         }
         o = o * out_shape[r - 1] + pads[2 * (r - 1)] as usize;
         out[o..o + inner].copy_from_slice(&x[row * inner..(row + 1) * inner]);
-        for d in (0..r - 1).rev() {
-            idx[d] += 1;
-            if idx[d] < shape[d] {
-                break;
-            }
-            idx[d] = 0;
-        }
+        next_index(&mut idx, &shape[..r - 1]);
     }
     Ok((out, out_shape))
 }
@@ -535,13 +536,7 @@ pub fn transpose(
     for _ in 0..count {
         let src: usize = (0..r).map(|d| idx[d] * in_strides[perm[d]]).sum();
         out.push(x[src]);
-        for d in (0..r).rev() {
-            idx[d] += 1;
-            if idx[d] < out_shape[d] {
-                break;
-            }
-            idx[d] = 0;
-        }
+        next_index(&mut idx, &out_shape);
     }
     Ok((out, out_shape))
 }
@@ -619,13 +614,7 @@ pub fn strided_slice(
             .map(|d| (starts[d] + idx[d] as i64 * steps[d]) * in_strides[d])
             .sum();
         out.push(x[src as usize]);
-        for d in (0..r).rev() {
-            idx[d] += 1;
-            if idx[d] < counts[d] {
-                break;
-            }
-            idx[d] = 0;
-        }
+        next_index(&mut idx, &counts);
     }
     let out_shape = (0..r).filter(|&d| keep[d]).map(|d| counts[d]).collect();
     Ok((out, out_shape))
@@ -662,13 +651,7 @@ pub fn reduce(
             o = o * kept_shape[d] + if reduced[d] { 0 } else { idx[d] };
         }
         out[o] += f64::from(v);
-        for d in (0..r).rev() {
-            idx[d] += 1;
-            if idx[d] < shape[d] {
-                break;
-            }
-            idx[d] = 0;
-        }
+        next_index(&mut idx, shape);
     }
     let n = (x.len() / count.max(1)).max(1) as f64;
     let out: Vec<f32> = out
