@@ -50,12 +50,13 @@ enum Command {
     /// orientation, the joint rotations and the muscle activations over time, and with
     /// `--plot` a PNG of the head's angles.
     Neck(neck::NeckArgs),
-    /// Read the action units of the faces in photos and write them as an OpenFace-style CSV.
+    /// Read the action units and head pose of the faces in photos and videos into an
+    /// OpenFace-style CSV.
     ///
     /// Runs MediaPipe's FaceLandmarker networks on the project's own TFLite interpreter: face
-    /// detection, 478 landmarks, 52 blendshapes, and 17 AU intensities (0-5) with presence
-    /// flags. Every row names its input file. A photo that cannot be read is reported and the
-    /// others are still written (exit code 1).
+    /// detection, 478 landmarks, 52 blendshapes, head pose, and 17 AU intensities (0-5) with
+    /// presence flags. Every row names its input file. An input that cannot be read is reported
+    /// and the others are still written (exit code 1).
     Detect(detect::DetectArgs),
 }
 
