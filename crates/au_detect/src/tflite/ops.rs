@@ -281,24 +281,48 @@ pub fn depthwise(
         .enumerate()
         .for_each(|(row, orow)| {
             let (b, oy) = (row / oh, row % oh);
+            let mut taps = Vec::with_capacity(f.k[0] * f.k[1]);
             for ox in 0..ow {
                 let acc = &mut orow[ox * co..(ox + 1) * co];
-                acc.copy_from_slice(&f.bias);
-                g.for_each_tap(b, oy, ox, |tap, px| {
-                    let src = &x[px * c..][..c];
-                    let wk = &f.w[tap * co..][..co];
-                    if f.mult == 1 {
-                        for ((a, &xi), &wv) in acc.iter_mut().zip(src).zip(wk) {
-                            *a += xi * wv;
+                taps.clear();
+                g.for_each_tap(b, oy, ox, |tap, px| taps.push((tap, px)));
+                if f.mult == 1 {
+                    // Eight channels at a time, their sums kept in registers over all taps.
+                    let mut ch = 0;
+                    while ch + LANES <= co {
+                        let mut sum = [0f32; LANES];
+                        sum.copy_from_slice(&f.bias[ch..ch + LANES]);
+                        for &(tap, px) in &taps {
+                            let src = &x[px * c + ch..][..LANES];
+                            let wk = &f.w[tap * co + ch..][..LANES];
+                            for l in 0..LANES {
+                                sum[l] += src[l] * wk[l];
+                            }
                         }
-                    } else {
+                        for l in 0..LANES {
+                            acc[ch + l] = act.apply(sum[l]);
+                        }
+                        ch += LANES;
+                    }
+                    for o in ch..co {
+                        let mut sum = f.bias[o];
+                        for &(tap, px) in &taps {
+                            sum += x[px * c + o] * f.w[tap * co + o];
+                        }
+                        acc[o] = act.apply(sum);
+                    }
+                } else {
+                    acc.copy_from_slice(&f.bias);
+                    for &(tap, px) in &taps {
+                        let src = &x[px * c..][..c];
+                        let wk = &f.w[tap * co..][..co];
                         for (o, (a, &wv)) in acc.iter_mut().zip(wk).enumerate() {
                             *a += src[o / f.mult] * wv;
                         }
                     }
-                });
-                for a in acc.iter_mut() {
-                    *a = act.apply(*a);
+                    for a in acc.iter_mut() {
+                        *a = act.apply(*a);
+                    }
                 }
             }
         });
