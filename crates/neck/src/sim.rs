@@ -62,8 +62,8 @@ impl Neck {
 
     /// One physics step with its reflex (and voluntary update when due).
     pub fn step(&mut self) {
-        let u = self.controller.excitations(&self.plant).to_vec();
-        self.plant.step(&u);
+        self.controller.excitations(&self.plant);
+        self.plant.step(&self.controller.excitation);
     }
 
     /// The current sample.

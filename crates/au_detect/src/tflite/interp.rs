@@ -1,5 +1,7 @@
 //! Runs a [`Model`]: operators in order over an arena of tensors.
 
+use std::borrow::Cow;
+
 use super::TfliteError;
 use super::model::{Data, Model, Op};
 use super::ops::{self, PackedConv, PackedDepthwise};
@@ -55,6 +57,8 @@ enum Prepared {
 pub struct Interpreter {
     model: Model,
     prepared: Vec<Prepared>,
+    /// The constant tensors, made once; a run borrows them.
+    constants: Vec<Option<Tensor>>,
 }
 
 impl Interpreter {
@@ -93,9 +97,19 @@ impl Interpreter {
                     let [1, kh, kw, cout] = *s else {
                         return Err(TfliteError::Shape(format!("depthwise filter shape {s:?}")));
                     };
+                    // The multiplier from the declared input channels; the kernel checks the
+                    // actual input against it.
+                    let cin = node
+                        .inputs
+                        .first()
+                        .copied()
+                        .flatten()
+                        .and_then(|i| model.tensors[i].shape.get(3).copied())
+                        .unwrap_or(cout)
+                        .max(1);
                     Prepared::Depthwise(PackedDepthwise {
                         cout,
-                        mult: 1,
+                        mult: (cout / cin).max(1),
                         k: [kh, kw],
                         w: w.to_vec(),
                         bias: bias(2).map_or_else(|| vec![0.0; cout], <[f32]>::to_vec),
@@ -104,7 +118,21 @@ impl Interpreter {
                 _ => Prepared::None,
             });
         }
-        Ok(Self { model, prepared })
+        let constants = model
+            .tensors
+            .iter()
+            .map(|t| {
+                t.constant.as_ref().map(|c| Tensor {
+                    shape: t.shape.clone(),
+                    data: c.clone(),
+                })
+            })
+            .collect();
+        Ok(Self {
+            model,
+            prepared,
+            constants,
+        })
     }
 
     /// The model.
@@ -131,15 +159,11 @@ impl Interpreter {
                 inputs.len()
             )));
         }
-        let mut values: Vec<Option<Tensor>> = m
-            .tensors
+        // Constants and inputs are borrowed; only computed tensors are owned.
+        let mut values: Vec<Option<Cow<'_, Tensor>>> = self
+            .constants
             .iter()
-            .map(|t| {
-                t.constant.as_ref().map(|c| Tensor {
-                    shape: t.shape.clone(),
-                    data: c.clone(),
-                })
-            })
+            .map(|c| c.as_ref().map(Cow::Borrowed))
             .collect();
         for (&i, t) in m.inputs.iter().zip(inputs) {
             let want = &m.tensors[i].shape;
@@ -150,7 +174,7 @@ impl Interpreter {
                     m.tensors[i].name, t.shape
                 )));
             }
-            values[i] = Some(t.clone());
+            values[i] = Some(Cow::Borrowed(t));
         }
         for (node, prep) in m.nodes.iter().zip(&self.prepared) {
             let started = std::time::Instant::now();
@@ -158,7 +182,7 @@ impl Interpreter {
                 let i = node.inputs.get(k).copied().flatten().ok_or_else(|| {
                     TfliteError::Shape(format!("{:?} is missing input {k}", node.op))
                 })?;
-                values[i].as_ref().ok_or_else(|| {
+                values[i].as_deref().ok_or_else(|| {
                     TfliteError::Shape(format!(
                         "tensor {} is used before it is computed",
                         m.tensors[i].name
@@ -174,9 +198,7 @@ impl Interpreter {
                     ops::conv2d(x.as_f32()?, &x.shape, f, *w, *a)?
                 }
                 (Op::DepthwiseConv2d(w, a), Prepared::Depthwise(f)) => {
-                    let mut f = f.clone();
-                    f.mult = f.cout / x.shape.get(3).copied().unwrap_or(1).max(1);
-                    ops::depthwise(x.as_f32()?, &x.shape, &f, *w, *a)?
+                    ops::depthwise(x.as_f32()?, &x.shape, f, *w, *a)?
                 }
                 (Op::MaxPool2d(w, k, a), _) => ops::max_pool(x.as_f32()?, &x.shape, *w, *k, *a)?,
                 (Op::Add(a), _) => {
@@ -293,13 +315,13 @@ impl Interpreter {
                 .outputs
                 .first()
                 .ok_or_else(|| TfliteError::Shape(format!("{:?} has no output", node.op)))?;
-            values[out] = Some(Tensor::f32(shape, data));
+            values[out] = Some(Cow::Owned(Tensor::f32(shape, data)));
             on_node(&node.op, started.elapsed());
         }
         m.outputs
             .iter()
             .map(|&i| {
-                values[i].take().ok_or_else(|| {
+                values[i].take().map(Cow::into_owned).ok_or_else(|| {
                     TfliteError::Shape(format!("output {} was never computed", m.tensors[i].name))
                 })
             })
