@@ -1,19 +1,13 @@
 //! `myoface neck` as a user runs it: the trace, the plot and bad targets.
 
 use std::path::PathBuf;
-use std::process::{Command, Output};
 
-fn myoface(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_myoface"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
+mod common;
+
+use common::myoface;
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("myoface-neck-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    common::scratch("neck", name)
 }
 
 #[test]

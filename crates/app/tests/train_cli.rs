@@ -1,7 +1,6 @@
 //! `myoface train` as a user runs it: the weights, the loss curve files and bad data.
 
 use std::path::PathBuf;
-use std::process::{Command, Output};
 
 use myoface::mlp::train::Dataset;
 use myoface::mlp::train::model::Params;
@@ -9,17 +8,12 @@ use myoface::mlp::{AU_COUNT, AuNormalization, Network, OUTPUT_COUNT};
 use myoface::tissue::muscles;
 use rand::{RngExt, SeedableRng};
 
-fn myoface(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_myoface"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
+mod common;
+
+use common::myoface;
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("myoface-train-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    common::scratch("train", name)
 }
 
 /// Pairs from a random teacher, with the face's activation names as columns.
