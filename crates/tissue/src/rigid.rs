@@ -300,7 +300,9 @@ fn teeth(corner_left: Vec3, upper_lip: Vec3, upper: bool) -> RigidMesh {
 
 fn mouth_cavity(corner_left: Vec3, upper_lip: Vec3) -> RigidMesh {
     let centre = Vec3::new(0.0, corner_left.y, upper_lip.z - 14.0);
-    let (positions, triangles) = sphere_cap(Vec3::ZERO, 1.0, std::f32::consts::PI, 0.0);
+    // A bowl open to the front (polar angles from 65 degrees back), so it lines the mouth
+    // behind the lips instead of covering them.
+    let (positions, triangles) = sphere_cap(Vec3::ZERO, 1.0, std::f32::consts::PI, 1.13);
     let scale = Vec3::new(corner_left.x.abs() * 1.05, 16.0, 22.0);
     let positions = positions
         .into_iter()
