@@ -1,0 +1,207 @@
+//! The six basic expressions as muscle weight sets `W_e` (design section 5), kept as data files
+//! in `data/expressions/*.json` and compiled in. An expression at intensity `s` in [0, 1] sets
+//! each listed activation to `w * s` and the jaw's opening to `jaw_rotation * s`; the jaw's
+//! slide and twist stay neutral (0.5). The weights were tuned by rendering the expressions and
+//! reading them back with the AU detector (see `tests/render_faces.rs`).
+//!
+//! A file: `{"expression": "joy", "action_units": [6, 12], "muscles": {"zygomaticus_major":
+//! 1.0, ...}, "jaw_rotation": 0.15}`. Muscle names are those of
+//! [`myoface_tissue::muscles::activation_names`] or a pair's name for both sides.
+
+use std::path::Path;
+
+use myoface_tissue::Activations;
+
+use crate::error::{Error, Result};
+
+/// The six basic expressions (Ekman).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Expression {
+    /// AU 6 + 12.
+    Joy,
+    /// AU 1 + 4 + 15.
+    Sadness,
+    /// AU 1 + 2 + 5 + 26.
+    Surprise,
+    /// AU 1 + 2 + 4 + 5 + 7 + 20 + 26.
+    Fear,
+    /// AU 4 + 5 + 7 + 23.
+    Anger,
+    /// AU 9 + 10 + 15 + 17.
+    Disgust,
+}
+
+impl Expression {
+    /// All six, in the order of the contact sheet.
+    pub const ALL: [Expression; 6] = [
+        Self::Joy,
+        Self::Sadness,
+        Self::Surprise,
+        Self::Fear,
+        Self::Anger,
+        Self::Disgust,
+    ];
+
+    /// Lower-case name, as on the command line and in the file.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Joy => "joy",
+            Self::Sadness => "sadness",
+            Self::Surprise => "surprise",
+            Self::Fear => "fear",
+            Self::Anger => "anger",
+            Self::Disgust => "disgust",
+        }
+    }
+
+    /// Parses a name (case-insensitive; "happiness" is joy).
+    pub fn from_name(name: &str) -> Result<Self> {
+        let lower = name.trim().to_ascii_lowercase();
+        let lower = if lower == "happiness" {
+            "joy".into()
+        } else {
+            lower
+        };
+        Self::ALL
+            .into_iter()
+            .find(|e| e.name() == lower)
+            .ok_or_else(|| {
+                Error::InvalidInput(format!(
+                    "unknown expression `{name}`: expected one of joy, sadness, surprise, fear, \
+                     anger, disgust"
+                ))
+            })
+    }
+
+    fn source(self) -> &'static str {
+        match self {
+            Self::Joy => include_str!("../data/expressions/joy.json"),
+            Self::Sadness => include_str!("../data/expressions/sadness.json"),
+            Self::Surprise => include_str!("../data/expressions/surprise.json"),
+            Self::Fear => include_str!("../data/expressions/fear.json"),
+            Self::Anger => include_str!("../data/expressions/anger.json"),
+            Self::Disgust => include_str!("../data/expressions/disgust.json"),
+        }
+    }
+
+    /// The built-in weight set.
+    pub fn weights(self) -> ExpressionWeights {
+        ExpressionWeights::parse(self.source(), Path::new(self.name()))
+            .expect("the built-in expression files are valid (tested)")
+    }
+}
+
+/// One weight set `W_e`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExpressionWeights {
+    /// The expression's name.
+    pub name: String,
+    /// The FACS action units it is made of (documentation; not used by the model).
+    pub action_units: Vec<u32>,
+    /// Activation name and weight in [0, 1].
+    pub muscles: Vec<(String, f32)>,
+    /// Jaw opening at full intensity, [0, 1].
+    pub jaw_rotation: f32,
+}
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    expression: String,
+    #[serde(default)]
+    action_units: Vec<u32>,
+    muscles: std::collections::BTreeMap<String, f32>,
+    #[serde(default)]
+    jaw_rotation: f32,
+}
+
+impl ExpressionWeights {
+    /// Reads a weight file.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::ExpressionFile {
+            path: path.to_owned(),
+            detail: e.to_string(),
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses a weight file's text; `path` names it in errors.
+    pub fn parse(text: &str, path: &Path) -> Result<Self> {
+        let err = |detail: String| Error::ExpressionFile {
+            path: path.to_owned(),
+            detail,
+        };
+        let file: File = serde_json::from_str(text).map_err(|e| err(e.to_string()))?;
+        let weights = Self {
+            name: file.expression,
+            action_units: file.action_units,
+            muscles: file.muscles.into_iter().collect(),
+            jaw_rotation: file.jaw_rotation,
+        };
+        // Validate names and ranges by building the full-intensity activations once.
+        for (name, w) in weights
+            .muscles
+            .iter()
+            .map(|(n, w)| (n.as_str(), *w))
+            .chain([("jaw_rotation", weights.jaw_rotation)])
+        {
+            if !(0.0..=1.0).contains(&w) {
+                return Err(err(format!("weight of `{name}` is {w}, outside [0, 1]")));
+            }
+        }
+        weights.activations(1.0).map_err(|e| err(e.to_string()))?;
+        Ok(weights)
+    }
+
+    /// The activations at intensity `s` in [0, 1].
+    pub fn activations(&self, intensity: f32) -> Result<Activations> {
+        if !(0.0..=1.0).contains(&intensity) {
+            return Err(Error::InvalidInput(format!(
+                "intensity {intensity}: expected a value in [0, 1]"
+            )));
+        }
+        let mut a = Activations::neutral();
+        for (name, w) in &self.muscles {
+            a.set(name, w * intensity)?;
+        }
+        a.set("jaw_rotation", self.jaw_rotation * intensity)?;
+        Ok(a)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_builtin_file_parses_and_names_itself() {
+        for e in Expression::ALL {
+            let w = e.weights();
+            assert_eq!(w.name, e.name());
+            assert!(!w.muscles.is_empty());
+            assert_eq!(Expression::from_name(&e.name().to_uppercase()).unwrap(), e);
+        }
+    }
+
+    #[test]
+    fn bad_files_name_the_problem() {
+        let p = Path::new("x.json");
+        let e = ExpressionWeights::parse(r#"{"expression":"x","muscles":{"nope":1}}"#, p);
+        assert!(e.unwrap_err().to_string().contains("nope"));
+        let e = ExpressionWeights::parse(r#"{"expression":"x","muscles":{"procerus":1.5}}"#, p);
+        assert!(e.unwrap_err().to_string().contains("outside [0, 1]"));
+        assert!(ExpressionWeights::parse("{", p).is_err());
+        assert!(Expression::Joy.weights().activations(f32::NAN).is_err());
+    }
+
+    #[test]
+    fn intensity_scales_the_weights() {
+        let a = Expression::Surprise.weights().activations(0.5).unwrap();
+        let i = Activations::indices_of("frontalis_medial").unwrap();
+        for k in i {
+            assert!((a.get(k) - 0.5).abs() < 1e-6);
+        }
+        assert!((a.jaw().rotation - 0.3).abs() < 1e-6);
+        assert_eq!(a.jaw().slide, 0.5);
+    }
+}
