@@ -4,6 +4,7 @@
 
 mod detect;
 mod neck;
+mod render;
 mod train;
 
 use std::path::PathBuf;
@@ -58,10 +59,19 @@ enum Command {
     /// presence flags. Every row names its input file. An input that cannot be read is reported
     /// and the others are still written (exit code 1).
     Detect(detect::DetectArgs),
+    /// Draw the face for an expression or a set of activations to a PNG, a contact sheet of
+    /// the six basic expressions (--sheet), or a ramp from neutral as frames or a video (--ramp).
+    ///
+    /// The face is solved to equilibrium on the GPU (or with --cpu the CPU twin) and drawn by
+    /// the wgpu rasteriser straight from the simulation's buffer, with the head turned by
+    /// --yaw/--pitch/--roll.
+    Render(Box<render::RenderArgs>),
 }
 
+/// Activation options shared by `sim` and `render`: a JSON file first, then `--muscle` and the
+/// jaw options on top.
 #[derive(clap::Args)]
-struct SimArgs {
+pub(crate) struct ActivationArgs {
     /// JSON file: an array of the 56 values, or an object mapping names to values.
     #[arg(long, value_name = "FILE.json")]
     activations: Option<PathBuf>,
@@ -77,6 +87,12 @@ struct SimArgs {
     /// Jaw lateral deviation in [0, 1], 0.5 neutral.
     #[arg(long)]
     jaw_twist: Option<f32>,
+}
+
+#[derive(clap::Args)]
+struct SimArgs {
+    #[command(flatten)]
+    activations: ActivationArgs,
     /// Loop subdivision level of the face, 0 to 3 (default 1).
     #[arg(long)]
     subdivision: Option<u32>,
@@ -115,6 +131,7 @@ fn main() -> ExitCode {
         Command::Train(args) => train::run(args),
         Command::Neck(args) => neck::run(args),
         Command::Detect(args) => detect::run(args),
+        Command::Render(args) => render::run(*args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -133,8 +150,15 @@ pub(crate) fn usage(e: impl std::fmt::Display) -> anyhow::Error {
     UsageError(e.to_string()).into()
 }
 
-fn activations_from(args: &SimArgs) -> Result<Activations> {
-    let mut a = Activations::neutral();
+impl ActivationArgs {
+    /// The activations: `base`, then the file, `--muscle` and the jaw options applied on top.
+    pub(crate) fn apply(&self, base: Activations) -> Result<Activations> {
+        activations_from(self, base)
+    }
+}
+
+fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activations> {
+    let mut a = base;
     if let Some(path) = &args.activations {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("could not read the activations file {}", path.display()))?;
@@ -203,7 +227,7 @@ fn sim(args: SimArgs) -> Result<()> {
         }
         return Ok(());
     }
-    let activations = activations_from(&args)?;
+    let activations = args.activations.apply(Activations::neutral())?;
     let mut params = TissueParams::default();
     if let Some(level) = args.subdivision {
         params.subdivision = level;

@@ -1,0 +1,572 @@
+//! `myoface render`: solve the face for an expression or activation vector and draw it to a PNG,
+//! a contact sheet of the six basic expressions, or a ramp (the dynamic simulation from neutral
+//! to the expression) as PNG frames or a video.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use image::RgbaImage;
+use indicatif::{ProgressBar, ProgressStyle};
+use myoface::expressions::{Expression, ExpressionWeights};
+use myoface::render::{Camera, HeadPose, RenderOptions, Renderer};
+use myoface::tissue::cpu::{CpuSim, Threads};
+use myoface::tissue::gpu::GpuSim;
+use myoface::tissue::{Simulator, solve_equilibrium};
+use myoface::{Activations, FaceModel, GpuContext, TissueParams};
+
+use crate::{ActivationArgs, usage};
+
+/// Intensities of the contact sheet's columns after neutral.
+pub const SHEET_INTENSITIES: [f32; 3] = [1.0 / 3.0, 2.0 / 3.0, 1.0];
+
+#[derive(clap::Args)]
+pub struct RenderArgs {
+    /// One of the six basic expressions: joy, sadness, surprise, fear, anger, disgust. Its
+    /// muscle weights (data/expressions/NAME.json) are scaled by --intensity; --activations,
+    /// --muscle and the jaw options are applied on top.
+    #[arg(long)]
+    expression: Option<String>,
+    /// Your own expression weight file, in the format of data/expressions/*.json.
+    #[arg(long, value_name = "FILE.json", conflicts_with = "expression")]
+    expression_file: Option<PathBuf>,
+    /// Intensity of the expression in [0, 1].
+    #[arg(long, default_value_t = 1.0)]
+    intensity: f32,
+    #[command(flatten)]
+    activations: ActivationArgs,
+    /// Head yaw, degrees; positive turns the face toward the subject's right (viewer's left),
+    /// the sign of OpenFace's pose_Ry.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    yaw: f32,
+    /// Head pitch, degrees; positive lowers the chin (OpenFace's pose_Rx).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pitch: f32,
+    /// Head roll, degrees; positive tilts the left ear toward the left shoulder (pose_Rz).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    roll: f32,
+    /// Image width in pixels (a tile's width with --sheet).
+    #[arg(long, default_value_t = 512)]
+    width: u32,
+    /// Image height in pixels (a tile's height with --sheet).
+    #[arg(long, default_value_t = 512)]
+    height: u32,
+    /// MSAA samples, 1 or 4.
+    #[arg(long, default_value_t = 4)]
+    msaa: u32,
+    /// Camera orbit about the vertical axis, degrees.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    camera_yaw: f32,
+    /// Camera elevation, degrees.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    camera_pitch: f32,
+    /// Camera distance from the middle of the face, mm.
+    #[arg(long, default_value_t = Camera::default().distance_mm)]
+    distance: f32,
+    /// Vertical field of view, degrees.
+    #[arg(long, default_value_t = Camera::default().fov_y_deg)]
+    fov: f32,
+    /// Background colour: `#rrggbb` or `r,g,b` in 0..1.
+    #[arg(long, default_value = "#8c8f94")]
+    background: String,
+    /// Write one contact sheet: a row per expression, neutral then the expression at
+    /// intensities 1/3, 2/3 and 1.
+    #[arg(long, conflicts_with_all = ["ramp"])]
+    sheet: bool,
+    /// Write the dynamic simulation from neutral to the expression over this time (`2s`,
+    /// `1500ms`): the activations rise smoothly over the first half and hold. `-o` is a video
+    /// (.mp4, .mov, .mkv, .webm; needs ffmpeg) or a folder for PNG frames.
+    #[arg(long, value_name = "DURATION")]
+    ramp: Option<String>,
+    /// Frames per second of a ramp.
+    #[arg(long, default_value_t = 30.0)]
+    fps: f32,
+    /// Loop subdivision level of the face, 0 to 3 (default 1).
+    #[arg(long)]
+    subdivision: Option<u32>,
+    /// Solve the equilibrium with the CPU twin (the image is still drawn by the GPU).
+    #[arg(long)]
+    cpu: bool,
+    /// Output file (PNG), or for --ramp a video file or folder.
+    #[arg(short, long, default_value = "face.png")]
+    output: PathBuf,
+}
+
+fn parse_background(text: &str) -> Result<[f32; 3]> {
+    let bad = || {
+        usage(format!(
+            "--background {text}: expected #rrggbb or r,g,b with each in 0..1"
+        ))
+    };
+    if let Some(hex) = text.strip_prefix('#') {
+        if hex.len() != 6 {
+            return Err(bad());
+        }
+        let c = |i: usize| {
+            u8::from_str_radix(&hex[i..i + 2], 16)
+                .map(|v| v as f32 / 255.0)
+                .map_err(|_| bad())
+        };
+        return Ok([c(0)?, c(2)?, c(4)?]);
+    }
+    let parts: Vec<f32> = text
+        .split(',')
+        .map(|p| p.trim().parse::<f32>().map_err(|_| bad()))
+        .collect::<Result<_>>()?;
+    match parts[..] {
+        [r, g, b] if [r, g, b].iter().all(|v| (0.0..=1.0).contains(v)) => Ok([r, g, b]),
+        _ => Err(bad()),
+    }
+}
+
+/// Parses `2s`, `1500ms` or a plain number of seconds into milliseconds.
+pub fn parse_duration_ms(text: &str) -> Result<f32> {
+    let t = text.trim();
+    let (number, scale) = if let Some(ms) = t.strip_suffix("ms") {
+        (ms, 1.0)
+    } else if let Some(s) = t.strip_suffix('s') {
+        (s, 1000.0)
+    } else {
+        (t, 1000.0)
+    };
+    let v: f32 = number.trim().parse().map_err(|_| {
+        usage(format!(
+            "--ramp {text}: expected a duration such as 2s or 1500ms"
+        ))
+    })?;
+    let ms = v * scale;
+    if !(ms.is_finite() && ms > 0.0 && ms <= 60_000.0) {
+        return Err(usage(format!(
+            "--ramp {text}: the duration must be above 0 and at most 60 s"
+        )));
+    }
+    Ok(ms)
+}
+
+fn options(args: &RenderArgs) -> Result<RenderOptions> {
+    let o = RenderOptions {
+        width: args.width,
+        height: args.height,
+        msaa_samples: args.msaa,
+        camera: Camera {
+            yaw_deg: args.camera_yaw,
+            pitch_deg: args.camera_pitch,
+            distance_mm: args.distance,
+            fov_y_deg: args.fov,
+            ..Camera::default()
+        },
+        background: parse_background(&args.background)?,
+        ..RenderOptions::default()
+    };
+    o.validate(8192).map_err(usage)?;
+    Ok(o)
+}
+
+fn weights(args: &RenderArgs) -> Result<Option<ExpressionWeights>> {
+    if let Some(path) = &args.expression_file {
+        return Ok(Some(ExpressionWeights::load(path).map_err(usage)?));
+    }
+    args.expression
+        .as_deref()
+        .map(|name| Expression::from_name(name).map(Expression::weights))
+        .transpose()
+        .map_err(usage)
+}
+
+fn target_activations(args: &RenderArgs) -> Result<Activations> {
+    if !(0.0..=1.0).contains(&args.intensity) {
+        return Err(usage(format!(
+            "--intensity {}: expected a value in [0, 1]",
+            args.intensity
+        )));
+    }
+    let base = match weights(args)? {
+        Some(w) => w.activations(args.intensity).map_err(usage)?,
+        None => Activations::neutral(),
+    };
+    args.activations.apply(base)
+}
+
+/// Writes a PNG through a temporary file, so an existing file is never left half-written.
+pub fn save_png(image: &RgbaImage, path: &Path) -> Result<()> {
+    let tmp = path.with_extension("png.partial");
+    image
+        .save_with_format(&tmp, image::ImageFormat::Png)
+        .with_context(|| format!("could not write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("could not write {}", path.display()))
+}
+
+/// The GPU kernel or the CPU twin.
+enum Sim<'m> {
+    Gpu(Box<GpuSim<'m>>),
+    Cpu(CpuSim<'m>),
+}
+
+/// The face, the GPU and a simulator of either kind.
+struct Scene<'m> {
+    sim: Sim<'m>,
+    renderer: Renderer,
+}
+
+impl<'m> Scene<'m> {
+    fn new(
+        gpu: &GpuContext,
+        model: &'m FaceModel,
+        options: &RenderOptions,
+        cpu: bool,
+    ) -> Result<Self> {
+        let sim = if cpu {
+            Sim::Cpu(CpuSim::new(model, Threads::All))
+        } else {
+            Sim::Gpu(Box::new(GpuSim::new(gpu, model)?))
+        };
+        Ok(Self {
+            sim,
+            renderer: Renderer::new(gpu, model, options)?,
+        })
+    }
+
+    fn sim(&mut self) -> &mut dyn Simulator {
+        match &mut self.sim {
+            Sim::Gpu(s) => s.as_mut(),
+            Sim::Cpu(s) => s,
+        }
+    }
+
+    fn solve(&mut self, a: &Activations) -> Result<()> {
+        let eq = solve_equilibrium(self.sim(), a)?;
+        if !eq.converged {
+            bail!(
+                "the face did not reach equilibrium within {} iterations (residual {:.2e} mm); \
+                 nothing was written",
+                eq.iterations,
+                eq.residual_mm
+            );
+        }
+        Ok(())
+    }
+
+    fn image(&mut self, head: HeadPose) -> Result<RgbaImage> {
+        match &mut self.sim {
+            // The GPU simulator's state buffer is drawn in place: no read-back of the state.
+            Sim::Gpu(sim) => Ok(self.renderer.render_sim(sim, head)?),
+            Sim::Cpu(sim) => {
+                let jaw = sim.jaw().unwrap_or_default();
+                let state = sim.state()?;
+                Ok(self.renderer.render_state(&state, jaw, head)?)
+            }
+        }
+    }
+}
+
+pub fn run(args: RenderArgs) -> Result<()> {
+    let options = options(&args)?;
+    let head = HeadPose {
+        yaw_deg: args.yaw,
+        pitch_deg: args.pitch,
+        roll_deg: args.roll,
+    };
+    if !(head.yaw_deg.abs() <= 90.0 && head.pitch_deg.abs() <= 90.0 && head.roll_deg.abs() <= 90.0)
+    {
+        return Err(usage(
+            "--yaw, --pitch and --roll must be within +-90 degrees",
+        ));
+    }
+    let target = if args.sheet {
+        None
+    } else {
+        Some(target_activations(&args)?)
+    };
+    let ramp_ms = args.ramp.as_deref().map(parse_duration_ms).transpose()?;
+    if ramp_ms.is_some() && !(args.fps.is_finite() && args.fps >= 1.0 && args.fps <= 240.0) {
+        return Err(usage(format!("--fps {}: expected 1 to 240", args.fps)));
+    }
+    let mut params = TissueParams::default();
+    if let Some(level) = args.subdivision {
+        params.subdivision = level;
+    }
+    params.validate().map_err(usage)?;
+    let t = Instant::now();
+    let model = FaceModel::load_default(&params)?;
+    let gpu = GpuContext::new().context(
+        "the renderer needs a GPU device (on Debian: apt-get install mesa-vulkan-drivers \
+         libvulkan1 for the software one)",
+    )?;
+    eprintln!(
+        "myoface: face model at subdivision {} ({} vertices), GPU {} ({:.0?})",
+        params.subdivision,
+        model.vertex_count(),
+        gpu.adapter_info.name,
+        t.elapsed()
+    );
+    let mut scene = Scene::new(&gpu, &model, &options, args.cpu)?;
+    if args.sheet {
+        return sheet(&mut scene, head, &args.output);
+    }
+    let target = target.expect("set unless --sheet");
+    if let Some(ms) = ramp_ms {
+        return ramp(&mut scene, &target, head, ms, args.fps, &args.output);
+    }
+    let t = Instant::now();
+    scene.solve(&target)?;
+    let image = scene.image(head)?;
+    save_png(&image, &args.output)?;
+    eprintln!("myoface: solved and drew the face ({:.0?})", t.elapsed());
+    println!("{}", args.output.display());
+    Ok(())
+}
+
+fn progress(len: u64, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template(&format!("{what} {{bar:40}} {{pos}}/{{len}} {{eta}}"))
+            .expect("a valid template"),
+    );
+    bar
+}
+
+fn sheet(scene: &mut Scene<'_>, head: HeadPose, output: &Path) -> Result<()> {
+    let (w, h) = (
+        scene.renderer.options().width,
+        scene.renderer.options().height,
+    );
+    let label_h = (h / 8).max(14);
+    let cols = 1 + SHEET_INTENSITIES.len() as u32;
+    let rows = Expression::ALL.len() as u32;
+    let mut sheet = RgbaImage::from_pixel(
+        cols * w,
+        rows * (h + label_h),
+        image::Rgba([255, 255, 255, 255]),
+    );
+    let bar = progress((1 + rows * (cols - 1)) as u64, "sheet");
+    scene.solve(&Activations::neutral())?;
+    let neutral = scene.image(head)?;
+    bar.inc(1);
+    let mut labels = Vec::new();
+    for (r, e) in Expression::ALL.into_iter().enumerate() {
+        let y = r as u32 * (h + label_h);
+        image::imageops::replace(&mut sheet, &neutral, 0, (y + label_h) as i64);
+        labels.push((0, y, format!("{} 0 (neutral)", e.name())));
+        let weights = e.weights();
+        for (c, &s) in SHEET_INTENSITIES.iter().enumerate() {
+            scene.solve(&weights.activations(s)?)?;
+            let tile = scene.image(head)?;
+            let x = (c as u32 + 1) * w;
+            image::imageops::replace(&mut sheet, &tile, x as i64, (y + label_h) as i64);
+            labels.push((x, y, format!("{} {:.2}", e.name(), s)));
+            bar.inc(1);
+        }
+    }
+    bar.finish_and_clear();
+    draw_labels(&mut sheet, &labels, label_h)?;
+    save_png(&sheet, output)?;
+    println!("{}", output.display());
+    Ok(())
+}
+
+/// Writes the labels with plotters (the first system font; none drawn without one).
+fn draw_labels(sheet: &mut RgbaImage, labels: &[(u32, u32, String)], size: u32) -> Result<()> {
+    use plotters::prelude::*;
+    if !myoface::mlp::train::register_font() {
+        eprintln!(
+            "myoface: no TrueType font found (install fonts-dejavu-core); the sheet has no labels"
+        );
+        return Ok(());
+    }
+    let (w, h) = sheet.dimensions();
+    let mut rgb: Vec<u8> = sheet.pixels().flat_map(|p| [p[0], p[1], p[2]]).collect();
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        let style = ("sans-serif", size as f64 * 0.7).into_font().color(&BLACK);
+        for (x, y, text) in labels {
+            root.draw(&Text::new(
+                text.clone(),
+                (*x as i32 + 6, *y as i32 + (size as i32) / 6),
+                style.clone(),
+            ))
+            .map_err(|e| anyhow::anyhow!("drawing a label failed: {e}"))?;
+        }
+        root.present()
+            .map_err(|e| anyhow::anyhow!("drawing the labels failed: {e}"))?;
+    }
+    for (p, c) in sheet.pixels_mut().zip(rgb.chunks(3)) {
+        *p = image::Rgba([c[0], c[1], c[2], 255]);
+    }
+    Ok(())
+}
+
+const VIDEO_EXTENSIONS: [&str; 5] = ["mp4", "mov", "mkv", "webm", "avi"];
+
+/// Where ramp frames go: PNG files in a folder, or raw RGBA into an ffmpeg encoder.
+enum FrameSink {
+    Folder(PathBuf),
+    Video {
+        child: std::process::Child,
+        path: PathBuf,
+        partial: PathBuf,
+    },
+}
+
+impl FrameSink {
+    fn open(output: &Path, w: u32, h: u32, fps: f32) -> Result<Self> {
+        let ext = output
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        match ext {
+            Some(e) if VIDEO_EXTENSIONS.contains(&e.as_str()) => {
+                let partial = output.with_extension(format!("partial.{e}"));
+                let child = Command::new("ffmpeg")
+                    .args([
+                        "-loglevel",
+                        "error",
+                        "-y",
+                        "-f",
+                        "rawvideo",
+                        "-pix_fmt",
+                        "rgba",
+                    ])
+                    .args([
+                        "-s",
+                        &format!("{w}x{h}"),
+                        "-r",
+                        &format!("{fps}"),
+                        "-i",
+                        "-",
+                    ])
+                    .args([
+                        "-pix_fmt",
+                        "yuv420p",
+                        "-vf",
+                        "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+                    ])
+                    .arg(&partial)
+                    .stdin(Stdio::piped())
+                    .stdout(Stdio::null())
+                    .stderr(Stdio::inherit())
+                    .spawn()
+                    .context(
+                        "could not start ffmpeg to write the video; install it (Debian: apt-get \
+                         install ffmpeg) or give a folder for PNG frames",
+                    )?;
+                Ok(Self::Video {
+                    child,
+                    path: output.to_owned(),
+                    partial,
+                })
+            }
+            Some(e) => Err(usage(format!(
+                "--ramp -o {}: `.{e}` is not a video type ({}); give a folder for PNG frames",
+                output.display(),
+                VIDEO_EXTENSIONS.join(", ")
+            ))),
+            None => {
+                std::fs::create_dir_all(output)
+                    .with_context(|| format!("could not create the folder {}", output.display()))?;
+                Ok(Self::Folder(output.to_owned()))
+            }
+        }
+    }
+
+    fn push(&mut self, index: usize, image: &RgbaImage) -> Result<()> {
+        match self {
+            Self::Folder(dir) => save_png(image, &dir.join(format!("frame_{index:05}.png"))),
+            Self::Video { child, .. } => child
+                .stdin
+                .as_mut()
+                .expect("stdin is piped")
+                .write_all(image.as_raw())
+                .context("ffmpeg stopped taking frames"),
+        }
+    }
+
+    fn finish(self) -> Result<PathBuf> {
+        match self {
+            Self::Folder(dir) => Ok(dir),
+            Self::Video {
+                mut child,
+                path,
+                partial,
+            } => {
+                drop(child.stdin.take());
+                let status = child.wait().context("waiting for ffmpeg")?;
+                if !status.success() {
+                    let _ = std::fs::remove_file(&partial);
+                    bail!("ffmpeg failed ({status}) writing {}", path.display());
+                }
+                std::fs::rename(&partial, &path)
+                    .with_context(|| format!("could not write {}", path.display()))?;
+                Ok(path)
+            }
+        }
+    }
+}
+
+/// Smooth rise from 0 to 1 over [0, 1].
+fn smoothstep(t: f32) -> f32 {
+    let t = t.clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+fn ramp(
+    scene: &mut Scene<'_>,
+    target: &Activations,
+    head: HeadPose,
+    duration_ms: f32,
+    fps: f32,
+    output: &Path,
+) -> Result<()> {
+    let o = *scene.renderer.options();
+    let frames = (duration_ms / 1000.0 * fps).round().max(1.0) as usize;
+    let dt = scene.sim().model().params.time_step_ms;
+    let mut sink = FrameSink::open(output, o.width, o.height, fps)?;
+    scene.solve(&Activations::neutral())?;
+    let bar = progress(frames as u64 + 1, "ramp");
+    sink.push(0, &scene.image(head)?)?;
+    bar.inc(1);
+    let neutral = Activations::neutral();
+    let mut done_ms = 0.0f32;
+    for k in 1..=frames {
+        let t_ms = k as f32 * 1000.0 / fps;
+        let s = smoothstep(t_ms / (0.5 * duration_ms));
+        let values: Vec<f32> = neutral
+            .as_slice()
+            .iter()
+            .zip(target.as_slice())
+            .map(|(a, b)| a + (b - a) * s)
+            .collect();
+        let a = Activations::from_slice(&values)?;
+        let steps = ((t_ms - done_ms) / dt).round() as u32;
+        let r = scene.sim().run_dynamics(steps, &a)?;
+        done_ms += steps as f32 * dt;
+        if !r.is_finite() {
+            bail!("the simulation became unstable at {t_ms:.0} ms");
+        }
+        sink.push(k, &scene.image(head)?)?;
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let path = sink.finish()?;
+    println!("{}", path.display());
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn durations_and_colours_parse() {
+        assert_eq!(parse_duration_ms("2s").unwrap(), 2000.0);
+        assert_eq!(parse_duration_ms("1500ms").unwrap(), 1500.0);
+        assert_eq!(parse_duration_ms("0.5").unwrap(), 500.0);
+        assert!(parse_duration_ms("-1s").is_err());
+        assert!(parse_duration_ms("soon").is_err());
+        assert_eq!(parse_background("#ff0000").unwrap(), [1.0, 0.0, 0.0]);
+        assert_eq!(parse_background("0,0.5,1").unwrap(), [0.0, 0.5, 1.0]);
+        assert!(parse_background("#12").is_err());
+        assert!(parse_background("2,0,0").is_err());
+    }
+}

@@ -1,0 +1,202 @@
+//! `myoface render` as a user runs it (on lavapipe in CI): an expression to a PNG, the head
+//! pose read back by `myoface detect` with the same signs, the contact sheet, a ramp as PNG
+//! frames and as a video, and bad options refused with exit code 2 without touching an existing
+//! output.
+
+mod common;
+
+use common::{myoface, scratch};
+use myoface::au_detect::openface::read_csv;
+
+fn render(args: &[&str]) -> std::process::Output {
+    let out = myoface(&[&["render"], args].concat());
+    assert!(
+        out.status.success(),
+        "render {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+#[test]
+fn an_expression_renders_to_a_png_that_differs_from_neutral() {
+    let dir = scratch("render", "png");
+    let joy = dir.join("joy.png");
+    let neutral = dir.join("neutral.png");
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    render(&[
+        "--expression",
+        "joy",
+        "--intensity",
+        "0.8",
+        "--width",
+        "160",
+        "--height",
+        "128",
+        "-o",
+        &s(&joy),
+    ]);
+    render(&["--width", "160", "--height", "128", "-o", &s(&neutral)]);
+    let a = image::open(&joy).unwrap().to_rgba8();
+    let b = image::open(&neutral).unwrap().to_rgba8();
+    assert_eq!(a.dimensions(), (160, 128));
+    let differing = a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count();
+    assert!(
+        differing > 100,
+        "joy and neutral differ in only {differing} pixels"
+    );
+    // The face is in the middle, the background at the corners.
+    assert_eq!(a.get_pixel(0, 0), &image::Rgba([0x8c, 0x8f, 0x94, 255]));
+    assert_ne!(a.get_pixel(80, 64), a.get_pixel(0, 0));
+}
+
+#[test]
+fn the_head_pose_reads_back_through_detect_with_the_same_signs() {
+    let dir = scratch("render", "pose");
+    let png = dir.join("turned.png");
+    let csv = dir.join("turned.csv");
+    render(&[
+        "--yaw",
+        "20",
+        "--pitch",
+        "10",
+        "--roll",
+        "-12",
+        "-o",
+        png.to_str().unwrap(),
+    ]);
+    let out = myoface(&["detect", png.to_str().unwrap(), "-o", csv.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows = read_csv(&csv).unwrap();
+    assert_eq!(rows.len(), 1);
+    let (_, r) = rows[0].pose.expect("a pose");
+    let deg = r.map(f32::to_degrees);
+    println!(
+        "read back pose_Rx {:.1}, pose_Ry {:.1}, pose_Rz {:.1} degrees",
+        deg[0], deg[1], deg[2]
+    );
+    for (got, want, name) in [
+        (deg[0], 10.0, "pitch"),
+        (deg[1], 20.0, "yaw"),
+        (deg[2], -12.0, "roll"),
+    ] {
+        assert!(
+            (got - want).abs() <= 6.0,
+            "{name}: rendered {want} degrees, read back {got:.1}"
+        );
+    }
+}
+
+#[test]
+fn the_sheet_has_a_row_per_expression_and_a_column_per_intensity() {
+    let dir = scratch("render", "sheet");
+    let sheet = dir.join("sheet.png");
+    render(&[
+        "--sheet",
+        "--width",
+        "96",
+        "--height",
+        "96",
+        "-o",
+        sheet.to_str().unwrap(),
+    ]);
+    let img = image::open(&sheet).unwrap();
+    // Four columns (neutral, 1/3, 2/3, 1), six rows of a 14-pixel label over a 96-pixel tile.
+    assert_eq!((img.width(), img.height()), (4 * 96, 6 * (96 + 14)));
+}
+
+#[test]
+fn a_ramp_writes_png_frames_and_a_video() {
+    let dir = scratch("render", "ramp");
+    let frames = dir.join("frames");
+    render(&[
+        "--expression",
+        "surprise",
+        "--ramp",
+        "200ms",
+        "--fps",
+        "10",
+        "--width",
+        "64",
+        "--height",
+        "64",
+        "-o",
+        frames.to_str().unwrap(),
+    ]);
+    let mut names: Vec<String> = std::fs::read_dir(&frames)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        ["frame_00000.png", "frame_00001.png", "frame_00002.png"]
+    );
+    let first = image::open(frames.join(&names[0])).unwrap().to_rgba8();
+    let last = image::open(frames.join(&names[2])).unwrap().to_rgba8();
+    assert_ne!(
+        first.as_raw(),
+        last.as_raw(),
+        "the face did not move during the ramp"
+    );
+    let video = dir.join("ramp.mp4");
+    render(&[
+        "--expression",
+        "joy",
+        "--ramp",
+        "0.2s",
+        "--fps",
+        "10",
+        "--width",
+        "64",
+        "--height",
+        "64",
+        "-o",
+        video.to_str().unwrap(),
+    ]);
+    let probe = std::process::Command::new("ffprobe")
+        .args(["-v", "error", "-count_frames", "-select_streams", "v:0"])
+        .args([
+            "-show_entries",
+            "stream=nb_read_frames,width,height",
+            "-of",
+            "csv=p=0",
+        ])
+        .arg(&video)
+        .output()
+        .expect("ffprobe (installed by scripts/setup.sh with ffmpeg)");
+    let text = String::from_utf8_lossy(&probe.stdout);
+    assert_eq!(text.trim(), "64,64,3", "ffprobe says {text}");
+}
+
+#[test]
+fn bad_options_exit_2_and_keep_the_existing_output() {
+    let dir = scratch("render", "bad");
+    let out = dir.join("keep.png");
+    std::fs::write(&out, b"previous").unwrap();
+    let o = out.to_str().unwrap();
+    for (args, needle) in [
+        (vec!["--expression", "grumpy"], "unknown expression"),
+        (
+            vec!["--expression", "joy", "--intensity", "1.5"],
+            "--intensity",
+        ),
+        (vec!["--yaw", "120"], "90 degrees"),
+        (vec!["--muscle", "nope=1"], "nope"),
+        (vec!["--ramp", "soon"], "--ramp"),
+        (vec!["--background", "#12"], "--background"),
+        (vec!["--width", "0"], "resolution"),
+        (vec!["--msaa", "3"], "MSAA"),
+        (vec!["--muscle", "procerus=NaN"], "procerus"),
+    ] {
+        let r = myoface(&[&["render"], &args[..], &["-o", o]].concat());
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: `{needle}` not in {err}");
+    }
+    assert_eq!(std::fs::read(&out).unwrap(), b"previous");
+}
