@@ -27,6 +27,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let image = renderer.render_state(&solved.state, solved.jaw, render_set::head(yaw))?;
             let path = dir.join(render_set::file_name(&solved.name, yaw));
             image.save(&path)?;
+            // The model's own vertices 0..468 in pixels, to compare with a detector's landmarks.
+            let projected: Vec<[f32; 2]> = (0..468)
+                .map(|i| {
+                    let p = solved.state[i];
+                    renderer.project(render_set::head(yaw), [p[0], p[1], p[2]])
+                })
+                .collect();
+            std::fs::write(
+                path.with_extension("vertices.json"),
+                serde_json::to_string(&projected)?,
+            )?;
             println!("{}", path.display());
         }
     }

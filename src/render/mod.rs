@@ -22,6 +22,8 @@
 pub mod normals;
 pub mod skin_texture;
 
+use std::collections::HashMap;
+
 use glam::{Mat4, Quat, Vec3};
 use wgpu::util::DeviceExt;
 
@@ -328,15 +330,17 @@ fn rigid_specular(name: &str) -> f32 {
 /// Linear RGB of the short hair painted on the head shell.
 const HAIR_ALBEDO: [f32; 3] = [0.045, 0.032, 0.025];
 
-/// How much of a head-shell point (mm) is hair: the scalp above the forehead and the back of
-/// the head, blended over 12 mm; the temples and the nape stay skin.
+fn smooth01(x: f32) -> f32 {
+    let t = x.clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// How much of a head-shell point (mm) is hair: the scalp from 15 mm above the top of the face
+/// mesh (landmark 10, whose forehead point lies below a real hairline) and the back of the
+/// head, blended over 12 mm; the temples and the nape stay skin.
 fn hair_weight(p: [f32; 3]) -> f32 {
-    let smooth = |x: f32| {
-        let t = x.clamp(0.0, 1.0);
-        t * t * (3.0 - 2.0 * t)
-    };
-    let top = smooth((p[1] - 55.0) / 12.0);
-    let back = smooth((-p[2] - 45.0) / 12.0) * smooth((p[1] + 15.0) / 12.0);
+    let top = smooth01((p[1] - 97.0) / 12.0);
+    let back = smooth01((-p[2] - 45.0) / 12.0) * smooth01((p[1] + 15.0) / 12.0);
     top.max(back)
 }
 
@@ -413,7 +417,17 @@ impl Renderer {
             contents: bytemuck::cast_slice(&model.surface.triangles),
             usage: wgpu::BufferUsages::INDEX,
         });
-        // The rigid parts, all in one buffer.
+        // The rigid parts, all in one buffer. Where the head shell meets the face (its first
+        // ring is the face's outer boundary) it takes the face's rest normals, so the join
+        // shades without a seam.
+        let face_normals = model.surface.vertex_normals();
+        let boundary: HashMap<[u32; 3], usize> = model
+            .surface
+            .boundary_edges()
+            .iter()
+            .flat_map(|&(a, b)| [a as usize, b as usize])
+            .map(|v| (model.surface.positions[v].map(f32::to_bits), v))
+            .collect();
         let mut rigid_rest = Vec::new();
         let mut rigid_idx: Vec<u32> = Vec::new();
         for part in &model.rigid.meshes {
@@ -421,6 +435,10 @@ impl Renderer {
             let on_neck = if part.name == "neck" { 1.0 } else { 0.0 };
             let spec = rigid_specular(part.name);
             for (p, n) in part.positions.iter().zip(&part.normals) {
+                let n = match boundary.get(&p.map(f32::to_bits)) {
+                    Some(&v) if part.name == "head" => face_normals[v],
+                    _ => *n,
+                };
                 let mut color = [part.color[0], part.color[1], part.color[2], spec];
                 if part.name == "head" {
                     let h = hair_weight(*p);
@@ -428,6 +446,14 @@ impl Renderer {
                         color[k] += (HAIR_ALBEDO[k] - color[k]) * h;
                     }
                     color[3] *= 1.0 - 0.5 * h;
+                }
+                if part.name == "neck" {
+                    // The jaw's shadow on the throat (there are no cast shadows), which also
+                    // keeps the chin's outline visible against the neck.
+                    let open = smooth01((-p[1] - 55.0) / 45.0);
+                    for c in &mut color[..3] {
+                        *c *= 0.45 + 0.55 * open;
+                    }
                 }
                 rigid_rest.push((
                     RigidVertex {

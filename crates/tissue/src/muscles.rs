@@ -143,7 +143,9 @@ const MOUTH_MIDDLE: &[u32] = &[13, 14];
 /// incisivus labii) lie beneath the bone or across the midline, where the pull direction of a
 /// node is always defined. Forces are of the order of ten newtons: what the soft-tissue moduli
 /// of [`crate::TissueParams`] need for displacements of a few millimetres (they were tuned by
-/// the anatomy tests in `tests/anatomy.rs`, which state the displacements aimed at).
+/// the anatomy tests in `tests/anatomy.rs`, which state the displacements aimed at). Zygomaticus
+/// major is the strongest, 60 N, so that a full smile reads as one to a face detector (the
+/// renderer's tests); more than that inverted elements under random activation vectors.
 pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
     MuscleSpec {
         name: "frontalis_medial",
@@ -326,7 +328,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             8.0,
         ),
         bone: Bone::Skull,
-        max_force: 33.6,
+        max_force: 60.0,
     },
     MuscleSpec {
         name: "levator_anguli_oris",

@@ -63,7 +63,7 @@ pub struct RigidParts {
 
 const SKIN: [f32; 4] = [0.80, 0.57, 0.47, 1.0];
 const HEAD_CENTRE: Vec3 = Vec3::new(0.0, 15.0, -40.0);
-const HEAD_RADII: Vec3 = Vec3::new(78.0, 115.0, 100.0);
+const HEAD_RADII: Vec3 = Vec3::new(66.0, 115.0, 100.0);
 
 fn ellipsoid_radius(dir: Vec3) -> f32 {
     1.0 / ((dir / HEAD_RADII).length())
