@@ -437,3 +437,62 @@ fn detector_criteria_of_issue_3_in_full() {
         assert!(blends.is_empty(), "{who}: {}", blends.join("\n"));
     }
 }
+
+#[test]
+fn bad_states_options_and_poses_are_errors_that_name_the_problem() {
+    let f = fixture();
+    let bad = |o: RenderOptions| {
+        Renderer::new(&f.gpu, &f.model, &o)
+            .err()
+            .map(|e| e.to_string())
+    };
+    let d = RenderOptions::default();
+    assert!(
+        bad(RenderOptions { width: 0, ..d })
+            .unwrap()
+            .contains("resolution")
+    );
+    assert!(
+        bad(RenderOptions {
+            msaa_samples: 2,
+            ..d
+        })
+        .unwrap()
+        .contains("MSAA")
+    );
+    let mut c = d;
+    c.camera.fov_y_deg = f32::NAN;
+    assert!(bad(c).unwrap().contains("field of view"));
+    let mut r = Renderer::new(
+        &f.gpu,
+        &f.model,
+        &RenderOptions {
+            width: 64,
+            height: 64,
+            ..d
+        },
+    )
+    .unwrap();
+    let s = &f.solved[0];
+    let mut nan = s.state.clone();
+    nan[5][1] = f32::NAN;
+    let e = r
+        .render_state(&nan, s.jaw, HeadPose::default())
+        .unwrap_err();
+    assert!(e.to_string().contains("non-finite"), "{e}");
+    let e = r
+        .render_state(&s.state[..10], s.jaw, HeadPose::default())
+        .unwrap_err();
+    assert!(e.to_string().contains("fewer than"), "{e}");
+    let turned = HeadPose {
+        yaw_deg: 120.0,
+        ..HeadPose::default()
+    };
+    let e = r.render_state(&s.state, s.jaw, turned).unwrap_err();
+    assert!(e.to_string().contains("yaw"), "{e}");
+    // After the refusals the renderer still draws.
+    let img = r
+        .render_state(&s.state, s.jaw, HeadPose::default())
+        .unwrap();
+    assert_eq!(img.dimensions(), (64, 64));
+}

@@ -198,5 +198,24 @@ fn bad_options_exit_2_and_keep_the_existing_output() {
         assert_eq!(r.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(needle), "{args:?}: `{needle}` not in {err}");
     }
+    let weights = dir.join("mine.json");
+    std::fs::write(
+        &weights,
+        r#"{"expression": "mine", "muscles": {"procerus": 2}}"#,
+    )
+    .unwrap();
+    let r = myoface(&[
+        "render",
+        "--expression-file",
+        weights.to_str().unwrap(),
+        "-o",
+        o,
+    ]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("mine.json") && err.contains("outside [0, 1]"),
+        "{err}"
+    );
     assert_eq!(std::fs::read(&out).unwrap(), b"previous");
 }
