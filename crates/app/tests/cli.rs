@@ -56,7 +56,8 @@ fn sim_writes_a_glb_that_gltf_reads() {
         .unwrap()
         .count();
     assert_eq!(count, 468);
-    // The CPU twin gives the same file size (same topology) through --cpu.
+    // The CPU twin gives the same topology through --cpu: the same meshes with the same vertex
+    // and index counts (the file sizes may differ by the digits of the bounds).
     let out_cpu = dir.join("cpu.glb");
     let o = myoface(
         &[
@@ -70,10 +71,22 @@ fn sim_writes_a_glb_that_gltf_reads() {
         &[],
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(
-        std::fs::metadata(&out_cpu).unwrap().len(),
-        std::fs::metadata(&out).unwrap().len()
-    );
+    let topology = |path: &std::path::Path| -> Vec<(String, usize, usize)> {
+        let (doc, _, _) = gltf::import(path).unwrap();
+        doc.meshes()
+            .flat_map(|m| {
+                let name = m.name().unwrap_or_default().to_string();
+                m.primitives()
+                    .map(|p| {
+                        let vertices = p.get(&gltf::Semantic::Positions).unwrap().count();
+                        let indices = p.indices().map_or(0, |a| a.count());
+                        (name.clone(), vertices, indices)
+                    })
+                    .collect::<Vec<_>>()
+            })
+            .collect()
+    };
+    assert_eq!(topology(&out_cpu), topology(&out));
     std::fs::remove_dir_all(&dir).ok();
 }
 
