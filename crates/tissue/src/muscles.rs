@@ -144,8 +144,8 @@ const MOUTH_MIDDLE: &[u32] = &[13, 14];
 /// node is always defined. Forces are of the order of ten newtons: what the soft-tissue moduli
 /// of [`crate::TissueParams`] need for displacements of a few millimetres (they were tuned by
 /// the anatomy tests in `tests/anatomy.rs`, which state the displacements aimed at). Zygomaticus
-/// major is the strongest, 60 N, so that a full smile reads as one to a face detector (the
-/// renderer's tests); more than that inverted elements under random activation vectors.
+/// major is the strongest, 45 N, so that a full smile reads as one to a face detector (the
+/// renderer's tests); 60 N made the GPU and CPU relaxations part, 85 N inverted elements.
 pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
     MuscleSpec {
         name: "frontalis_medial",
@@ -328,7 +328,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             8.0,
         ),
         bone: Bone::Skull,
-        max_force: 60.0,
+        max_force: 45.0,
     },
     MuscleSpec {
         name: "levator_anguli_oris",
