@@ -146,6 +146,17 @@ fn main() -> ExitCode {
     }
 }
 
+/// The face model at a subdivision level (the default when `None`); a bad level is a usage
+/// error.
+pub(crate) fn load_model(subdivision: Option<u32>) -> Result<(FaceModel, TissueParams)> {
+    let mut params = TissueParams::default();
+    if let Some(level) = subdivision {
+        params.subdivision = level;
+    }
+    params.validate().map_err(usage)?;
+    Ok((FaceModel::load_default(&params)?, params))
+}
+
 pub(crate) fn usage(e: impl std::fmt::Display) -> anyhow::Error {
     UsageError(e.to_string()).into()
 }
@@ -228,13 +239,8 @@ fn sim(args: SimArgs) -> Result<()> {
         return Ok(());
     }
     let activations = args.activations.apply(Activations::neutral())?;
-    let mut params = TissueParams::default();
-    if let Some(level) = args.subdivision {
-        params.subdivision = level;
-    }
-    params.validate().map_err(usage)?;
     let t = Instant::now();
-    let model = FaceModel::load_default(&params)?;
+    let (model, params) = load_model(args.subdivision)?;
     eprintln!(
         "myoface: face model at subdivision {}: {} vertices, {} nodes, {} springs ({:.0?})",
         params.subdivision,

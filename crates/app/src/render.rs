@@ -15,9 +15,9 @@ use myoface::render::{Camera, HeadPose, RenderOptions, Renderer};
 use myoface::tissue::cpu::{CpuSim, Threads};
 use myoface::tissue::gpu::GpuSim;
 use myoface::tissue::{Simulator, solve_equilibrium};
-use myoface::{Activations, FaceModel, GpuContext, TissueParams};
+use myoface::{Activations, FaceModel, GpuContext};
 
-use crate::{ActivationArgs, usage};
+use crate::{ActivationArgs, load_model, usage};
 
 /// Intensities of the contact sheet's columns after neutral.
 pub const SHEET_INTENSITIES: [f32; 3] = [1.0 / 3.0, 2.0 / 3.0, 1.0];
@@ -283,13 +283,8 @@ pub fn run(args: RenderArgs) -> Result<()> {
     if ramp_ms.is_some() && !(args.fps.is_finite() && args.fps >= 1.0 && args.fps <= 240.0) {
         return Err(usage(format!("--fps {}: expected 1 to 240", args.fps)));
     }
-    let mut params = TissueParams::default();
-    if let Some(level) = args.subdivision {
-        params.subdivision = level;
-    }
-    params.validate().map_err(usage)?;
     let t = Instant::now();
-    let model = FaceModel::load_default(&params)?;
+    let (model, params) = load_model(args.subdivision)?;
     let gpu = GpuContext::new().context(
         "the renderer needs a GPU device (on Debian: apt-get install mesa-vulkan-drivers \
          libvulkan1 for the software one)",
