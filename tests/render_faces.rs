@@ -374,7 +374,7 @@ fn own_readings() -> impl FnMut(&Solved, f32) -> Vec<Reading> {
 }
 
 /// The landmark error that the renders are held to today, a fraction of the inter-ocular
-/// distance. Issue 3 asks for 0.03; the renders measure 0.030 to 0.079 (printed by these tests),
+/// distance. Issue 3 asks for 0.03; the renders measure 0.031 to 0.081 (printed by these tests),
 /// so the full criterion is the ignored test below.
 const LANDMARK_GUARD: f32 = 0.10;
 
@@ -420,7 +420,7 @@ fn own_detector_finds_one_face_near_the_models_vertices_in_fresh_renders() {
 }
 
 /// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector.
-/// Not met yet: the landmarks lie 3.0 to 7.9% of the IOD from the vertices, and joy's smile,
+/// Not met yet: the landmarks lie 3.1 to 8.1% of the IOD from the vertices, and joy's smile,
 /// anger's browDown, disgust's noseSneer / mouthUpperUp and fear's mouthStretch stay near
 /// neutral because the muscles move the skin too little (see the issue's note).
 #[test]

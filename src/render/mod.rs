@@ -419,7 +419,7 @@ impl Renderer {
         });
         // The rigid parts, all in one buffer. Where the head shell meets the face (its first
         // ring is the face's outer boundary) it takes the face's rest normals, so the join
-        // shades without a seam.
+        // shades without a seam, and sits just under the skin's edge.
         let face_normals = model.surface.vertex_normals();
         let boundary: HashMap<[u32; 3], usize> = model
             .surface
@@ -435,13 +435,18 @@ impl Renderer {
             let on_neck = if part.name == "neck" { 1.0 } else { 0.0 };
             let spec = rigid_specular(part.name);
             for (p, n) in part.positions.iter().zip(&part.normals) {
-                let n = match boundary.get(&p.map(f32::to_bits)) {
-                    Some(&v) if part.name == "head" => face_normals[v],
-                    _ => *n,
+                let (p, n): ([f32; 3], [f32; 3]) = match boundary.get(&p.map(f32::to_bits)) {
+                    // Tucked 1 mm under the skin's edge: when the edge moves with an
+                    // expression, no crack opens onto the inside of the head.
+                    Some(&v) if part.name == "head" => {
+                        let m = face_normals[v];
+                        ([p[0] - m[0], p[1] - m[1], p[2] - m[2]], m)
+                    }
+                    _ => (*p, *n),
                 };
                 let mut color = [part.color[0], part.color[1], part.color[2], spec];
                 if part.name == "head" {
-                    let h = hair_weight(*p);
+                    let h = hair_weight(p);
                     for k in 0..3 {
                         color[k] += (HAIR_ALBEDO[k] - color[k]) * h;
                     }
