@@ -85,7 +85,13 @@ pub struct NormalPass {
     /// One `vec4<f32>` normal per skin vertex; also a vertex buffer of the renderer.
     pub normals: wgpu::Buffer,
     vertex_count: u32,
+    /// Bind groups of the state buffers seen last (a simulator ping-pongs between two), so a
+    /// frame does not build one.
+    groups: Vec<(wgpu::Buffer, wgpu::BindGroup)>,
 }
+
+/// How many state buffers' bind groups [`NormalPass`] keeps.
+const CACHED_GROUPS: usize = 4;
 
 impl NormalPass {
     /// Uploads the skin topology.
@@ -145,17 +151,39 @@ impl NormalPass {
                 mapped_at_creation: false,
             }),
             vertex_count: vertex_count as u32,
+            groups: Vec::new(),
         })
     }
 
     /// Records the pass reading positions from `state` (a tissue state buffer, epidermis first).
     pub fn encode(
-        &self,
+        &mut self,
         device: &wgpu::Device,
         encoder: &mut wgpu::CommandEncoder,
         state: &wgpu::Buffer,
     ) {
-        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        let index = match self.groups.iter().position(|(b, _)| b == state) {
+            Some(i) => i,
+            None => {
+                if self.groups.len() == CACHED_GROUPS {
+                    self.groups.remove(0);
+                }
+                let group = self.bind_group(device, state);
+                self.groups.push((state.clone(), group));
+                self.groups.len() - 1
+            }
+        };
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("skin normals"),
+            timestamp_writes: None,
+        });
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, &self.groups[index].1, &[]);
+        pass.dispatch_workgroups(self.vertex_count.div_ceil(WORKGROUP), 1, 1);
+    }
+
+    fn bind_group(&self, device: &wgpu::Device, state: &wgpu::Buffer) -> wgpu::BindGroup {
+        device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("skin normals"),
             layout: &self.pipeline.get_bind_group_layout(0),
             entries: &[
@@ -170,14 +198,7 @@ impl NormalPass {
                 binding,
                 resource: buffer.as_entire_binding(),
             }),
-        });
-        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-            label: Some("skin normals"),
-            timestamp_writes: None,
-        });
-        pass.set_pipeline(&self.pipeline);
-        pass.set_bind_group(0, &group, &[]);
-        pass.dispatch_workgroups(self.vertex_count.div_ceil(WORKGROUP), 1, 1);
+        })
     }
 }
 
