@@ -3,12 +3,15 @@
 //! image; and a frame of an expression ramp at 30 frames per second (the dynamics steps of
 //! 1/30 s plus the drawing and read-back), as `myoface render --ramp` does.
 //!
+//! Also the skin-normal kernel against its CPU twin on the same state, with the ratio.
+//!
 //! Run: `WGPU_BACKEND=vulkan cargo bench --bench render`.
 
 use std::time::Duration;
 
 use criterion::{Criterion, Throughput};
 use myoface::expressions::Expression;
+use myoface::render::normals::{NormalPass, VertexTriangles, cpu_normals};
 use myoface::render::{HeadPose, RenderOptions, Renderer};
 use myoface::tissue::gpu::GpuSim;
 use myoface::tissue::{Simulator, solve_equilibrium};
@@ -54,6 +57,41 @@ fn main() {
         b.iter(|| renderer.render_sim(&sim, head).unwrap())
     });
     g.finish();
+
+    let mut g = c.benchmark_group("skin normals");
+    g.throughput(Throughput::Elements(model.vertex_count() as u64));
+    let tris = &model.surface.triangles;
+    let mut pass = NormalPass::new(&gpu.device, model.vertex_count(), tris).unwrap();
+    let state = sim.state().unwrap();
+    let adjacency = VertexTriangles::new(model.vertex_count(), tris);
+    let time = |f: &mut dyn FnMut()| {
+        f();
+        let t = std::time::Instant::now();
+        for _ in 0..50 {
+            f();
+        }
+        t.elapsed().as_secs_f64() / 50.0
+    };
+    let mut gpu_normals = || {
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        pass.encode(&gpu.device, &mut enc, sim.current_state_buffer());
+        gpu.queue.submit([enc.finish()]);
+        gpu.wait().unwrap();
+    };
+    let mut cpu_twin = || {
+        std::hint::black_box(cpu_normals(&state, tris, &adjacency));
+    };
+    let (tg, tc) = (time(&mut gpu_normals), time(&mut cpu_twin));
+    g.bench_function("GPU kernel (vertices)", |b| b.iter(&mut gpu_normals));
+    g.bench_function("CPU twin, one thread (vertices)", |b| b.iter(&mut cpu_twin));
+    g.finish();
+    println!(
+        "skin normals, {} vertices: GPU {:.1} us, CPU twin {:.1} us, GPU / CPU speed {:.2}x",
+        model.vertex_count(),
+        tg * 1e6,
+        tc * 1e6,
+        tc / tg
+    );
 
     let mut g = c.benchmark_group("ramp 512x512 at 30 fps");
     g.throughput(Throughput::Elements(1));
