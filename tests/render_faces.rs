@@ -256,14 +256,15 @@ fn blendshape_failures(
 }
 
 /// The checks of issue 3 over all renders; `read` gives the faces a detector found in one.
-/// Returns (landmark failures, blendshape failures) and prints every figure.
+/// Returns every render's mean landmark error (a fraction of the IOD) with its name, and the
+/// blendshape failures; prints every figure.
 fn detector_checks(
     who: &str,
     mut read: impl FnMut(&Solved, f32) -> Vec<Reading>,
-) -> (Vec<String>, Vec<String>) {
+) -> (Vec<(String, f32)>, Vec<String>) {
     let f = fixture();
     let r = render_set::renderer(&f.gpu, &f.model);
-    let (mut landmark_failures, mut blend_failures) = (Vec::new(), Vec::new());
+    let (mut landmark_errors, mut blend_failures) = (Vec::new(), Vec::new());
     for yaw in render_set::YAWS {
         let mut neutral: Option<HashMap<String, f32>> = None;
         for s in &f.solved {
@@ -282,13 +283,7 @@ fn detector_checks(
                 s.name,
                 e * 100.0
             );
-            if e > 0.03 {
-                landmark_failures.push(format!(
-                    "{} yaw {yaw:+}: mean landmark error {:.2}% of the IOD (limit 3%)",
-                    s.name,
-                    e * 100.0
-                ));
-            }
+            landmark_errors.push((format!("{} yaw {yaw:+}", s.name), e));
             let b = faces.into_iter().next().unwrap().blendshapes;
             match &neutral {
                 None => neutral = Some(b),
@@ -299,7 +294,7 @@ fn detector_checks(
     for line in &blend_failures {
         println!("{who}: not met: {line}");
     }
-    (landmark_failures, blend_failures)
+    (landmark_errors, blend_failures)
 }
 
 fn mediapipe_readings(s: &Solved, yaw: f32) -> Vec<Reading> {
@@ -378,19 +373,18 @@ fn own_readings() -> impl FnMut(&Solved, f32) -> Vec<Reading> {
 /// so the full criterion is the ignored test below.
 const LANDMARK_GUARD: f32 = 0.10;
 
-fn landmark_excess(failures: &[String], limit: f32) -> Vec<String> {
-    failures
+/// The renders whose mean landmark error is above `limit`, one line each.
+fn landmark_excess(errors: &[(String, f32)], limit: f32) -> Vec<String> {
+    errors
         .iter()
-        .filter(|l| {
-            let pct: f32 = l
-                .split("error ")
-                .nth(1)
-                .and_then(|r| r.split('%').next())
-                .and_then(|v| v.parse().ok())
-                .unwrap_or(f32::INFINITY);
-            pct / 100.0 > limit
+        .filter(|(_, e)| *e > limit)
+        .map(|(name, e)| {
+            format!(
+                "{name}: mean landmark error {:.2}% of the IOD (limit {:.0}%)",
+                e * 100.0,
+                limit * 100.0
+            )
         })
-        .cloned()
         .collect()
 }
 
@@ -433,7 +427,8 @@ fn detector_criteria_of_issue_3_in_full() {
         ),
         ("myoface-au", detector_checks("myoface-au", own_readings())),
     ] {
-        assert!(landmarks.is_empty(), "{who}: {}", landmarks.join("\n"));
+        let bad = landmark_excess(&landmarks, 0.03);
+        assert!(bad.is_empty(), "{who}: {}", bad.join("\n"));
         assert!(blends.is_empty(), "{who}: {}", blends.join("\n"));
     }
 }

@@ -69,7 +69,8 @@ impl HeadPose {
             * Quat::from_rotation_z(-self.roll_deg.to_radians())
     }
 
-    fn check(&self) -> Result<()> {
+    /// Checks that every angle is finite and within 90 degrees either way.
+    pub fn validate(&self) -> Result<()> {
         for (name, v) in [
             ("yaw", self.yaw_deg),
             ("pitch", self.pitch_deg),
@@ -77,7 +78,7 @@ impl HeadPose {
         ] {
             if !v.is_finite() || v.abs() > 90.0 {
                 return Err(Error::InvalidInput(format!(
-                    "head {name} {v} degrees: expected a finite angle within +-90"
+                    "head {name} {v} degrees: expected a finite angle within 90 degrees either way"
                 )));
             }
         }
@@ -331,8 +332,7 @@ fn rigid_specular(name: &str) -> f32 {
 const HAIR_ALBEDO: [f32; 3] = [0.045, 0.032, 0.025];
 
 fn smooth01(x: f32) -> f32 {
-    let t = x.clamp(0.0, 1.0);
-    t * t * (3.0 - 2.0 * t)
+    skin_texture::smoothstep(0.0, 1.0, x)
 }
 
 /// How much of a head-shell point (mm) is hair: the scalp from 15 mm above the top of the face
@@ -782,7 +782,7 @@ impl Renderer {
     /// first, with VERTEX and STORAGE usage, such as [`GpuSim::current_state_buffer`]) and
     /// submits it; the image stays on the GPU ([`Renderer::color_view`]).
     pub fn draw(&mut self, state: &wgpu::Buffer, jaw: JawPose, head: HeadPose) -> Result<()> {
-        head.check()?;
+        head.validate()?;
         if state.size() < (self.vertex_count * 16) as u64 {
             return Err(Error::InvalidInput(format!(
                 "the state buffer holds {} bytes, fewer than the {} skin vertices need",

@@ -60,7 +60,8 @@ fn fbm(p: Vec2, seed: u32) -> f32 {
     sum / 0.9375
 }
 
-fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
+/// Hermite step from 0 at `e0` to 1 at `e1` (either order), clamped.
+pub(crate) fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
     let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
     t * t * (3.0 - 2.0 * t)
 }

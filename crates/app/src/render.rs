@@ -268,12 +268,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         pitch_deg: args.pitch,
         roll_deg: args.roll,
     };
-    if !(head.yaw_deg.abs() <= 90.0 && head.pitch_deg.abs() <= 90.0 && head.roll_deg.abs() <= 90.0)
-    {
-        return Err(usage(
-            "--yaw, --pitch and --roll must be within +-90 degrees",
-        ));
-    }
+    head.validate().map_err(usage)?;
     let target = if args.sheet {
         None
     } else {
