@@ -12,7 +12,7 @@
 use glam::{DMat3, DQuat, DVec3};
 
 use crate::data::{BASE, NeckData};
-use crate::spatial::{Force, Mat6, Motion, Xform};
+use crate::spatial::{BlockInertia, Force, Mat6, Motion, Xform};
 
 /// Number of bodies and joints.
 pub const JOINTS: usize = 8;
@@ -32,6 +32,8 @@ pub struct Body {
     pub inertia_com: DMat3,
     /// Spatial inertia about the frame's origin.
     pub inertia: Mat6,
+    /// The same inertia by blocks, for the articulated-body algorithm.
+    pub inertia_blocks: BlockInertia,
     /// The joint centre in the parent's frame (the parent's joint-centred frame, or the torso's
     /// spine frame for the first joint), m.
     pub joint_in_parent: DVec3,
@@ -99,12 +101,14 @@ impl Multibody {
             let com = DVec3::from_array(b.mass_center) - origin_in_osim;
             let [xx, yy, zz, xy, xz, yz] = b.inertia;
             let inertia_com = DMat3::from_cols_array(&[xx, xy, xz, xy, yy, yz, xz, yz, zz]);
+            let inertia = Mat6::rigid_body(b.mass, com, inertia_com);
             bodies.push(Body {
                 name: b.name.clone(),
                 mass: b.mass,
                 com,
                 inertia_com,
-                inertia: Mat6::rigid_body(b.mass, com, inertia_com),
+                inertia,
+                inertia_blocks: BlockInertia::from_mat6(&inertia),
                 joint_in_parent,
                 origin_in_osim,
             });
@@ -160,6 +164,11 @@ impl Multibody {
     /// frames, acting on the child and reacting on the parent) and external forces `f_ext` on
     /// each body (in the body's frame, about its origin), with gravity if `gravity`.
     /// Featherstone's articulated-body algorithm.
+    ///
+    /// With a ball joint about the frame's origin, `S = [I; 0]`, so `U = I^A S` is the first
+    /// block column `[A; B^T]` of the articulated inertia and `D = A`. What the joint passes on
+    /// to its parent, `I^A - U D^-1 U^T`, is then zero except its linear block
+    /// `C - B^T A^-1 B`: the algorithm carries inertias as 3x3 blocks and never a dense 6x6.
     pub fn forward_dynamics(
         &self,
         s: &JointState,
@@ -169,7 +178,11 @@ impl Multibody {
         gravity: bool,
     ) -> [DVec3; JOINTS] {
         let mut c = [Motion::default(); JOINTS];
-        let mut ia = [Mat6::zero(); JOINTS];
+        let mut ia = [BlockInertia {
+            a: DMat3::ZERO,
+            b: DMat3::ZERO,
+            c: DMat3::ZERO,
+        }; JOINTS];
         let mut pa = [Force::default(); JOINTS];
         for i in 0..JOINTS {
             let vj = Motion {
@@ -177,37 +190,25 @@ impl Multibody {
                 v: DVec3::ZERO,
             };
             c[i] = k.velocity[i].cross_motion(vj);
-            ia[i] = self.bodies[i].inertia;
+            ia[i] = self.bodies[i].inertia_blocks;
             let v = k.velocity[i];
             pa[i] = v.cross_force(ia[i].mul_motion(v)) - f_ext[i];
         }
         let mut d_inv = [DMat3::IDENTITY; JOINTS];
         let mut u = [DVec3::ZERO; JOINTS];
         for i in (0..JOINTS).rev() {
-            // S = [I; 0]: U = the first three columns of I^A, D its upper-left block.
-            let d = ia[i].block(0, 0);
-            d_inv[i] = d.inverse();
+            d_inv[i] = ia[i].a.inverse();
             u[i] = tau[i] - pa[i].n;
             if i > 0 {
-                let ucols = [ia[i].block(0, 0), ia[i].block(3, 0)]; // U = [U_top; U_bottom]
-                let mut i_a = ia[i];
-                // I^a = I^A - U D^-1 U^T
-                let ud = [ucols[0] * d_inv[i], ucols[1] * d_inv[i]];
-                for (bi, ub) in ud.iter().enumerate() {
-                    for (bj, uc) in ucols.iter().enumerate() {
-                        let blk = *ub * uc.transpose();
-                        let cur = i_a.block(3 * bi, 3 * bj);
-                        i_a.set_block(3 * bi, 3 * bj, cur - blk);
-                    }
-                }
-                let du = d_inv[i] * u[i];
-                let p_a = pa[i]
-                    + i_a.mul_motion(c[i])
-                    + Force {
-                        n: ucols[0] * du,
-                        f: ucols[1] * du,
-                    };
-                ia[i - 1] = ia[i - 1].add(&i_a.to_parent(&k.xup[i]));
+                // B^T A^-1, the bottom half of U D^-1.
+                let bt_d_inv = ia[i].b.transpose() * d_inv[i];
+                let c_a = ia[i].c - bt_d_inv * ia[i].b;
+                // p^a = p^A + I^a c + U D^-1 u, with U D^-1 u = [u; B^T A^-1 u].
+                let p_a = Force {
+                    n: pa[i].n + u[i],
+                    f: pa[i].f + c_a * c[i].v + bt_d_inv * u[i],
+                };
+                ia[i - 1] = ia[i - 1].add(&BlockInertia::linear_to_parent(c_a, &k.xup[i]));
                 pa[i - 1] = pa[i - 1] + k.xup[i].force_to_parent(p_a);
             }
         }
@@ -220,8 +221,8 @@ impl Multibody {
         for i in 0..JOINTS {
             let parent = if i == 0 { base_accel } else { a[i - 1] };
             let a_p = k.xup[i].motion(parent) + c[i];
-            // U^T a' = (I^A S)^T a' = first three rows of I^A applied to a'.
-            let ut_a = ia[i].mul_motion(a_p).n;
+            // U^T a' = the first block row of I^A applied to a'.
+            let ut_a = ia[i].a * a_p.w + ia[i].b * a_p.v;
             qdd[i] = d_inv[i] * (u[i] - ut_a);
             a[i] = a_p
                 + Motion {

@@ -48,7 +48,11 @@ impl ActivationDynamics {
         } else {
             self.tau_deactivation / (0.5 + 1.5 * a)
         };
-        (a + dt * (u - a) / tau).clamp(0.0, 1.0)
+        let next = (a + dt * (u - a) / tau).clamp(0.0, 1.0);
+        // A relaxing muscle's activation decays geometrically toward zero and would, after
+        // some minutes of simulated time, reach subnormal numbers, which the processor
+        // multiplies a hundred times slower: below 1e-12 it is zero.
+        if next < 1e-12 { 0.0 } else { next }
     }
 }
 
@@ -58,16 +62,22 @@ pub const MAX_CONTRACTION_VELOCITY: f64 = 10.0;
 /// Active force-length factor.
 #[inline]
 pub fn active_force_length(l: f64) -> f64 {
-    (-(l - 1.0) * (l - 1.0) / 0.45).exp()
+    // Multiplications by the reciprocals of the curves' constants rather than divisions: a
+    // division costs as much as the rest of a muscle's force.
+    const INV_WIDTH: f64 = 1.0 / 0.45;
+    (-(l - 1.0) * (l - 1.0) * INV_WIDTH).exp()
 }
 
 /// Passive force-length factor.
 #[inline]
 pub fn passive_force_length(l: f64) -> f64 {
+    const SHAPE: f64 = 4.0 / 0.6;
+    // 1 / (e^4 - 1)
+    const SCALE: f64 = 1.0 / 53.598_150_033_144_236;
     if l <= 1.0 {
         0.0
     } else {
-        ((4.0 * (l - 1.0) / 0.6).exp() - 1.0) / (4f64.exp() - 1.0)
+        ((SHAPE * (l - 1.0)).exp() - 1.0) * SCALE
     }
 }
 
@@ -75,11 +85,13 @@ pub fn passive_force_length(l: f64) -> f64 {
 #[inline]
 pub fn force_velocity(v: f64) -> f64 {
     let v = v.clamp(-1.0, 1.0);
-    if v <= 0.0 {
-        (1.0 + v) / (1.0 - v / 0.25)
+    // One division for either branch.
+    let (num, den) = if v <= 0.0 {
+        (1.0 + v, 1.0 - 4.0 * v)
     } else {
-        (1.5 * v + 0.1) / (v + 0.1)
-    }
+        (1.5 * v + 0.1, v + 0.1)
+    };
+    num / den
 }
 
 /// The state of a fibre for a path length and lengthening speed.

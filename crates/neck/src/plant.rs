@@ -107,13 +107,8 @@ pub struct Plant {
     pub head_push: Option<(DVec3, f64)>,
     /// The accelerations at the end of the last step, with the state they belong to.
     cached: Option<(JointState, [DVec3; JOINTS])>,
-    /// All path points, muscle after muscle: (body index, or `JOINTS` for the torso; the point
-    /// in that body's frame).
-    points: Vec<(usize, DVec3)>,
-    /// Each muscle's (first point, number of points) in `points`.
-    spans: Vec<(usize, usize)>,
-    /// The muscles' parameters, contiguous.
-    params_flat: Vec<MuscleParams>,
+    /// The muscle paths as the per-step pass reads them.
+    paths: PathTable,
     /// Muscle lengths (m) at the last force evaluation: the current posture after a step.
     pub lengths: Vec<f64>,
     /// Muscle lengthening speeds (m/s) at the last force evaluation (at the step's predicted
@@ -123,6 +118,80 @@ pub struct Plant {
 
 /// Most points on one muscle path.
 pub const MAX_PATH: usize = 16;
+
+/// The muscle paths flattened for the force pass, with its scratch space.
+///
+/// A segment whose two ends sit on the same body keeps its length, adds nothing to the
+/// lengthening speed, and its pull on the body's two points cancels (equal, opposite and along
+/// the line joining them): its length is added once, at build, and the pass then visits only
+/// the segments that cross from one body to another.
+#[derive(Debug, Clone)]
+struct PathTable {
+    /// Every path point, muscle after muscle: (body index, or `JOINTS` for the torso; the
+    /// point in that body's frame, m).
+    points: Vec<(usize, DVec3)>,
+    /// The points on moving bodies, as indices into `points`.
+    moving: Vec<usize>,
+    /// The segments between two bodies: (muscle, first point, second point).
+    crossings: Vec<(usize, usize, usize)>,
+    /// Each muscle's length inside single bodies (constant), m.
+    fixed_length: Vec<f64>,
+    /// The muscles' parameters, contiguous.
+    params: Vec<MuscleParams>,
+    /// Scratch: every point's position in the torso frame, m; the torso's are written once,
+    /// at build.
+    position: Vec<DVec3>,
+    /// Scratch: every point's velocity in the torso frame, m/s (zero on the torso).
+    velocity: Vec<DVec3>,
+    /// Scratch: each crossing's unit direction from its first to its second point.
+    unit: Vec<DVec3>,
+    /// Scratch: each muscle's tendon force, N.
+    tension: Vec<f64>,
+}
+
+impl PathTable {
+    fn new(muscles: &[Muscle]) -> Self {
+        let mut points = Vec::new();
+        let mut crossings = Vec::new();
+        let mut fixed_length = Vec::with_capacity(muscles.len());
+        for (m, muscle) in muscles.iter().enumerate() {
+            assert!(
+                muscle.path.len() <= MAX_PATH,
+                "muscle {} has over {MAX_PATH} path points",
+                muscle.name
+            );
+            let first = points.len();
+            points.extend(muscle.path.iter().map(|a| match *a {
+                Anchor::Torso(p) => (JOINTS, p),
+                Anchor::Body(i, p) => (i, p),
+            }));
+            let mut fixed = 0.0;
+            for j in first..points.len() - 1 {
+                let ((b0, p0), (b1, p1)) = (points[j], points[j + 1]);
+                if b0 == b1 {
+                    fixed += (p1 - p0).length();
+                } else {
+                    crossings.push((m, j, j + 1));
+                }
+            }
+            fixed_length.push(fixed);
+        }
+        let moving = (0..points.len())
+            .filter(|&j| points[j].0 != JOINTS)
+            .collect();
+        Self {
+            position: points.iter().map(|&(_, p)| p).collect(),
+            velocity: vec![DVec3::ZERO; points.len()],
+            unit: vec![DVec3::ZERO; crossings.len()],
+            tension: vec![0.0; muscles.len()],
+            params: muscles.iter().map(|m| m.params).collect(),
+            points,
+            moving,
+            crossings,
+            fixed_length,
+        }
+    }
+}
 
 /// The rotation vector of a unit quaternion (its logarithm), rad.
 pub fn rotation_vector(q: DQuat) -> DVec3 {
@@ -145,6 +214,27 @@ pub fn right_jacobian_inverse(phi: DVec3) -> DMat3 {
         1.0 / (t * t) - (1.0 + t.cos()) / (2.0 * t * t.sin())
     };
     DMat3::IDENTITY + px * 0.5 + px * px * c
+}
+
+/// The rotation vector `phi` of a unit quaternion and `J_r^-1(phi)` together, with one
+/// arctangent and no sine or cosine: with `t` the angle and `(w, v)` the quaternion,
+/// `(1 + cos t) / sin t = cot(t / 2) = w / |v|`.
+pub fn rotation_vector_and_jacobian(q: DQuat) -> (DVec3, DMat3) {
+    let q = if q.w < 0.0 { -q } else { q };
+    let s = q.xyz().length();
+    let t = 2.0 * s.atan2(q.w);
+    let phi = if s < 1e-12 {
+        2.0 * q.xyz()
+    } else {
+        q.xyz() * (t / s)
+    };
+    let c = if t < 1e-4 {
+        1.0 / 12.0 + t * t / 720.0
+    } else {
+        1.0 / (t * t) - q.w / (2.0 * s * t)
+    };
+    let px = skew(phi);
+    (phi, DMat3::IDENTITY + px * 0.5 + px * px * c)
 }
 
 impl Plant {
@@ -187,22 +277,7 @@ impl Plant {
             })
             .collect();
         let n = data.muscles.len();
-        let mut points = Vec::new();
-        let mut spans = Vec::new();
-        for m in &muscles {
-            let m: &Muscle = m;
-            assert!(
-                m.path.len() <= MAX_PATH,
-                "muscle {} has over {MAX_PATH} path points",
-                m.name
-            );
-            spans.push((points.len(), m.path.len()));
-            points.extend(m.path.iter().map(|a| match *a {
-                Anchor::Torso(p) => (JOINTS, p),
-                Anchor::Body(i, p) => (i, p),
-            }));
-        }
-        let params_flat: Vec<MuscleParams> = muscles.iter().map(|m| m.params).collect();
+        let paths = PathTable::new(&muscles);
         let mut plant = Self {
             body,
             muscles,
@@ -213,26 +288,19 @@ impl Plant {
             time: 0.0,
             head_push: None,
             cached: None,
-            points,
-            spans,
-            params_flat,
+            paths,
             lengths: vec![0.0; n],
             speeds: vec![0.0; n],
         };
-        let (mut l, mut v) = (vec![0.0; n], vec![0.0; n]);
         let state = plant.state.clone();
-        plant.accelerations(&state, &mut l, &mut v);
-        (plant.lengths, plant.speeds) = (l, v);
+        plant.accelerations(&state);
         plant
     }
 
     /// Replaces the joint state (positions and velocities) and brings the muscle lengths and
     /// speeds up to date.
     pub fn set_state(&mut self, s: JointState) {
-        let n = self.muscles.len();
-        let (mut l, mut v) = (vec![0.0; n], vec![0.0; n]);
-        self.accelerations(&s, &mut l, &mut v);
-        (self.lengths, self.speeds) = (l, v);
+        self.accelerations(&s);
         self.state = s;
     }
 
@@ -246,12 +314,11 @@ impl Plant {
     pub fn passive_torques(&self, s: &JointState) -> [DVec3; JOINTS] {
         std::array::from_fn(|i| {
             let j = &self.joints[i];
-            let phi = rotation_vector(s.rotation[i]);
+            let (phi, jr_inv) = rotation_vector_and_jacobian(s.rotation[i]);
             let mut grad = j.stiffness * self.params.stiffness_scale * phi;
             let beyond = phi - phi.clamp(j.lo, j.hi);
             grad += beyond * self.params.limit_stiffness;
-            -(right_jacobian_inverse(phi).transpose() * grad)
-                - j.damping * self.params.damping_scale * s.velocity[i]
+            -(jr_inv.transpose() * grad) - j.damping * self.params.damping_scale * s.velocity[i]
         })
     }
 
@@ -324,79 +391,69 @@ impl Plant {
             .collect()
     }
 
-    /// Joint accelerations at state `s` with the current activations (no state change). Also
-    /// writes every muscle's length and lengthening speed there into `lengths` and `speeds`.
+    /// The muscles' pull on each body at kinematics `k` with the current activations: spatial
+    /// forces in the body's frame about its origin. Also writes every muscle's length and
+    /// lengthening speed into [`Plant::lengths`] and [`Plant::speeds`].
     ///
-    /// The muscle pass works in the torso frame: each path point's position and velocity once,
-    /// the path's length and speed, the tension, and the pull at each point summed per body as a
-    /// force and a moment about the torso origin, turned into body-frame spatial forces once
-    /// per body.
-    fn accelerations(
-        &self,
-        s: &JointState,
-        lengths: &mut [f64],
-        speeds: &mut [f64],
-    ) -> [DVec3; JOINTS] {
-        let k = self.body.kinematics(s);
+    /// Four passes over flat lists, none waiting on a long chain of the one before, so the
+    /// processor overlaps the muscles: the moving path points' positions and velocities in the
+    /// torso frame; the crossing segments' lengths, speeds and directions; the tensions; the
+    /// pull at each crossing's two points, summed per body as a force and a moment about the
+    /// torso origin and turned into body-frame spatial forces once per body.
+    pub fn muscle_forces(&mut self, k: &Kinematics) -> [Force; JOINTS] {
+        let t = &mut self.paths;
+        for &j in &t.moving {
+            let (body, p) = t.points[j];
+            let r = k.world_rotation[body] * p;
+            t.position[j] = k.world_origin[body] + r;
+            t.velocity[j] = k.world_linear[body] + k.world_angular[body].cross(r);
+        }
+        self.lengths.copy_from_slice(&t.fixed_length);
+        self.speeds.fill(0.0);
+        for (c, &(m, j0, j1)) in t.crossings.iter().enumerate() {
+            let d = t.position[j1] - t.position[j0];
+            let l = d.length().max(1e-9);
+            let unit = d * (1.0 / l);
+            t.unit[c] = unit;
+            self.lengths[m] += l;
+            self.speeds[m] += unit.dot(t.velocity[j1] - t.velocity[j0]);
+        }
         let mut force = [DVec3::ZERO; JOINTS];
         let mut moment = [DVec3::ZERO; JOINTS];
-        let mut pos = [DVec3::ZERO; MAX_PATH];
-        let mut vel = [DVec3::ZERO; MAX_PATH];
-        let mut unit = [DVec3::ZERO; MAX_PATH];
-        for (m, &(start, count)) in self.spans.iter().enumerate() {
-            let points = &self.points[start..start + count];
-            for (j, &(body, p)) in points.iter().enumerate() {
-                (pos[j], vel[j]) = if body == JOINTS {
-                    (p, DVec3::ZERO)
-                } else {
-                    let r = k.world_rotation[body] * p;
-                    (
-                        k.world_origin[body] + r,
-                        k.world_linear[body] + k.world_angular[body].cross(r),
-                    )
-                };
+        if self.params.muscles {
+            for (m, tension) in t.tension.iter_mut().enumerate() {
+                let p = &t.params[m];
+                *tension = p.force(
+                    self.activation[m],
+                    &p.fibre(self.lengths[m], self.speeds[m]),
+                );
             }
-            let (mut len, mut speed) = (0.0, 0.0);
-            for j in 0..count - 1 {
-                let d = pos[j + 1] - pos[j];
-                let l = d.length().max(1e-9);
-                unit[j] = d * (1.0 / l);
-                len += l;
-                speed += unit[j].dot(vel[j + 1] - vel[j]);
-            }
-            lengths[m] = len;
-            speeds[m] = speed;
-            if !self.params.muscles {
-                continue;
-            }
-            let params = &self.params_flat[m];
-            let t = params.force(self.activation[m], &params.fibre(len, speed));
-            if t <= 0.0 {
-                continue;
-            }
-            for (j, &(body, _)) in points.iter().enumerate() {
-                if body == JOINTS {
-                    continue;
+            for (c, &(m, j0, j1)) in t.crossings.iter().enumerate() {
+                // The tendon pulls the first point toward the second and the second back.
+                let f = t.unit[c] * t.tension[m];
+                for (j, f) in [(j0, f), (j1, -f)] {
+                    let body = t.points[j].0;
+                    if body != JOINTS {
+                        force[body] += f;
+                        moment[body] += t.position[j].cross(f);
+                    }
                 }
-                let mut f = DVec3::ZERO;
-                if j + 1 < count {
-                    f += unit[j];
-                }
-                if j > 0 {
-                    f -= unit[j - 1];
-                }
-                let f = f * t;
-                force[body] += f;
-                moment[body] += pos[j].cross(f);
             }
         }
-        let mut f_ext: [Force; JOINTS] = std::array::from_fn(|i| {
+        std::array::from_fn(|i| {
             let rt = k.world_rotation[i].transpose();
             Force {
                 n: rt * (moment[i] - k.world_origin[i].cross(force[i])),
                 f: rt * force[i],
             }
-        });
+        })
+    }
+
+    /// Joint accelerations at state `s` with the current activations (no change to the
+    /// state; the muscle lengths and speeds are those at `s` afterwards).
+    fn accelerations(&mut self, s: &JointState) -> [DVec3; JOINTS] {
+        let k = self.body.kinematics(s);
+        let mut f_ext = self.muscle_forces(&k);
         if let Some((push, until)) = self.head_push
             && self.time < until
         {
@@ -430,13 +487,9 @@ impl Plant {
                 *a = self.params.activation.step(*a, u, dt);
             }
         }
-        let (mut lengths, mut speeds) = (
-            std::mem::take(&mut self.lengths),
-            std::mem::take(&mut self.speeds),
-        );
         let start = match &self.cached {
             Some((s, a)) if *s == self.state => *a,
-            _ => self.accelerations(&self.state, &mut lengths, &mut speeds),
+            _ => self.accelerations(&self.state.clone()),
         };
         let mut s = self.state.clone();
         for i in 0..JOINTS {
@@ -451,8 +504,7 @@ impl Plant {
         for i in 0..JOINTS {
             s.velocity[i] += start[i] * (0.5 * dt);
         }
-        let end = self.accelerations(&s, &mut lengths, &mut speeds);
-        (self.lengths, self.speeds) = (lengths, speeds);
+        let end = self.accelerations(&s);
         for i in 0..JOINTS {
             s.velocity[i] = half[i] + end[i] * (0.5 * dt);
         }
@@ -474,5 +526,69 @@ impl Plant {
         let q = DQuat::from_mat3(&k.world_rotation[JOINTS - 1]);
         let (y, z, x) = q.to_euler(EulerRot::YZX);
         [y, z, x]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A posture and motion away from rest, the same every run.
+    fn moving_state(seed: u32) -> JointState {
+        let mut s = JointState::default();
+        for i in 0..JOINTS {
+            let x = (seed as f64 + 1.0) * (i as f64 + 1.0);
+            s.rotation[i] = DQuat::from_scaled_axis(
+                DVec3::new(x.sin(), (1.3 * x).cos(), (0.7 * x).sin()) * 0.1,
+            );
+            s.velocity[i] = DVec3::new((2.1 * x).cos(), (0.4 * x).sin(), (1.7 * x).cos()) * 2.0;
+        }
+        s
+    }
+
+    #[test]
+    fn shared_arctangent_gives_the_rotation_vector_and_its_jacobian() {
+        for seed in 0..50 {
+            let q = moving_state(seed).rotation[seed as usize % JOINTS];
+            let q = DQuat::from_scaled_axis(rotation_vector(q) * (seed as f64 * 0.07));
+            let (phi, jr) = rotation_vector_and_jacobian(q);
+            assert!((phi - rotation_vector(q)).length() < 1e-14);
+            let reference = right_jacobian_inverse(rotation_vector(q));
+            assert!(
+                (jr - reference)
+                    .to_cols_array()
+                    .iter()
+                    .all(|d| d.abs() < 1e-9),
+                "seed {seed}"
+            );
+        }
+    }
+
+    /// The flattened force pass against the plain per-muscle path walk: the same lengths and
+    /// speeds, and the power its body forces deliver equals minus the sum of tension times
+    /// lengthening speed, which pins the generalised forces for every velocity.
+    #[test]
+    fn muscle_pass_matches_the_path_walk_and_balances_power() {
+        let mut plant = Plant::default_model();
+        plant.activation = (0..plant.muscles.len())
+            .map(|m| (m as f64 * 0.37).fract())
+            .collect();
+        for seed in 0..5 {
+            let s = moving_state(seed);
+            let k = plant.body.kinematics(&s);
+            let f = plant.muscle_forces(&k);
+            let reference = plant.muscle_states(&k);
+            let mut power_of_tension = 0.0;
+            for (m, r) in reference.iter().enumerate() {
+                assert!((plant.lengths[m] - r.length).abs() < 1e-12, "length {m}");
+                assert!((plant.speeds[m] - r.speed).abs() < 1e-12, "speed {m}");
+                power_of_tension -= r.force * r.speed;
+            }
+            let power: f64 = (0..JOINTS).map(|i| k.velocity[i].dot(f[i])).sum();
+            assert!(
+                (power - power_of_tension).abs() < 1e-9 * power_of_tension.abs().max(1.0),
+                "seed {seed}: {power} W against {power_of_tension} W"
+            );
+        }
     }
 }

@@ -251,6 +251,68 @@ impl Mat6 {
     }
 }
 
+/// A symmetric 6x6 inertia kept as its 3x3 blocks `[a b; b^T c]`: what the articulated-body
+/// algorithm works with, so that no step builds or reads a dense [`Mat6`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BlockInertia {
+    /// Angular-angular block.
+    pub a: DMat3,
+    /// Angular-linear block.
+    pub b: DMat3,
+    /// Linear-linear block.
+    pub c: DMat3,
+}
+
+impl BlockInertia {
+    /// The blocks of a symmetric [`Mat6`].
+    pub fn from_mat6(m: &Mat6) -> Self {
+        Self {
+            a: m.block(0, 0),
+            b: m.block(0, 3),
+            c: m.block(3, 3),
+        }
+    }
+
+    /// As a dense matrix.
+    pub fn to_mat6(&self) -> Mat6 {
+        let mut m = Mat6::zero();
+        m.set_block(0, 0, self.a);
+        m.set_block(0, 3, self.b);
+        m.set_block(3, 0, self.b.transpose());
+        m.set_block(3, 3, self.c);
+        m
+    }
+
+    /// `self * m`.
+    #[inline]
+    pub fn mul_motion(&self, m: Motion) -> Force {
+        Force {
+            n: self.a * m.w + self.b * m.v,
+            f: self.b.transpose() * m.w + self.c * m.v,
+        }
+    }
+
+    /// `self + o`.
+    #[inline]
+    pub fn add(&self, o: &BlockInertia) -> BlockInertia {
+        BlockInertia {
+            a: self.a + o.a,
+            b: self.b + o.b,
+            c: self.c + o.c,
+        }
+    }
+
+    /// `X^T [0 0; 0 c] X`: a child's inertia with only a linear block (what a ball joint
+    /// passes on to its parent) expressed in the parent.
+    #[inline]
+    pub fn linear_to_parent(c: DMat3, x: &Xform) -> BlockInertia {
+        let c = x.e.transpose() * c * x.e;
+        let rx = skew(x.r);
+        let b = rx * c;
+        BlockInertia { a: -(b * rx), b, c }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -272,5 +334,35 @@ mod tests {
                 assert!((a.0[r][c] - b.0[r][c]).abs() < 1e-14, "{r} {c}");
             }
         }
+    }
+
+    #[test]
+    fn linear_block_transform_equals_dense() {
+        let c = DMat3::from_cols_array(&[2.0, 0.3, -0.1, 0.3, 1.5, 0.2, -0.1, 0.2, 1.1]);
+        let x = Xform {
+            e: DMat3::from_euler(glam::EulerRot::YZX, -0.4, 0.25, 0.1),
+            r: DVec3::new(-0.02, 0.03, 0.01),
+        };
+        let only_c = BlockInertia {
+            a: DMat3::ZERO,
+            b: DMat3::ZERO,
+            c,
+        };
+        let fast = BlockInertia::linear_to_parent(c, &x).to_mat6();
+        let dense = only_c.to_mat6().to_parent_dense(&x);
+        for r in 0..6 {
+            for k in 0..6 {
+                assert!((fast.0[r][k] - dense.0[r][k]).abs() < 1e-14, "{r} {k}");
+            }
+        }
+        let m = Motion {
+            w: DVec3::new(0.3, -1.0, 0.2),
+            v: DVec3::new(0.5, 0.1, -0.7),
+        };
+        let (f1, f2) = (
+            fast.mul_motion(m),
+            BlockInertia::from_mat6(&fast).mul_motion(m),
+        );
+        assert!((f1.n - f2.n).length() < 1e-14 && (f1.f - f2.f).length() < 1e-14);
     }
 }
