@@ -162,6 +162,86 @@ impl MuscleParams {
     }
 }
 
+/// Every muscle's parameters by field, with scratch space: the tension pass of each physics
+/// step, the curves of [`MuscleParams::fibre`] and [`MuscleParams::force`] as short loops over
+/// plain slices, one stage of the curves each, which the compiler turns into vector
+/// instructions and the processor overlaps across muscles (one muscle at a time waits on its
+/// chain of a square root, two divisions and two exponentials). The same operations in the
+/// same order as the scalar functions, so the same figures; a test holds the two equal.
+#[derive(Debug, Clone)]
+pub struct TensionTable {
+    max_force: Vec<f64>,
+    tendon_slack: Vec<f64>,
+    shortest_along: Vec<f64>,
+    height_squared: Vec<f64>,
+    inv_optimal_length: Vec<f64>,
+    /// Scratch, per muscle: fibre length along the tendon (m), then the normalised fibre
+    /// length.
+    along: Vec<f64>,
+    length: Vec<f64>,
+    /// Scratch: normalised fibre velocity, then the force-velocity factor.
+    velocity: Vec<f64>,
+    /// Scratch: cosine of the pennation angle.
+    cos: Vec<f64>,
+    /// Scratch: active and passive force-length factors.
+    active: Vec<f64>,
+    passive: Vec<f64>,
+}
+
+impl TensionTable {
+    /// The table of these muscles.
+    pub fn new(params: &[MuscleParams]) -> Self {
+        let field = |get: fn(&MuscleParams) -> f64| params.iter().map(get).collect::<Vec<_>>();
+        let n = params.len();
+        Self {
+            max_force: field(|p| p.max_force),
+            tendon_slack: field(|p| p.tendon_slack),
+            shortest_along: field(|p| 0.05 * p.optimal_length),
+            height_squared: field(|p| p.height * p.height),
+            inv_optimal_length: field(|p| p.inv_optimal_length),
+            along: vec![0.0; n],
+            length: vec![0.0; n],
+            velocity: vec![0.0; n],
+            cos: vec![0.0; n],
+            active: vec![0.0; n],
+            passive: vec![0.0; n],
+        }
+    }
+
+    /// Tendon forces (N) into `out` at activations `activation`, path lengths `length` (m)
+    /// and lengthening speeds `speed` (m/s), one per muscle.
+    pub fn tensions(&mut self, activation: &[f64], length: &[f64], speed: &[f64], out: &mut [f64]) {
+        let n = self.max_force.len();
+        let (activation, length, speed, out) =
+            (&activation[..n], &length[..n], &speed[..n], &mut out[..n]);
+        for m in 0..n {
+            self.along[m] = (length[m] - self.tendon_slack[m]).max(self.shortest_along[m]);
+        }
+        for m in 0..n {
+            let along = self.along[m];
+            let lf = (along * along + self.height_squared[m]).sqrt();
+            let cos = along / lf;
+            self.cos[m] = cos;
+            self.length[m] = lf * self.inv_optimal_length[m];
+            self.velocity[m] =
+                speed[m] * cos * self.inv_optimal_length[m] * (1.0 / MAX_CONTRACTION_VELOCITY);
+        }
+        for v in &mut self.velocity {
+            *v = force_velocity(*v);
+        }
+        for (a, &l) in self.active.iter_mut().zip(&self.length) {
+            *a = active_force_length(l);
+        }
+        for (p, &l) in self.passive.iter_mut().zip(&self.length) {
+            *p = passive_force_length(l);
+        }
+        for m in 0..n {
+            let active = activation[m] * self.active[m] * self.velocity[m];
+            out[m] = (self.max_force[m] * (active + self.passive[m]) * self.cos[m]).max(0.0);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -185,5 +265,45 @@ mod tests {
             a = d.step(a, 1.0, 0.00025);
         }
         assert!(a > 0.99, "activates within 0.1 s: {a}");
+    }
+
+    /// The staged tension pass gives the scalar curves' figures, over lengths from slack to
+    /// stretched, both branches of the force-velocity curve and pennate fibres.
+    #[test]
+    fn tension_table_equals_the_scalar_curves() {
+        let params: Vec<MuscleParams> = (0..11)
+            .map(|i| {
+                let lopt = 0.04 + 0.01 * i as f64;
+                MuscleParams {
+                    max_force: 20.0 + 15.0 * i as f64,
+                    optimal_length: lopt,
+                    tendon_slack: 0.02 + 0.005 * i as f64,
+                    height: lopt * (0.05 * i as f64).sin(),
+                    inv_optimal_length: 1.0 / lopt,
+                }
+            })
+            .collect();
+        let mut table = TensionTable::new(&params);
+        let mut out = vec![f64::NAN; params.len()];
+        for step in 0..200 {
+            let x = step as f64;
+            let a: Vec<f64> = (0..11).map(|m| ((m as f64 + x) * 0.13).fract()).collect();
+            let l: Vec<f64> = (0..11)
+                .map(|m| {
+                    let p = &params[m];
+                    let stretch = ((x * 0.37 + m as f64) * 0.11).fract();
+                    p.tendon_slack + p.optimal_length * (0.02 + 1.8 * stretch)
+                })
+                .collect();
+            let v: Vec<f64> = (0..11)
+                .map(|m| 0.9 * (x * 0.7 + m as f64 * 1.3).sin())
+                .collect();
+            table.tensions(&a, &l, &v, &mut out);
+            for m in 0..11 {
+                let p = &params[m];
+                let scalar = p.force(a[m], &p.fibre(l[m], v[m]));
+                assert_eq!(out[m], scalar, "muscle {m}, step {step}");
+            }
+        }
     }
 }

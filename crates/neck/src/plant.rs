@@ -5,7 +5,7 @@ use glam::{DMat3, DQuat, DVec3, EulerRot};
 
 use crate::data::{BASE, NeckData};
 use crate::multibody::{JOINTS, JointState, Kinematics, Multibody};
-use crate::muscle::{ActivationDynamics, Fibre, MuscleParams};
+use crate::muscle::{ActivationDynamics, Fibre, MuscleParams, TensionTable};
 use crate::spatial::{Force, skew};
 
 /// Physical settings.
@@ -134,10 +134,15 @@ struct PathTable {
     moving: Vec<usize>,
     /// The segments between two bodies: (muscle, first point, second point).
     crossings: Vec<(usize, usize, usize)>,
+    /// The crossings' ends on moving bodies, grouped by body: (crossing, point, muscle, +1 for
+    /// a segment's first end, which the tendon pulls forward along it, -1 for its second).
+    ends: Vec<(usize, usize, usize, f64)>,
+    /// Each moving body's range in `ends`.
+    ends_of_body: [(usize, usize); JOINTS],
     /// Each muscle's length inside single bodies (constant), m.
     fixed_length: Vec<f64>,
-    /// The muscles' parameters, contiguous.
-    params: Vec<MuscleParams>,
+    /// The muscles' curves, field by field.
+    tensions: TensionTable,
     /// Scratch: every point's position in the torso frame, m; the torso's are written once,
     /// at build.
     position: Vec<DVec3>,
@@ -176,6 +181,19 @@ impl PathTable {
             }
             fixed_length.push(fixed);
         }
+        let mut ends = Vec::new();
+        let mut ends_of_body = [(0, 0); JOINTS];
+        for (body, range) in ends_of_body.iter_mut().enumerate() {
+            let start = ends.len();
+            for (c, &(m, j0, j1)) in crossings.iter().enumerate() {
+                for (j, sign) in [(j0, 1.0), (j1, -1.0)] {
+                    if points[j].0 == body {
+                        ends.push((c, j, m, sign));
+                    }
+                }
+            }
+            *range = (start, ends.len());
+        }
         let moving = (0..points.len())
             .filter(|&j| points[j].0 != JOINTS)
             .collect();
@@ -184,10 +202,12 @@ impl PathTable {
             velocity: vec![DVec3::ZERO; points.len()],
             unit: vec![DVec3::ZERO; crossings.len()],
             tension: vec![0.0; muscles.len()],
-            params: muscles.iter().map(|m| m.params).collect(),
+            tensions: TensionTable::new(&muscles.iter().map(|m| m.params).collect::<Vec<_>>()),
             points,
             moving,
             crossings,
+            ends,
+            ends_of_body,
             fixed_length,
         }
     }
@@ -421,23 +441,22 @@ impl Plant {
         let mut force = [DVec3::ZERO; JOINTS];
         let mut moment = [DVec3::ZERO; JOINTS];
         if self.params.muscles {
-            for (m, tension) in t.tension.iter_mut().enumerate() {
-                let p = &t.params[m];
-                *tension = p.force(
-                    self.activation[m],
-                    &p.fibre(self.lengths[m], self.speeds[m]),
-                );
-            }
-            for (c, &(m, j0, j1)) in t.crossings.iter().enumerate() {
-                // The tendon pulls the first point toward the second and the second back.
-                let f = t.unit[c] * t.tension[m];
-                for (j, f) in [(j0, f), (j1, -f)] {
-                    let body = t.points[j].0;
-                    if body != JOINTS {
-                        force[body] += f;
-                        moment[body] += t.position[j].cross(f);
-                    }
+            t.tensions.tensions(
+                &self.activation,
+                &self.lengths,
+                &self.speeds,
+                &mut t.tension,
+            );
+            // Each body's ends in one run, summed in registers.
+            for (body, &(start, end)) in t.ends_of_body.iter().enumerate() {
+                let (mut f, mut n) = (DVec3::ZERO, DVec3::ZERO);
+                for &(c, j, m, sign) in &t.ends[start..end] {
+                    let pull = t.unit[c] * (t.tension[m] * sign);
+                    f += pull;
+                    n += t.position[j].cross(pull);
                 }
+                force[body] = f;
+                moment[body] = n;
             }
         }
         std::array::from_fn(|i| {
