@@ -73,6 +73,48 @@ fn check(network: &str, outputs: &[&str]) {
     }
 }
 
+/// Folding the ADD, RELU and PRELU after a convolution into it changes nothing but rounding:
+/// each network's outputs, folded and unfolded, on the same input. Needs only the bundle.
+#[test]
+fn folded_nodes_give_the_unfolded_outputs() {
+    let bundle = ModelBundle::open_default().unwrap_or_else(|e| panic!("{e}"));
+    for network in [
+        "face_detector",
+        "face_landmarks_detector",
+        "face_blendshapes",
+    ] {
+        let bytes = bundle.member(&format!("{network}.tflite")).unwrap();
+        let folded = Interpreter::new(Model::from_bytes(&bytes).unwrap()).unwrap();
+        let plain = Interpreter::unfolded(Model::from_bytes(&bytes).unwrap()).unwrap();
+        let info = &folded.model().tensors[folded.model().inputs[0]];
+        let n: usize = info.shape.iter().product();
+        let input = Tensor::f32(
+            info.shape.clone(),
+            (0..n)
+                .map(|i| ((i * 7919) % 1000) as f32 / 1000.0)
+                .collect(),
+        );
+        let (a, b) = (
+            folded.run(std::slice::from_ref(&input)).unwrap(),
+            plain.run(std::slice::from_ref(&input)).unwrap(),
+        );
+        for (x, y) in a.iter().zip(&b) {
+            let (x, y) = (x.as_f32().unwrap(), y.as_f32().unwrap());
+            let scale = y.iter().fold(1e-6f32, |m, v| m.max(v.abs()));
+            let worst = x
+                .iter()
+                .zip(y)
+                .map(|(p, q)| (p - q).abs())
+                .fold(0f32, f32::max);
+            assert!(worst <= 1e-5 * scale, "{network}: {worst} of {scale}");
+        }
+        println!("{network}: {} nodes folded", folded.folded_nodes());
+        if network != "face_blendshapes" {
+            assert!(folded.folded_nodes() > 0, "{network}: nothing folded");
+        }
+    }
+}
+
 #[test]
 fn face_detector_matches_litert() {
     check("face_detector", &["regressors", "classificators"]);

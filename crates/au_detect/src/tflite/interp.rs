@@ -3,7 +3,8 @@
 use std::borrow::Cow;
 
 use super::TfliteError;
-use super::model::{Data, Model, Op};
+use super::gemm::Epilogue;
+use super::model::{Activation, Data, Model, Op};
 use super::ops::{self, PackedConv, PackedDepthwise};
 
 /// A tensor value.
@@ -52,18 +53,165 @@ enum Prepared {
     Depthwise(PackedDepthwise),
 }
 
+/// What a run does at a node, after the nodes that follow a convolution are folded into it.
+#[derive(Debug, Clone)]
+enum Step {
+    /// Runs the node as it is.
+    Run,
+    /// Folded into an earlier convolution: nothing to do.
+    Skip,
+    /// A convolution that also does what came after it (see [`Folded`]).
+    Fold(Folded),
+}
+
+/// The nodes after a convolution that it does itself as it stores each output value, so their
+/// tensors are never written or read back: an ADD of a residual computed earlier (with the
+/// ADD's activation) and then a RELU or a PRELU with constant per-channel slopes. The pattern
+/// of MobileNet-style blocks, most of the networks' elementwise passes. Only a chain whose
+/// intermediate tensors have no other reader (and are no graph output) is folded.
+#[derive(Debug, Clone)]
+struct Folded {
+    /// The convolution's own activation (a RELU right after it lands here).
+    act: Activation,
+    /// The residual tensor and the activation after the addition.
+    residual: Option<(usize, Activation)>,
+    /// PRELU slopes, padded to the kernel's row length.
+    prelu: Option<Vec<f32>>,
+    /// The tensor the chain's last node writes.
+    output: usize,
+}
+
+/// Finds the chains [`Folded`] describes.
+fn fold_plan(model: &Model, prepared: &[Prepared]) -> Vec<Step> {
+    let tensors = model.tensors.len();
+    let mut readers = vec![0usize; tensors];
+    let mut reader = vec![usize::MAX; tensors];
+    let mut producer = vec![None; tensors];
+    for (i, node) in model.nodes.iter().enumerate() {
+        for &t in node.inputs.iter().flatten() {
+            readers[t] += 1;
+            reader[t] = i;
+        }
+        for &t in &node.outputs {
+            producer[t] = Some(i);
+        }
+    }
+    for &t in &model.outputs {
+        readers[t] += 1;
+    }
+    // The sole reader of `t`, if it has exactly one and `t` is no graph output.
+    let sole = |t: usize| (readers[t] == 1 && reader[t] != usize::MAX).then(|| reader[t]);
+    let out = |i: usize| model.nodes[i].outputs.first().copied();
+    let mut steps = vec![Step::Run; model.nodes.len()];
+    for (i, node) in model.nodes.iter().enumerate() {
+        let (Op::Conv2d(_, act), Prepared::Conv(f)) = (&node.op, &prepared[i]) else {
+            continue;
+        };
+        let Some(mut t) = out(i) else { continue };
+        let mut fold = Folded {
+            act: *act,
+            residual: None,
+            prelu: None,
+            output: t,
+        };
+        let mut absorbed = Vec::new();
+        if fold.act == Activation::None
+            && let Some(j) = sole(t)
+            && let Op::Add(add_act) = model.nodes[j].op
+            && add_act != Activation::Tanh
+            && let [Some(a), Some(b)] = model.nodes[j].inputs[..]
+        {
+            let other = if a == t { b } else { a };
+            let ready = producer[other].is_none_or(|p| p < i);
+            if ready && other != t && model.tensors[other].shape == model.tensors[t].shape {
+                fold.residual = Some((other, add_act));
+                absorbed.push(j);
+                if let Some(o) = out(j) {
+                    t = o;
+                }
+            }
+        }
+        let last_act = fold.residual.map_or(fold.act, |r| r.1);
+        if last_act == Activation::None
+            && let Some(k) = sole(t)
+            && let Some(o) = out(k)
+        {
+            match model.nodes[k].op {
+                Op::Relu => {
+                    match &mut fold.residual {
+                        Some(r) => r.1 = Activation::Relu,
+                        None => fold.act = Activation::Relu,
+                    }
+                    absorbed.push(k);
+                    t = o;
+                }
+                Op::Prelu => {
+                    let slopes = model.nodes[k]
+                        .inputs
+                        .get(1)
+                        .copied()
+                        .flatten()
+                        .and_then(|a| match &model.tensors[a].constant {
+                            Some(Data::F32(v)) if v.len() == f.cout => Some(v.clone()),
+                            _ => None,
+                        });
+                    if let Some(mut slopes) = slopes {
+                        slopes.resize(f.matrix.padded, 0.0);
+                        fold.prelu = Some(slopes);
+                        absorbed.push(k);
+                        t = o;
+                    }
+                }
+                _ => {}
+            }
+        }
+        if !absorbed.is_empty() {
+            fold.output = t;
+            steps[i] = Step::Fold(fold);
+            for j in absorbed {
+                steps[j] = Step::Skip;
+            }
+        }
+    }
+    steps
+}
+
 /// A model ready to run many times.
 #[derive(Debug, Clone)]
 pub struct Interpreter {
     model: Model,
     prepared: Vec<Prepared>,
+    steps: Vec<Step>,
+    /// For each node, the computed tensors it is the last to read: dropped after it runs, so
+    /// a run's memory is reused by the next operators instead of each output being fresh
+    /// pages from the kernel (a quarter of the time went to page faults before).
+    frees: Vec<Vec<usize>>,
     /// The constant tensors, made once; a run borrows them.
     constants: Vec<Option<Tensor>>,
 }
 
 impl Interpreter {
-    /// Prepares `model` (repacks the convolution filters).
+    /// Prepares `model`: repacks the convolution filters and folds the ADD, RELU and PRELU
+    /// nodes that follow a convolution into it (see [`Folded`]).
     pub fn new(model: Model) -> Result<Self, TfliteError> {
+        Self::prepare(model, true)
+    }
+
+    /// As [`Interpreter::new`] but runs every node on its own, nothing folded: the reference
+    /// that the folding is tested against.
+    pub fn unfolded(model: Model) -> Result<Self, TfliteError> {
+        Self::prepare(model, false)
+    }
+
+    /// How many nodes are folded into the convolutions before them.
+    pub fn folded_nodes(&self) -> usize {
+        self.steps
+            .iter()
+            .filter(|s| matches!(s, Step::Skip))
+            .count()
+    }
+
+    fn prepare(model: Model, fold: bool) -> Result<Self, TfliteError> {
         let mut prepared = Vec::with_capacity(model.nodes.len());
         for node in &model.nodes {
             let constant = |k: usize| -> Result<(&[f32], &[usize]), TfliteError> {
@@ -107,13 +255,13 @@ impl Interpreter {
                         .and_then(|i| model.tensors[i].shape.get(3).copied())
                         .unwrap_or(cout)
                         .max(1);
-                    Prepared::Depthwise(PackedDepthwise {
+                    Prepared::Depthwise(PackedDepthwise::new(
                         cout,
-                        mult: (cout / cin).max(1),
-                        k: [kh, kw],
-                        w: w.to_vec(),
-                        bias: bias(2).map_or_else(|| vec![0.0; cout], <[f32]>::to_vec),
-                    })
+                        (cout / cin).max(1),
+                        [kh, kw],
+                        w.to_vec(),
+                        bias(2).map_or_else(|| vec![0.0; cout], <[f32]>::to_vec),
+                    ))
                 }
                 _ => Prepared::None,
             });
@@ -128,9 +276,32 @@ impl Interpreter {
                 })
             })
             .collect();
+        let steps = if fold {
+            fold_plan(&model, &prepared)
+        } else {
+            vec![Step::Run; model.nodes.len()]
+        };
+        let mut last_reader = vec![None; model.tensors.len()];
+        for (i, node) in model.nodes.iter().enumerate() {
+            for &t in node.inputs.iter().flatten() {
+                last_reader[t] = Some(i);
+            }
+        }
+        let mut frees = vec![Vec::new(); model.nodes.len()];
+        for (t, last) in last_reader.iter().enumerate() {
+            let computed = model.tensors[t].constant.is_none() && !model.inputs.contains(&t);
+            if let Some(i) = *last
+                && computed
+                && !model.outputs.contains(&t)
+            {
+                frees[i].push(t);
+            }
+        }
         Ok(Self {
             model,
             prepared,
+            steps,
+            frees,
             constants,
         })
     }
@@ -176,7 +347,21 @@ impl Interpreter {
             }
             values[i] = Some(Cow::Borrowed(t));
         }
-        for (node, prep) in m.nodes.iter().zip(&self.prepared) {
+        for (index, ((node, prep), step)) in m
+            .nodes
+            .iter()
+            .zip(&self.prepared)
+            .zip(&self.steps)
+            .enumerate()
+        {
+            if index > 0 {
+                for &t in &self.frees[index - 1] {
+                    values[t] = None;
+                }
+            }
+            if let Step::Skip = step {
+                continue;
+            }
             let started = std::time::Instant::now();
             let get = |k: usize| -> Result<&Tensor, TfliteError> {
                 let i = node.inputs.get(k).copied().flatten().ok_or_else(|| {
@@ -194,9 +379,42 @@ impl Interpreter {
                 Ok((x.as_f32()?.iter().map(|&v| f(v)).collect(), x.shape.clone()))
             };
             let (data, shape) = match (&node.op, prep) {
-                (Op::Conv2d(w, a), Prepared::Conv(f)) => {
-                    ops::conv2d(x.as_f32()?, &x.shape, f, *w, *a)?
-                }
+                (Op::Conv2d(w, a), Prepared::Conv(f)) => match step {
+                    Step::Fold(fold) => {
+                        let residual = match fold.residual {
+                            Some((r, act)) => {
+                                let t = values[r].as_deref().ok_or_else(|| {
+                                    TfliteError::Shape(format!(
+                                        "tensor {} is used before it is computed",
+                                        m.tensors[r].name
+                                    ))
+                                })?;
+                                Some((t, act))
+                            }
+                            None => None,
+                        };
+                        let epilogue = Epilogue {
+                            act: fold.act,
+                            residual: residual
+                                .map(|(t, act)| t.as_f32().map(|v| (v, act)))
+                                .transpose()?,
+                            prelu: fold.prelu.as_deref(),
+                        };
+                        let (data, shape) = ops::conv2d(x.as_f32()?, &x.shape, f, *w, epilogue)?;
+                        if let Some((t, _)) = residual
+                            && t.shape != shape
+                        {
+                            return Err(TfliteError::Shape(format!(
+                                "residual {:?} added to a convolution output {shape:?}",
+                                t.shape
+                            )));
+                        }
+                        values[fold.output] = Some(Cow::Owned(Tensor::f32(shape, data)));
+                        on_node(&node.op, started.elapsed());
+                        continue;
+                    }
+                    _ => ops::conv2d(x.as_f32()?, &x.shape, f, *w, Epilogue::act(*a))?,
+                },
                 (Op::DepthwiseConv2d(w, a), Prepared::Depthwise(f)) => {
                     ops::depthwise(x.as_f32()?, &x.shape, f, *w, *a)?
                 }

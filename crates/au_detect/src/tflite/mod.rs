@@ -3,7 +3,9 @@
 //! FaceLandmarker networks use. `f16` weights are dequantised when the model is read; the
 //! operator code is the larger of `builtin_code` and `deprecated_builtin_code`.
 
+pub mod depthwise;
 mod flatbuf;
+pub mod gemm;
 mod interp;
 mod model;
 pub mod ops;

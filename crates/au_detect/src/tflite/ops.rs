@@ -5,6 +5,8 @@
 use rayon::prelude::*;
 
 use super::TfliteError;
+use super::depthwise::{self as depthwise_kernel, PaddedFilter};
+use super::gemm::{self, Epilogue, PackedMatrix};
 use super::model::{Activation, Padding, SliceMasks, Window};
 
 /// Output size and leading padding of one spatial axis (TFLite's `ComputePaddingHeightWidth`).
@@ -35,10 +37,9 @@ pub struct PackedConv {
     pub cin: usize,
     /// Kernel height and width.
     pub k: [usize; 2],
-    /// `[kh][kw][cin][cout]`.
-    pub w: Vec<f32>,
-    /// `[cout]` (zeros without a bias).
-    pub bias: Vec<f32>,
+    /// The weights as a matrix `[kh * kw * cin][cout]` (rows in `[kh][kw][cin]` order) with
+    /// the bias (zeros without one), padded for the matrix-product kernel.
+    pub matrix: PackedMatrix,
 }
 
 impl PackedConv {
@@ -59,12 +60,12 @@ impl PackedConv {
                 }
             }
         }
+        let bias = bias.map_or_else(|| vec![0.0; cout], <[f32]>::to_vec);
         Ok(Self {
             cout,
             cin,
             k: [kh, kw],
-            w,
-            bias: bias.map_or_else(|| vec![0.0; cout], <[f32]>::to_vec),
+            matrix: PackedMatrix::new(&w, kh * kw * cin, cout, &bias),
         })
     }
 }
@@ -122,13 +123,14 @@ impl Geometry {
     }
 }
 
-/// CONV_2D on an `[n, h, w, cin]` input.
+/// CONV_2D on an `[n, h, w, cin]` input, with what follows it folded in (`epilogue`: its
+/// residual, when there is one, is the whole output's).
 pub fn conv2d(
     x: &[f32],
     shape: &[usize],
     f: &PackedConv,
     win: Window,
-    act: Activation,
+    epilogue: Epilogue<'_>,
 ) -> Result<(Vec<f32>, Vec<usize>), TfliteError> {
     let [n, h, w, c] = *shape else {
         return Err(TfliteError::Shape(format!("conv input {shape:?}")));
@@ -139,106 +141,70 @@ pub fn conv2d(
             f.cin
         )));
     }
-    if f.k == [1, 1] && win.stride == [1, 1] {
-        return Ok((pointwise(x, n * h * w, f, act), vec![n, h, w, f.cout]));
-    }
     let g = Geometry::new(h, w, f.k, win);
     let [oh, ow] = g.out;
     let co = f.cout;
+    if let Some((r, _)) = epilogue.residual
+        && r.len() != n * oh * ow * co
+    {
+        return Err(TfliteError::Shape(format!(
+            "a residual of {} values for a convolution output of {:?}",
+            r.len(),
+            [n, oh, ow, co]
+        )));
+    }
+    if f.k == [1, 1] && win.stride == [1, 1] {
+        return Ok((pointwise(x, n * h * w, f, epilogue), vec![n, h, w, f.cout]));
+    }
+    let taps = f.k[0] * f.k[1] * c;
     let mut out = vec![0.0; n * oh * ow * co];
+    // One output row at a time: its patches side by side (zeros where a tap falls in the
+    // padding), then one matrix product with the filter.
     out.par_chunks_mut(ow * co)
         .enumerate()
-        .for_each(|(row, orow)| {
+        .for_each_init(Vec::new, |patches, (row, orow)| {
             let (b, oy) = (row / oh, row % oh);
+            patches.clear();
+            patches.resize(ow * taps, 0.0);
             for ox in 0..ow {
-                let acc = &mut orow[ox * co..(ox + 1) * co];
-                acc.copy_from_slice(&f.bias);
+                let patch = &mut patches[ox * taps..][..taps];
                 g.for_each_tap(b, oy, ox, |tap, px| {
-                    let src = &x[px * c..][..c];
-                    let wk = &f.w[tap * c * co..][..c * co];
-                    for (&xi, wrow) in src.iter().zip(wk.chunks_exact(co)) {
-                        for (a, &wv) in acc.iter_mut().zip(wrow) {
-                            *a += xi * wv;
-                        }
-                    }
+                    patch[tap * c..][..c].copy_from_slice(&x[px * c..][..c]);
                 });
-                for a in acc.iter_mut() {
-                    *a = act.apply(*a);
-                }
             }
+            gemm::matmul(
+                patches,
+                ow,
+                &f.matrix,
+                rows_of(epilogue, row * ow * co, orow.len()),
+                orow,
+            );
         });
     Ok((out, vec![n, oh, ow, co]))
 }
 
-/// Pixels per tile of the pointwise kernel.
-const TILE_ROWS: usize = 4;
-/// Output channels per tile column.
-const LANES: usize = 8;
-
-/// A 1x1 convolution as a matrix product `[pixels, cin] x [cin, cout]`, tiled four pixels by
-/// eight output channels so each weight load serves four pixels, the accumulators in registers.
-// The tile loops index several arrays by the same counters, as the textbook kernel does.
-#[allow(clippy::needless_range_loop)]
-fn pointwise(x: &[f32], pixels: usize, f: &PackedConv, act: Activation) -> Vec<f32> {
+/// A 1x1 convolution: one matrix product `[pixels, cin] x [cin, cout]`, in blocks of pixels
+/// shared out over the threads.
+fn pointwise(x: &[f32], pixels: usize, f: &PackedConv, epilogue: Epilogue<'_>) -> Vec<f32> {
     let (ci, co) = (f.cin, f.cout);
     let mut out = vec![0.0; pixels * co];
     let rows_per_task = 64;
     out.par_chunks_mut(rows_per_task * co)
         .zip(x.par_chunks(rows_per_task * ci))
-        .for_each(|(o, xs)| {
-            let rows = xs.len() / ci;
-            let mut r = 0;
-            while r + TILE_ROWS <= rows {
-                let xr: [&[f32]; TILE_ROWS] = std::array::from_fn(|t| &xs[(r + t) * ci..][..ci]);
-                let mut c = 0;
-                while c + LANES <= co {
-                    let mut acc = [[0f32; LANES]; TILE_ROWS];
-                    for a in acc.iter_mut() {
-                        a.copy_from_slice(&f.bias[c..c + LANES]);
-                    }
-                    for k in 0..ci {
-                        let wk = &f.w[k * co + c..][..LANES];
-                        for t in 0..TILE_ROWS {
-                            let xv = xr[t][k];
-                            for l in 0..LANES {
-                                acc[t][l] += xv * wk[l];
-                            }
-                        }
-                    }
-                    for (t, a) in acc.iter().enumerate() {
-                        let dst = &mut o[(r + t) * co + c..][..LANES];
-                        for l in 0..LANES {
-                            dst[l] = act.apply(a[l]);
-                        }
-                    }
-                    c += LANES;
-                }
-                for t in 0..TILE_ROWS {
-                    for cc in c..co {
-                        let mut acc = f.bias[cc];
-                        for k in 0..ci {
-                            acc += xr[t][k] * f.w[k * co + cc];
-                        }
-                        o[(r + t) * co + cc] = act.apply(acc);
-                    }
-                }
-                r += TILE_ROWS;
-            }
-            for rr in r..rows {
-                let xrow = &xs[rr * ci..][..ci];
-                let dst = &mut o[rr * co..][..co];
-                dst.copy_from_slice(&f.bias);
-                for (k, &xv) in xrow.iter().enumerate() {
-                    for (d, &wv) in dst.iter_mut().zip(&f.w[k * co..][..co]) {
-                        *d += xv * wv;
-                    }
-                }
-                for d in dst.iter_mut() {
-                    *d = act.apply(*d);
-                }
-            }
+        .enumerate()
+        .for_each(|(task, (o, xs))| {
+            let e = rows_of(epilogue, task * rows_per_task * co, o.len());
+            gemm::matmul(xs, xs.len() / ci, &f.matrix, e, o)
         });
     out
+}
+
+/// The epilogue of the output values `start..start + len` (the residual's matching part).
+fn rows_of(e: Epilogue<'_>, start: usize, len: usize) -> Epilogue<'_> {
+    Epilogue {
+        residual: e.residual.map(|(r, act)| (&r[start..][..len], act)),
+        ..e
+    }
 }
 
 /// A depthwise filter repacked for the kernel.
@@ -254,6 +220,23 @@ pub struct PackedDepthwise {
     pub w: Vec<f32>,
     /// `[cout]`.
     pub bias: Vec<f32>,
+    /// With a multiplier of 1, the filter padded for the SIMD kernel.
+    pub padded: Option<PaddedFilter>,
+}
+
+impl PackedDepthwise {
+    /// From TFLite's `[1, kh, kw, cout]` filter data and a bias of `cout`.
+    pub fn new(cout: usize, mult: usize, k: [usize; 2], w: Vec<f32>, bias: Vec<f32>) -> Self {
+        let padded = (mult == 1).then(|| PaddedFilter::new(&w, cout, &bias));
+        Self {
+            cout,
+            mult,
+            k,
+            w,
+            bias,
+            padded,
+        }
+    }
 }
 
 /// DEPTHWISE_CONV_2D.
@@ -282,47 +265,32 @@ pub fn depthwise(
         .for_each(|(row, orow)| {
             let (b, oy) = (row / oh, row % oh);
             let mut taps = Vec::with_capacity(f.k[0] * f.k[1]);
+            if let Some(pf) = &f.padded {
+                // The whole row's taps, pixel after pixel, then one kernel call.
+                let mut starts = Vec::with_capacity(ow + 1);
+                starts.push(0);
+                for ox in 0..ow {
+                    g.for_each_tap(b, oy, ox, |tap, px| taps.push((tap, px)));
+                    starts.push(taps.len());
+                }
+                depthwise_kernel::row(x, &taps, &starts, pf, act, orow);
+                return;
+            }
             for ox in 0..ow {
                 let acc = &mut orow[ox * co..(ox + 1) * co];
                 taps.clear();
                 g.for_each_tap(b, oy, ox, |tap, px| taps.push((tap, px)));
-                if f.mult == 1 {
-                    // Eight channels at a time, their sums kept in registers over all taps.
-                    let mut ch = 0;
-                    while ch + LANES <= co {
-                        let mut sum = [0f32; LANES];
-                        sum.copy_from_slice(&f.bias[ch..ch + LANES]);
-                        for &(tap, px) in &taps {
-                            let src = &x[px * c + ch..][..LANES];
-                            let wk = &f.w[tap * co + ch..][..LANES];
-                            for l in 0..LANES {
-                                sum[l] += src[l] * wk[l];
-                            }
-                        }
-                        for l in 0..LANES {
-                            acc[ch + l] = act.apply(sum[l]);
-                        }
-                        ch += LANES;
+                // A channel multiplier above 1 (none of the FaceLandmarker networks has one).
+                acc.copy_from_slice(&f.bias);
+                for &(tap, px) in &taps {
+                    let src = &x[px * c..][..c];
+                    let wk = &f.w[tap * co..][..co];
+                    for (o, (a, &wv)) in acc.iter_mut().zip(wk).enumerate() {
+                        *a += src[o / f.mult] * wv;
                     }
-                    for o in ch..co {
-                        let mut sum = f.bias[o];
-                        for &(tap, px) in &taps {
-                            sum += x[px * c + o] * f.w[tap * co + o];
-                        }
-                        acc[o] = act.apply(sum);
-                    }
-                } else {
-                    acc.copy_from_slice(&f.bias);
-                    for &(tap, px) in &taps {
-                        let src = &x[px * c..][..c];
-                        let wk = &f.w[tap * co..][..co];
-                        for (o, (a, &wv)) in acc.iter_mut().zip(wk).enumerate() {
-                            *a += src[o / f.mult] * wv;
-                        }
-                    }
-                    for a in acc.iter_mut() {
-                        *a = act.apply(*a);
-                    }
+                }
+                for a in acc.iter_mut() {
+                    *a = act.apply(*a);
                 }
             }
         });

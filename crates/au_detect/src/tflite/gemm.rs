@@ -1,0 +1,361 @@
+//! The matrix product under every convolution: `out = act(bias + a w)` for `a` `[rows, k]` and
+//! `w` `[k, cout]`. A 1x1 convolution is one such product over the image's pixels; a larger
+//! kernel is one per output row over its patches (see `ops::conv2d`).
+//!
+//! The kernel is written once over `pulp`'s SIMD vectors and dispatched at run time to the
+//! widest instruction set the processor has (AVX2 with FMA on most x86-64 machines, SSE2
+//! otherwise, plain scalar code elsewhere), so the build stays portable. It keeps a tile of four
+//! rows by two vectors of output channels in registers: each weight vector loaded serves four
+//! rows and each broadcast input serves two vectors. The weights are padded to whole vectors of
+//! the widest kind (16 floats) once, when the model is prepared.
+
+use pulp::{Arch, Simd, WithSimd};
+
+use super::model::Activation;
+
+/// Rows per tile.
+const ROWS: usize = 4;
+/// The widest vector, in floats: the weights' rows are padded to a multiple of it.
+const WIDEST: usize = 16;
+
+/// The weights and bias of a matrix product, padded for the kernel.
+#[derive(Debug, Clone)]
+pub struct PackedMatrix {
+    /// Inner dimension (input channels times kernel taps).
+    pub k: usize,
+    /// Output channels.
+    pub cout: usize,
+    /// `cout` rounded up to a multiple of 16.
+    pub padded: usize,
+    /// `[k][padded]`, zero past `cout`.
+    pub w: Vec<f32>,
+    /// `[padded]`, zero past `cout`.
+    pub bias: Vec<f32>,
+}
+
+impl PackedMatrix {
+    /// From weights `w` `[k][cout]` (row-major) and a bias of `cout`.
+    pub fn new(w: &[f32], k: usize, cout: usize, bias: &[f32]) -> Self {
+        assert_eq!(w.len(), k * cout, "weights of {k} x {cout}");
+        assert_eq!(bias.len(), cout, "bias of {cout}");
+        let padded = cout.div_ceil(WIDEST) * WIDEST;
+        let mut pw = vec![0.0; k * padded];
+        for (dst, src) in pw.chunks_exact_mut(padded).zip(w.chunks_exact(cout)) {
+            dst[..cout].copy_from_slice(src);
+        }
+        let mut pb = vec![0.0; padded];
+        pb[..cout].copy_from_slice(bias);
+        Self {
+            k,
+            cout,
+            padded,
+            w: pw,
+            bias: pb,
+        }
+    }
+}
+
+/// What the kernel does to each output before it stores it, in this order: the product's own
+/// fused activation; a residual added (the same shape as the output) and that addition's
+/// activation; a PRELU with per-channel slopes. The nodes after a convolution that the
+/// interpreter folds into it (see `interp`), so their tensors are never written.
+#[derive(Debug, Clone, Copy)]
+pub struct Epilogue<'a> {
+    /// The product's fused activation.
+    pub act: Activation,
+    /// `[rows, cout]` added, with the activation after it.
+    pub residual: Option<(&'a [f32], Activation)>,
+    /// PRELU slopes, one per output channel, padded to [`PackedMatrix::padded`].
+    pub prelu: Option<&'a [f32]>,
+}
+
+impl Epilogue<'_> {
+    /// Just the fused activation.
+    pub fn act(act: Activation) -> Self {
+        Self {
+            act,
+            residual: None,
+            prelu: None,
+        }
+    }
+}
+
+/// `out[r][c] = epilogue(bias[c] + sum_i a[r][i] w[i][c])` for the `rows` rows of `a`
+/// (`[rows, k]`), into `out` (`[rows, cout]`), with the best instruction set of this processor.
+pub fn matmul(a: &[f32], rows: usize, m: &PackedMatrix, epilogue: Epilogue<'_>, out: &mut [f32]) {
+    Arch::new().dispatch(MatMul {
+        a,
+        rows,
+        m,
+        epilogue,
+        out,
+    });
+}
+
+/// One matrix product, as `pulp` dispatches it.
+struct MatMul<'a> {
+    a: &'a [f32],
+    rows: usize,
+    m: &'a PackedMatrix,
+    epilogue: Epilogue<'a>,
+    out: &'a mut [f32],
+}
+
+impl WithSimd for MatMul<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, simd: S) -> Self::Output {
+        let MatMul {
+            a,
+            rows,
+            m,
+            epilogue,
+            out,
+        } = self;
+        assert!(a.len() >= rows * m.k && out.len() >= rows * m.cout);
+        if let Some((r, _)) = epilogue.residual {
+            assert!(r.len() >= rows * m.cout, "residual of {rows} x {}", m.cout);
+        }
+        if let Some(p) = epilogue.prelu {
+            assert_eq!(p.len(), m.padded, "PRELU slopes padded to {}", m.padded);
+        }
+        let lanes = size_of::<S::f32s>() / size_of::<f32>();
+        let (w, _) = S::as_simd_f32s(&m.w);
+        let (bias, _) = S::as_simd_f32s(&m.bias);
+        let t = Tile {
+            simd,
+            m,
+            w,
+            bias,
+            prelu: epilogue.prelu.map(|p| S::as_simd_f32s(p).0),
+            vectors: m.padded / lanes,
+            lanes,
+            epilogue,
+        };
+        let mut r = 0;
+        while r + ROWS <= rows {
+            t.rows::<ROWS>(a, r, out);
+            r += ROWS;
+        }
+        while r < rows {
+            t.rows::<1>(a, r, out);
+            r += 1;
+        }
+    }
+}
+
+/// What every tile of one product shares.
+struct Tile<'a, S: Simd> {
+    simd: S,
+    m: &'a PackedMatrix,
+    /// The weights as vectors, `[k][vectors]`.
+    w: &'a [S::f32s],
+    bias: &'a [S::f32s],
+    prelu: Option<&'a [S::f32s]>,
+    /// Vectors per padded row.
+    vectors: usize,
+    /// Floats per vector.
+    lanes: usize,
+    epilogue: Epilogue<'a>,
+}
+
+impl<S: Simd> Tile<'_, S> {
+    /// Rows `r..r + R` of the product, two vectors of output channels at a time.
+    #[inline(always)]
+    fn rows<const R: usize>(&self, a: &[f32], r: usize, out: &mut [f32]) {
+        let k = self.m.k;
+        let x: [&[f32]; R] = std::array::from_fn(|t| &a[(r + t) * k..][..k]);
+        // Only the vectors that hold output channels.
+        let used = self.m.cout.div_ceil(self.lanes);
+        let mut v = 0;
+        while v + 2 <= used {
+            self.block::<R, 2>(&x, r, v, out);
+            v += 2;
+        }
+        if v < used {
+            self.block::<R, 1>(&x, r, v, out);
+        }
+    }
+
+    /// Rows `r..r + R`, vectors `v..v + NB` of output channels.
+    #[inline(always)]
+    fn block<const R: usize, const NB: usize>(
+        &self,
+        x: &[&[f32]; R],
+        r: usize,
+        v: usize,
+        out: &mut [f32],
+    ) {
+        let simd = self.simd;
+        let mut acc: [[S::f32s; NB]; R] = [std::array::from_fn(|j| self.bias[v + j]); R];
+        for i in 0..self.m.k {
+            let w = &self.w[i * self.vectors + v..][..NB];
+            for t in 0..R {
+                let xi = simd.splat_f32s(x[t][i]);
+                for j in 0..NB {
+                    acc[t][j] = simd.mul_add_e_f32s(xi, w[j], acc[t][j]);
+                }
+            }
+        }
+        let cout = self.m.cout;
+        let e = &self.epilogue;
+        for (t, row) in acc.iter().enumerate() {
+            for (j, &value) in row.iter().enumerate() {
+                let c0 = (v + j) * self.lanes;
+                if c0 >= cout {
+                    continue;
+                }
+                let at = (r + t) * cout + c0;
+                let len = (cout - c0).min(self.lanes);
+                let mut value = activate(simd, e.act, value);
+                if e.act == Activation::Tanh {
+                    // Element by element, through a store (no vector tanh).
+                    let mut lanes = [0f32; WIDEST];
+                    simd.partial_store_f32s(&mut lanes[..self.lanes], value);
+                    lanes.iter_mut().for_each(|x| *x = x.tanh());
+                    value = simd.partial_load_f32s(&lanes[..self.lanes]);
+                }
+                if let Some((res, act)) = e.residual {
+                    value = simd.add_f32s(value, simd.partial_load_f32s(&res[at..][..len]));
+                    value = activate(simd, act, value);
+                }
+                if let Some(slopes) = self.prelu {
+                    let zero = simd.splat_f32s(0.0);
+                    value = simd.mul_add_e_f32s(
+                        slopes[v + j],
+                        simd.min_f32s(value, zero),
+                        simd.max_f32s(value, zero),
+                    );
+                }
+                simd.partial_store_f32s(&mut out[at..][..len], value);
+            }
+        }
+    }
+}
+
+/// The fused activation on a vector (tanh is applied after the store, element by element).
+#[inline(always)]
+pub(crate) fn activate<S: Simd>(simd: S, act: Activation, x: S::f32s) -> S::f32s {
+    match act {
+        Activation::None | Activation::Tanh => x,
+        Activation::Relu => simd.max_f32s(x, simd.splat_f32s(0.0)),
+        Activation::ReluN1To1 => simd.min_f32s(
+            simd.max_f32s(x, simd.splat_f32s(-1.0)),
+            simd.splat_f32s(1.0),
+        ),
+        Activation::Relu6 => {
+            simd.min_f32s(simd.max_f32s(x, simd.splat_f32s(0.0)), simd.splat_f32s(6.0))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reference(
+        a: &[f32],
+        rows: usize,
+        w: &[f32],
+        k: usize,
+        cout: usize,
+        bias: &[f32],
+        act: Activation,
+    ) -> Vec<f32> {
+        let mut out = vec![0.0; rows * cout];
+        for r in 0..rows {
+            for c in 0..cout {
+                let mut s = bias[c] as f64;
+                for i in 0..k {
+                    s += a[r * k + i] as f64 * w[i * cout + c] as f64;
+                }
+                out[r * cout + c] = act.apply(s as f32);
+            }
+        }
+        out
+    }
+
+    /// The dispatched kernel and its plain scalar version against a double-precision product,
+    /// over shapes that leave partial tiles of rows and of channels.
+    #[test]
+    fn matmul_matches_the_plain_product() {
+        let acts = [
+            Activation::None,
+            Activation::Relu,
+            Activation::Relu6,
+            Activation::ReluN1To1,
+            Activation::Tanh,
+        ];
+        for (case, &(rows, k, cout)) in [
+            (1, 1, 1),
+            (7, 3, 5),
+            (9, 16, 24),
+            (13, 27, 40),
+            (64, 32, 17),
+            (5, 130, 33),
+        ]
+        .iter()
+        .enumerate()
+        {
+            let value =
+                |i: usize, s: usize| (((i * 7919 + s * 104_729) % 2000) as f32 / 1000.0) - 1.0;
+            let a: Vec<f32> = (0..rows * k).map(|i| value(i, 1)).collect();
+            let w: Vec<f32> = (0..k * cout).map(|i| value(i, 2) * 0.3).collect();
+            let bias: Vec<f32> = (0..cout).map(|i| value(i, 3)).collect();
+            let act = acts[case % acts.len()];
+            let m = PackedMatrix::new(&w, k, cout, &bias);
+            let want = reference(&a, rows, &w, k, cout, &bias, act);
+            // With and without the residual and PRELU epilogue.
+            let residual: Vec<f32> = (0..rows * cout).map(|i| value(i, 4)).collect();
+            let mut slopes: Vec<f32> = (0..cout).map(|i| 0.1 + value(i, 5).abs() * 0.2).collect();
+            let want_fused: Vec<f32> = want
+                .iter()
+                .zip(&residual)
+                .enumerate()
+                .map(|(i, (&y, &r))| {
+                    let z = y + r;
+                    if z >= 0.0 { z } else { z * slopes[i % cout] }
+                })
+                .collect();
+            slopes.resize(m.padded, 0.0);
+            let fused = Epilogue {
+                act,
+                residual: Some((&residual, Activation::None)),
+                prelu: Some(&slopes),
+            };
+            let mut fast = vec![f32::NAN; rows * cout];
+            matmul(&a, rows, &m, Epilogue::act(act), &mut fast);
+            let mut fast_fused = vec![f32::NAN; rows * cout];
+            matmul(&a, rows, &m, fused, &mut fast_fused);
+            let mut scalar = vec![f32::NAN; rows * cout];
+            MatMul {
+                a: &a,
+                rows,
+                m: &m,
+                epilogue: Epilogue::act(act),
+                out: &mut scalar,
+            }
+            .with_simd(pulp::Scalar::new());
+            for (i, &r) in want.iter().enumerate() {
+                let tol = 1e-5 * (k as f32).sqrt().max(1.0);
+                assert!(
+                    (fast[i] - r).abs() <= tol,
+                    "case {case} [{i}]: {} vs {r}",
+                    fast[i]
+                );
+                assert!(
+                    (scalar[i] - r).abs() <= tol,
+                    "case {case} [{i}] scalar: {} vs {r}",
+                    scalar[i]
+                );
+                let f = want_fused[i];
+                assert!(
+                    (fast_fused[i] - f).abs() <= 2.0 * tol,
+                    "case {case} [{i}] fused: {} vs {f}",
+                    fast_fused[i]
+                );
+            }
+        }
+    }
+}
