@@ -5,7 +5,7 @@
 
 use pulp::{Arch, Simd, WithSimd};
 
-use super::gemm::activate;
+use super::gemm::{activate, load, store};
 use super::model::Activation;
 
 /// The widest vector, in floats: the filter's rows are padded to a multiple of it.
@@ -64,6 +64,93 @@ pub fn row(
     });
 }
 
+/// One output row of a stride-1 depthwise convolution, tap by tap: `runs` lists, for each tap,
+/// the run of output pixels it reaches inside the input as (tap index, first output pixel,
+/// pixel count, first input pixel index); a tap's run reads consecutive input pixels. The row
+/// (`[pixels][channels]`, in the first-level cache) starts as the bias and each run adds its
+/// products; no per-pixel bookkeeping, which dominated the pixel-by-pixel kernel at 8 to 16
+/// channels.
+pub fn row_by_taps(
+    x: &[f32],
+    runs: &[(usize, usize, usize, usize)],
+    f: &PaddedFilter,
+    act: Activation,
+    out: &mut [f32],
+) {
+    Arch::new().dispatch(ByTaps {
+        x,
+        runs,
+        f,
+        act,
+        out,
+    });
+}
+
+struct ByTaps<'a> {
+    x: &'a [f32],
+    runs: &'a [(usize, usize, usize, usize)],
+    f: &'a PaddedFilter,
+    act: Activation,
+    out: &'a mut [f32],
+}
+
+impl WithSimd for ByTaps<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, simd: S) -> Self::Output {
+        let ByTaps {
+            x,
+            runs,
+            f,
+            act,
+            out,
+        } = self;
+        let c = f.channels;
+        let lanes = size_of::<S::f32s>() / size_of::<f32>();
+        for px in out.chunks_exact_mut(c) {
+            px.copy_from_slice(&f.bias[..c]);
+        }
+        if c % lanes == 0 {
+            let per = c / lanes;
+            let vectors = f.padded / lanes;
+            let (w, _) = S::as_simd_f32s(&f.w);
+            let (xv, _) = S::as_simd_f32s(x);
+            let (ov, _) = S::as_mut_simd_f32s(out);
+            for &(tap, o0, count, i0) in runs {
+                let wt = &w[tap * vectors..][..per];
+                let src = &xv[i0 * per..][..count * per];
+                let dst = &mut ov[o0 * per..][..count * per];
+                for (d, s) in dst.chunks_exact_mut(per).zip(src.chunks_exact(per)) {
+                    for j in 0..per {
+                        d[j] = simd.mul_add_e_f32s(s[j], wt[j], d[j]);
+                    }
+                }
+            }
+            for v in ov.iter_mut() {
+                *v = activate(simd, act, *v);
+            }
+        } else {
+            for &(tap, o0, count, i0) in runs {
+                let wt = &f.w[tap * f.padded..][..c];
+                let src = &x[i0 * c..][..count * c];
+                let dst = &mut out[o0 * c..][..count * c];
+                for (d, s) in dst.chunks_exact_mut(c).zip(src.chunks_exact(c)) {
+                    for ((d, &s), &w) in d.iter_mut().zip(s).zip(wt) {
+                        *d += s * w;
+                    }
+                }
+            }
+            for v in out.iter_mut() {
+                *v = act.apply(*v);
+            }
+        }
+        if act == Activation::Tanh && c % lanes == 0 {
+            out.iter_mut().for_each(|v| *v = v.tanh());
+        }
+    }
+}
+
 struct Row<'a> {
     x: &'a [f32],
     taps: &'a [(usize, usize)],
@@ -71,15 +158,6 @@ struct Row<'a> {
     f: &'a PaddedFilter,
     act: Activation,
     out: &'a mut [f32],
-}
-
-/// Loads `s` (at most one vector long, shorter at the end of a row) into a vector.
-#[inline(always)]
-fn load<S: Simd>(simd: S, s: &[f32]) -> S::f32s {
-    match S::as_simd_f32s(s) {
-        ([v], []) => *v,
-        _ => simd.partial_load_f32s(s),
-    }
 }
 
 impl WithSimd for Row<'_> {
@@ -161,7 +239,7 @@ impl<S: Simd> Kernel<'_, S> {
         for (j, &a) in acc.iter().enumerate() {
             let ch = (v + j) * lanes;
             let dst = &mut out[ch..(ch + lanes).min(c)];
-            simd.partial_store_f32s(dst, activate(simd, self.act, a));
+            store(simd, dst, activate(simd, self.act, a));
             if self.act == Activation::Tanh {
                 dst.iter_mut().for_each(|o| *o = o.tanh());
             }

@@ -139,7 +139,11 @@ impl WithSimd for MatMul<'_> {
             r += ROWS;
         }
         while r < rows {
-            t.rows::<1>(a, r, out);
+            if rows < ROWS {
+                t.single_row(a, r, out);
+            } else {
+                t.rows::<1>(a, r, out);
+            }
             r += 1;
         }
     }
@@ -198,39 +202,84 @@ impl<S: Simd> Tile<'_, S> {
                 }
             }
         }
-        let cout = self.m.cout;
-        let e = &self.epilogue;
         for (t, row) in acc.iter().enumerate() {
             for (j, &value) in row.iter().enumerate() {
-                let c0 = (v + j) * self.lanes;
-                if c0 >= cout {
-                    continue;
-                }
-                let at = (r + t) * cout + c0;
-                let len = (cout - c0).min(self.lanes);
-                let mut value = activate(simd, e.act, value);
-                if e.act == Activation::Tanh {
-                    // Element by element, through a store (no vector tanh).
-                    let mut lanes = [0f32; WIDEST];
-                    simd.partial_store_f32s(&mut lanes[..self.lanes], value);
-                    lanes.iter_mut().for_each(|x| *x = x.tanh());
-                    value = simd.partial_load_f32s(&lanes[..self.lanes]);
-                }
-                if let Some((res, act)) = e.residual {
-                    value = simd.add_f32s(value, simd.partial_load_f32s(&res[at..][..len]));
-                    value = activate(simd, act, value);
-                }
-                if let Some(slopes) = self.prelu {
-                    let zero = simd.splat_f32s(0.0);
-                    value = simd.mul_add_e_f32s(
-                        slopes[v + j],
-                        simd.min_f32s(value, zero),
-                        simd.max_f32s(value, zero),
-                    );
-                }
-                simd.partial_store_f32s(&mut out[at..][..len], value);
+                self.emit(value, r + t, v + j, out);
             }
         }
+    }
+
+    /// Row `r` alone, the inner dimension outermost: the weights stream through once, row
+    /// after row, for a product of one row and many outputs (a network's last layer).
+    #[inline(always)]
+    fn single_row(&self, a: &[f32], r: usize, out: &mut [f32]) {
+        let simd = self.simd;
+        let k = self.m.k;
+        let used = self.m.cout.div_ceil(self.lanes);
+        let mut acc: Vec<S::f32s> = self.bias[..used].to_vec();
+        for (i, &xi) in a[r * k..][..k].iter().enumerate() {
+            let xi = simd.splat_f32s(xi);
+            for (s, &w) in acc.iter_mut().zip(&self.w[i * self.vectors..][..used]) {
+                *s = simd.mul_add_e_f32s(xi, w, *s);
+            }
+        }
+        for (v, &value) in acc.iter().enumerate() {
+            self.emit(value, r, v, out);
+        }
+    }
+
+    /// The epilogue of output vector `v` of row `r`, and its store.
+    #[inline(always)]
+    fn emit(&self, value: S::f32s, r: usize, v: usize, out: &mut [f32]) {
+        let simd = self.simd;
+        let cout = self.m.cout;
+        let e = &self.epilogue;
+        let c0 = v * self.lanes;
+        if c0 >= cout {
+            return;
+        }
+        let at = r * cout + c0;
+        let len = (cout - c0).min(self.lanes);
+        let mut value = activate(simd, e.act, value);
+        if e.act == Activation::Tanh {
+            // Element by element, through memory (no vector tanh).
+            let mut lanes = [0f32; WIDEST];
+            store(simd, &mut lanes[..self.lanes], value);
+            lanes.iter_mut().for_each(|x| *x = x.tanh());
+            value = load(simd, &lanes[..self.lanes]);
+        }
+        if let Some((res, act)) = e.residual {
+            value = simd.add_f32s(value, load(simd, &res[at..][..len]));
+            value = activate(simd, act, value);
+        }
+        if let Some(slopes) = self.prelu {
+            let zero = simd.splat_f32s(0.0);
+            value = simd.mul_add_e_f32s(
+                slopes[v],
+                simd.min_f32s(value, zero),
+                simd.max_f32s(value, zero),
+            );
+        }
+        store(simd, &mut out[at..][..len], value);
+    }
+}
+
+/// Loads `s` (one vector long, or shorter at the end of a row) into a vector: a plain load
+/// when it is whole (`pulp`'s partial loads are masked, and slower).
+#[inline(always)]
+pub(crate) fn load<S: Simd>(simd: S, s: &[f32]) -> S::f32s {
+    match S::as_simd_f32s(s) {
+        ([v], []) => *v,
+        _ => simd.partial_load_f32s(s),
+    }
+}
+
+/// Stores `v` into `s` (one vector long, or shorter), as [`load`].
+#[inline(always)]
+pub(crate) fn store<S: Simd>(simd: S, s: &mut [f32], v: S::f32s) {
+    match S::as_mut_simd_f32s(s) {
+        ([d], []) => *d = v,
+        _ => simd.partial_store_f32s(s, v),
     }
 }
 

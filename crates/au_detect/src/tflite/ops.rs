@@ -98,6 +98,34 @@ impl Geometry {
         }
     }
 
+    /// With a horizontal stride of 1: calls `f(tap, first output pixel, count, first input
+    /// pixel)` for each tap of output row `oy` of image `b`, with the run of output pixels whose
+    /// tap falls inside the input (those read consecutive input pixels).
+    fn for_each_run(&self, b: usize, oy: usize, mut f: impl FnMut(usize, usize, usize, usize)) {
+        debug_assert_eq!(self.stride[1], 1);
+        let ow = self.out[1] as isize;
+        for ky in 0..self.k[0] {
+            let iy = (oy * self.stride[0] + ky * self.dilation[0]) as isize - self.pad[0] as isize;
+            if iy < 0 || iy >= self.h as isize {
+                continue;
+            }
+            for kx in 0..self.k[1] {
+                let off = (kx * self.dilation[1]) as isize - self.pad[1] as isize;
+                let first = (-off).max(0);
+                let end = ow.min(self.w as isize - off);
+                if end > first {
+                    let input = (b * self.h + iy as usize) * self.w + (first + off) as usize;
+                    f(
+                        ky * self.k[1] + kx,
+                        first as usize,
+                        (end - first) as usize,
+                        input,
+                    );
+                }
+            }
+        }
+    }
+
     /// Calls `f(tap, pixel)` for each filter tap (`ky * kw + kx`) of output pixel `(oy, ox)` of
     /// image `b` that falls inside the input, with the input pixel's index (`(b * h + iy) * w +
     /// ix`); taps in the padding are skipped.
@@ -265,6 +293,14 @@ pub fn depthwise(
         .for_each(|(row, orow)| {
             let (b, oy) = (row / oh, row % oh);
             let mut taps = Vec::with_capacity(f.k[0] * f.k[1]);
+            if let Some(pf) = &f.padded
+                && g.stride[1] == 1
+            {
+                let mut runs = Vec::with_capacity(f.k[0] * f.k[1]);
+                g.for_each_run(b, oy, |tap, o0, count, i0| runs.push((tap, o0, count, i0)));
+                depthwise_kernel::row_by_taps(x, &runs, pf, act, orow);
+                return;
+            }
             if let Some(pf) = &f.padded {
                 // The whole row's taps, pixel after pixel, then one kernel call.
                 let mut starts = Vec::with_capacity(ow + 1);
@@ -412,14 +448,51 @@ pub fn binary(
     if a.len() == 1 {
         return Ok((b.iter().map(|&y| f(a[0], y)).collect(), shape));
     }
-    let last = *shape.last().unwrap_or(&1);
-    if a.len() == count && b.len() == last && sb.last() == Some(&last) {
-        // A per-channel operand (bias, scale).
-        let mut out = Vec::with_capacity(count);
-        for chunk in a.chunks_exact(last) {
-            out.extend(chunk.iter().zip(b).map(|(&x, &y)| f(x, y)));
+    // The broadcasts the networks use, without the general index walk: an operand that
+    // repeats along the leading axes (a bias, a scale: its shape is the output's trailing
+    // axes) or that is constant along the trailing axes (a mean over the last axis: its shape
+    // is the output's leading axes, then ones).
+    let trailing = |s: &[usize]| {
+        let s = &s[s.iter().take_while(|&&d| d == 1).count()..];
+        shape.ends_with(s)
+    };
+    let leading = |s: &[usize]| {
+        let kept = s.len() - s.iter().rev().take_while(|&&d| d == 1).count();
+        s.len() == shape.len() && s[..kept] == shape[..kept]
+    };
+    if a.len() == count && !b.is_empty() {
+        if trailing(sb) {
+            let mut out = Vec::with_capacity(count);
+            for chunk in a.chunks_exact(b.len()) {
+                out.extend(chunk.iter().zip(b).map(|(&x, &y)| f(x, y)));
+            }
+            return Ok((out, shape));
         }
-        return Ok((out, shape));
+        if leading(sb) {
+            let run = count / b.len();
+            let mut out = Vec::with_capacity(count);
+            for (chunk, &y) in a.chunks_exact(run).zip(b) {
+                out.extend(chunk.iter().map(|&x| f(x, y)));
+            }
+            return Ok((out, shape));
+        }
+    }
+    if b.len() == count && !a.is_empty() {
+        if trailing(sa) {
+            let mut out = Vec::with_capacity(count);
+            for chunk in b.chunks_exact(a.len()) {
+                out.extend(chunk.iter().zip(a).map(|(&y, &x)| f(x, y)));
+            }
+            return Ok((out, shape));
+        }
+        if leading(sa) {
+            let run = count / a.len();
+            let mut out = Vec::with_capacity(count);
+            for (chunk, &x) in b.chunks_exact(run).zip(a) {
+                out.extend(chunk.iter().map(|&y| f(x, y)));
+            }
+            return Ok((out, shape));
+        }
     }
     let (ta, tb) = (broadcast_strides(sa, &shape), broadcast_strides(sb, &shape));
     let mut idx = vec![0usize; shape.len()];
@@ -524,11 +597,18 @@ pub fn transpose(
     }
     let count = x.len();
     let mut out = Vec::with_capacity(count);
-    let mut idx = vec![0usize; r];
-    for _ in 0..count {
-        let src: usize = (0..r).map(|d| idx[d] * in_strides[perm[d]]).sum();
-        out.push(x[src]);
-        next_index(&mut idx, &out_shape);
+    if r == 0 || count == 0 {
+        out.extend_from_slice(x);
+        return Ok((out, out_shape));
+    }
+    // The odometer over all output axes but the last; along the last, a strided run.
+    let (outer_shape, inner) = (&out_shape[..r - 1], out_shape[r - 1]);
+    let inner_stride = in_strides[perm[r - 1]];
+    let mut idx = vec![0usize; r - 1];
+    for _ in 0..count / inner.max(1) {
+        let base: usize = (0..r - 1).map(|d| idx[d] * in_strides[perm[d]]).sum();
+        out.extend((0..inner).map(|j| x[base + j * inner_stride]));
+        next_index(&mut idx, outer_shape);
     }
     Ok((out, out_shape))
 }
@@ -636,14 +716,32 @@ pub fn reduce(
         .collect();
     let count: usize = kept_shape.iter().product();
     let mut out = vec![0f64; count];
-    let mut idx = vec![0usize; r];
-    for &v in x {
-        let mut o = 0;
-        for d in 0..r {
-            o = o * kept_shape[d] + if reduced[d] { 0 } else { idx[d] };
+    let first = reduced.iter().position(|&d| d);
+    let last = reduced.iter().rposition(|&d| d);
+    if let (Some(first), Some(last)) = (first, last)
+        && reduced[first..=last].iter().all(|&d| d)
+    {
+        // Contiguous reduced axes: the input is [outer, reduced, inner].
+        let inner: usize = shape[last + 1..].iter().product();
+        let span: usize = shape[first..=last].iter().product();
+        for (o, block) in x.chunks_exact((span * inner).max(1)).enumerate() {
+            let sums = &mut out[o * inner..][..inner];
+            for run in block.chunks_exact(inner.max(1)) {
+                for (s, &v) in sums.iter_mut().zip(run) {
+                    *s += f64::from(v);
+                }
+            }
         }
-        out[o] += f64::from(v);
-        next_index(&mut idx, shape);
+    } else {
+        let mut idx = vec![0usize; r];
+        for &v in x {
+            let mut o = 0;
+            for d in 0..r {
+                o = o * kept_shape[d] + if reduced[d] { 0 } else { idx[d] };
+            }
+            out[o] += f64::from(v);
+            next_index(&mut idx, shape);
+        }
     }
     let n = (x.len() / count.max(1)).max(1) as f64;
     let out: Vec<f32> = out
@@ -656,4 +754,150 @@ pub fn reduce(
         (0..r).filter(|&d| !reduced[d]).map(|d| shape[d]).collect()
     };
     Ok((out, shape))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn value(i: usize, salt: usize) -> f32 {
+        (((i * 7919 + salt * 104_729) % 2000) as f32 / 1000.0) - 1.0
+    }
+
+    /// Both depthwise kernels (runs of taps at a horizontal stride of 1, pixel by pixel
+    /// otherwise) against the convolution written out, with channels that fill whole vectors
+    /// and channels that do not, both paddings and a dilation.
+    /// The broadcast shortcuts against the general index walk.
+    #[test]
+    fn broadcasts_match_the_index_walk() {
+        let cases: [(&[usize], &[usize]); 7] = [
+            (&[2, 3, 4], &[4]),
+            (&[2, 3, 4], &[1, 3, 4]),
+            (&[2, 3, 4], &[2, 3, 1]),
+            (&[2, 3, 4], &[2, 1, 1]),
+            (&[2, 1, 4], &[2, 3, 4]),
+            (&[3, 1], &[3, 5]),
+            (&[2, 3, 4], &[1, 3, 1]),
+        ];
+        for (sa, sb) in cases {
+            let a: Vec<f32> = (0..sa.iter().product()).map(|i| value(i, 1)).collect();
+            let b: Vec<f32> = (0..sb.iter().product()).map(|i| value(i, 2)).collect();
+            let f = |x: f32, y: f32| 3.0 * x - y;
+            let (got, shape) = binary(&a, sa, &b, sb, f).unwrap();
+            let (ta, tb) = (broadcast_strides(sa, &shape), broadcast_strides(sb, &shape));
+            let mut idx = vec![0usize; shape.len()];
+            for (n, &g) in got.iter().enumerate() {
+                let ia: usize = idx.iter().zip(&ta).map(|(i, t)| i * t).sum();
+                let ib: usize = idx.iter().zip(&tb).map(|(i, t)| i * t).sum();
+                assert_eq!(g, f(a[ia], b[ib]), "{sa:?} with {sb:?} at {n}");
+                next_index(&mut idx, &shape);
+            }
+        }
+    }
+
+    /// Reductions over contiguous axes (the shortcut) and over separated ones (the index
+    /// walk) against sums written out; a transpose against its definition.
+    #[test]
+    fn reductions_and_transposes_match_their_definitions() {
+        let shape = [2usize, 3, 4, 5];
+        let x: Vec<f32> = (0..120).map(|i| value(i, 7)).collect();
+        let at = |i: [usize; 4]| x[((i[0] * 3 + i[1]) * 4 + i[2]) * 5 + i[3]];
+        for axes in [vec![3], vec![1, 2], vec![0], vec![1, 3], vec![0, 1, 2, 3]] {
+            let (got, out_shape) = reduce(&x, &shape, &axes, true, true).unwrap();
+            let dims: Vec<usize> = (0..4)
+                .map(|d| {
+                    if axes.contains(&(d as i32)) {
+                        1
+                    } else {
+                        shape[d]
+                    }
+                })
+                .collect();
+            assert_eq!(out_shape, dims);
+            let n: usize = axes.iter().map(|&a| shape[a as usize]).product();
+            let mut idx = [0usize; 4];
+            for (k, &g) in got.iter().enumerate() {
+                let mut sum = 0.0f64;
+                for i0 in 0..shape[0] {
+                    for i1 in 0..shape[1] {
+                        for i2 in 0..shape[2] {
+                            for i3 in 0..shape[3] {
+                                let i = [i0, i1, i2, i3];
+                                if (0..4).all(|d| axes.contains(&(d as i32)) || i[d] == idx[d]) {
+                                    sum += f64::from(at(i));
+                                }
+                            }
+                        }
+                    }
+                }
+                assert!(
+                    (g - (sum / n as f64) as f32).abs() < 1e-6,
+                    "{axes:?} at {k}"
+                );
+                next_index(&mut idx, &dims);
+            }
+        }
+        let (t, ts) = transpose(&x, &shape, &[2, 0, 3, 1]).unwrap();
+        assert_eq!(ts, vec![4, 2, 5, 3]);
+        let mut idx = [0usize; 4];
+        for &v in &t {
+            assert_eq!(v, at([idx[1], idx[3], idx[0], idx[2]]));
+            next_index(&mut idx, &ts);
+        }
+    }
+
+    #[test]
+    fn depthwise_matches_the_direct_sum() {
+        for (case, &(h, w, c, k, stride, dilation, padding)) in [
+            (7, 9, 8, 3, 1, 1, Padding::Same),
+            (6, 5, 12, 3, 1, 1, Padding::Valid),
+            (9, 8, 24, 5, 1, 2, Padding::Same),
+            (8, 8, 16, 3, 2, 1, Padding::Same),
+            (5, 7, 3, 3, 1, 1, Padding::Same),
+        ]
+        .iter()
+        .enumerate()
+        {
+            let x: Vec<f32> = (0..2 * h * w * c).map(|i| value(i, 1)).collect();
+            let filt: Vec<f32> = (0..k * k * c).map(|i| value(i, 2)).collect();
+            let bias: Vec<f32> = (0..c).map(|i| value(i, 3)).collect();
+            let f = PackedDepthwise::new(c, 1, [k, k], filt.clone(), bias.clone());
+            let win = Window {
+                padding,
+                stride: [stride, stride],
+                dilation: [dilation, dilation],
+            };
+            let (got, shape) = depthwise(&x, &[2, h, w, c], &f, win, Activation::Relu6).unwrap();
+            let (oh, pt) = out_and_pad(h, k, stride, dilation, padding);
+            let (ow, pl) = out_and_pad(w, k, stride, dilation, padding);
+            assert_eq!(shape, vec![2, oh, ow, c]);
+            for b in 0..2 {
+                for oy in 0..oh {
+                    for ox in 0..ow {
+                        for ch in 0..c {
+                            let mut s = bias[ch];
+                            for ky in 0..k {
+                                for kx in 0..k {
+                                    let iy = (oy * stride + ky * dilation) as isize - pt as isize;
+                                    let ix = (ox * stride + kx * dilation) as isize - pl as isize;
+                                    if iy >= 0 && ix >= 0 && (iy as usize) < h && (ix as usize) < w
+                                    {
+                                        let px = (b * h + iy as usize) * w + ix as usize;
+                                        s += x[px * c + ch] * filt[(ky * k + kx) * c + ch];
+                                    }
+                                }
+                            }
+                            let want = s.clamp(0.0, 6.0);
+                            let at = ((b * oh + oy) * ow + ox) * c + ch;
+                            assert!(
+                                (got[at] - want).abs() < 1e-5,
+                                "case {case} at {b},{oy},{ox},{ch}: {} vs {want}",
+                                got[at]
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
 }
