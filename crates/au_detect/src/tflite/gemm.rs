@@ -27,7 +27,8 @@ pub struct PackedMatrix {
     pub cout: usize,
     /// `cout` rounded up to a multiple of 16.
     pub padded: usize,
-    /// `[k][padded]`, zero past `cout`.
+    /// Column blocks of 16 outputs, `[padded / 16][k][16]`, zero past `cout`: the kernel reads
+    /// one block's weights front to back.
     pub w: Vec<f32>,
     /// `[padded]`, zero past `cout`.
     pub bias: Vec<f32>,
@@ -40,8 +41,10 @@ impl PackedMatrix {
         assert_eq!(bias.len(), cout, "bias of {cout}");
         let padded = cout.div_ceil(WIDEST) * WIDEST;
         let mut pw = vec![0.0; k * padded];
-        for (dst, src) in pw.chunks_exact_mut(padded).zip(w.chunks_exact(cout)) {
-            dst[..cout].copy_from_slice(src);
+        for (i, src) in w.chunks_exact(cout).enumerate() {
+            for (c, &v) in src.iter().enumerate() {
+                pw[((c / WIDEST) * k + i) * WIDEST + c % WIDEST] = v;
+            }
         }
         let mut pb = vec![0.0; padded];
         pb[..cout].copy_from_slice(bias);
@@ -121,30 +124,24 @@ impl WithSimd for MatMul<'_> {
             assert_eq!(p.len(), m.padded, "PRELU slopes padded to {}", m.padded);
         }
         let lanes = size_of::<S::f32s>() / size_of::<f32>();
-        let (w, _) = S::as_simd_f32s(&m.w);
         let (bias, _) = S::as_simd_f32s(&m.bias);
         let t = Tile {
             simd,
             m,
-            w,
             bias,
             prelu: epilogue.prelu.map(|p| S::as_simd_f32s(p).0),
-            vectors: m.padded / lanes,
             lanes,
             epilogue,
         };
-        let mut r = 0;
-        while r + ROWS <= rows {
-            t.rows::<ROWS>(a, r, out);
-            r += ROWS;
-        }
-        while r < rows {
-            if rows < ROWS {
-                t.single_row(a, r, out);
-            } else {
-                t.rows::<1>(a, r, out);
-            }
-            r += 1;
+        // Vectors per 16-output block, a constant of each instruction set.
+        match lanes {
+            16 => t.run::<1>(a, rows, out),
+            8 => t.run::<2>(a, rows, out),
+            4 => t.run::<4>(a, rows, out),
+            2 => t.run::<8>(a, rows, out),
+            1 => t.run::<16>(a, rows, out),
+            // No instruction set has vectors of another width that divides 16 floats.
+            other => unreachable!("pulp vectors of {other} floats"),
         }
     }
 }
@@ -153,50 +150,69 @@ impl WithSimd for MatMul<'_> {
 struct Tile<'a, S: Simd> {
     simd: S,
     m: &'a PackedMatrix,
-    /// The weights as vectors, `[k][vectors]`.
-    w: &'a [S::f32s],
     bias: &'a [S::f32s],
     prelu: Option<&'a [S::f32s]>,
-    /// Vectors per padded row.
-    vectors: usize,
     /// Floats per vector.
     lanes: usize,
     epilogue: Epilogue<'a>,
 }
 
 impl<S: Simd> Tile<'_, S> {
-    /// Rows `r..r + R` of the product, two vectors of output channels at a time.
+    /// The whole product, `NB` vectors making a block of 16 outputs.
     #[inline(always)]
-    fn rows<const R: usize>(&self, a: &[f32], r: usize, out: &mut [f32]) {
+    fn run<const NB: usize>(&self, a: &[f32], rows: usize, out: &mut [f32]) {
         let k = self.m.k;
-        let x: [&[f32]; R] = std::array::from_fn(|t| &a[(r + t) * k..][..k]);
-        // Only the vectors that hold output channels.
-        let used = self.m.cout.div_ceil(self.lanes);
-        let mut v = 0;
-        while v + 2 <= used {
-            self.block::<R, 2>(&x, r, v, out);
-            v += 2;
+        let blocks = self.m.cout.div_ceil(WIDEST);
+        let mut r = 0;
+        while r + ROWS <= rows {
+            let x: [&[f32]; ROWS] = std::array::from_fn(|t| &a[(r + t) * k..][..k]);
+            for b in 0..blocks {
+                self.four_rows::<NB>(x, b, r, out);
+            }
+            r += ROWS;
         }
-        if v < used {
-            self.block::<R, 1>(&x, r, v, out);
+        // The rows left over (or a product of few rows: the weights then stream through once
+        // per row, block after block).
+        while r < rows {
+            for b in 0..blocks {
+                self.one_row::<NB>(&a[r * k..][..k], b, r, out);
+            }
+            r += 1;
         }
     }
 
-    /// Rows `r..r + R`, vectors `v..v + NB` of output channels.
+    /// Output block `b` of row `r`.
     #[inline(always)]
-    fn block<const R: usize, const NB: usize>(
-        &self,
-        x: &[&[f32]; R],
-        r: usize,
-        v: usize,
-        out: &mut [f32],
-    ) {
+    fn one_row<const NB: usize>(&self, x: &[f32], b: usize, r: usize, out: &mut [f32]) {
         let simd = self.simd;
-        let mut acc: [[S::f32s; NB]; R] = [std::array::from_fn(|j| self.bias[v + j]); R];
-        for i in 0..self.m.k {
-            let w = &self.w[i * self.vectors + v..][..NB];
-            for t in 0..R {
-                let xi = simd.splat_f32s(x[t][i]);
+        let k = self.m.k;
+        let weights = &self.m.w[b * k * WIDEST..][..k * WIDEST];
+        let mut acc: [S::f32s; NB] = std::array::from_fn(|j| self.bias[b * NB + j]);
+        for (&xi, w) in x.iter().zip(weights.chunks_exact(WIDEST)) {
+            let (w, _) = S::as_simd_f32s(w);
+            let xi = simd.splat_f32s(xi);
+            for j in 0..NB {
+                acc[j] = simd.mul_add_e_f32s(xi, w[j], acc[j]);
+            }
+        }
+        for (j, &value) in acc.iter().enumerate() {
+            self.emit(value, r, b * NB + j, out);
+        }
+    }
+
+    /// Output block `b` of rows `r..r + 4`: each weight vector serves four rows. The rows and
+    /// the block's weights are walked by zipped iterators, so the loop has no index checks.
+    #[inline(always)]
+    fn four_rows<const NB: usize>(&self, x: [&[f32]; ROWS], b: usize, r: usize, out: &mut [f32]) {
+        let simd = self.simd;
+        let k = self.m.k;
+        let weights = &self.m.w[b * k * WIDEST..][..k * WIDEST];
+        let mut acc: [[S::f32s; NB]; ROWS] = [std::array::from_fn(|j| self.bias[b * NB + j]); ROWS];
+        let inputs = x[0].iter().zip(x[1]).zip(x[2].iter().zip(x[3]));
+        for (((&x0, &x1), (&x2, &x3)), w) in inputs.zip(weights.chunks_exact(WIDEST)) {
+            let (w, _) = S::as_simd_f32s(w);
+            for (t, xi) in [x0, x1, x2, x3].into_iter().enumerate() {
+                let xi = simd.splat_f32s(xi);
                 for j in 0..NB {
                     acc[t][j] = simd.mul_add_e_f32s(xi, w[j], acc[t][j]);
                 }
@@ -204,27 +220,8 @@ impl<S: Simd> Tile<'_, S> {
         }
         for (t, row) in acc.iter().enumerate() {
             for (j, &value) in row.iter().enumerate() {
-                self.emit(value, r + t, v + j, out);
+                self.emit(value, r + t, b * NB + j, out);
             }
-        }
-    }
-
-    /// Row `r` alone, the inner dimension outermost: the weights stream through once, row
-    /// after row, for a product of one row and many outputs (a network's last layer).
-    #[inline(always)]
-    fn single_row(&self, a: &[f32], r: usize, out: &mut [f32]) {
-        let simd = self.simd;
-        let k = self.m.k;
-        let used = self.m.cout.div_ceil(self.lanes);
-        let mut acc: Vec<S::f32s> = self.bias[..used].to_vec();
-        for (i, &xi) in a[r * k..][..k].iter().enumerate() {
-            let xi = simd.splat_f32s(xi);
-            for (s, &w) in acc.iter_mut().zip(&self.w[i * self.vectors..][..used]) {
-                *s = simd.mul_add_e_f32s(xi, w, *s);
-            }
-        }
-        for (v, &value) in acc.iter().enumerate() {
-            self.emit(value, r, v, out);
         }
     }
 
