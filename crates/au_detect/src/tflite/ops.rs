@@ -126,6 +126,33 @@ impl Geometry {
         }
     }
 
+    /// With a horizontal dilation of 1: calls `f(first tap, first input pixel, count)` for each
+    /// kernel row of output pixel `(oy, ox)` of image `b`, with its taps that fall inside the
+    /// input (consecutive taps reading consecutive pixels).
+    fn for_each_kernel_row(
+        &self,
+        b: usize,
+        oy: usize,
+        ox: usize,
+        mut f: impl FnMut(usize, usize, usize),
+    ) {
+        debug_assert_eq!(self.dilation[1], 1);
+        let left = (ox * self.stride[1]) as isize - self.pad[1] as isize;
+        let first = (-left).max(0) as usize;
+        let end = (self.w as isize - left).clamp(0, self.k[1] as isize) as usize;
+        if end <= first {
+            return;
+        }
+        for ky in 0..self.k[0] {
+            let iy = (oy * self.stride[0] + ky * self.dilation[0]) as isize - self.pad[0] as isize;
+            if iy < 0 || iy >= self.h as isize {
+                continue;
+            }
+            let px = (b * self.h + iy as usize) * self.w + (left + first as isize) as usize;
+            f(ky * self.k[1] + first, px, end - first);
+        }
+    }
+
     /// Calls `f(tap, pixel)` for each filter tap (`ky * kw + kx`) of output pixel `(oy, ox)` of
     /// image `b` that falls inside the input, with the input pixel's index (`(b * h + iy) * w +
     /// ix`); taps in the padding are skipped.
@@ -196,9 +223,19 @@ pub fn conv2d(
             patches.resize(ow * taps, 0.0);
             for ox in 0..ow {
                 let patch = &mut patches[ox * taps..][..taps];
-                g.for_each_tap(b, oy, ox, |tap, px| {
-                    patch[tap * c..][..c].copy_from_slice(&x[px * c..][..c]);
-                });
+                if g.dilation[1] == 1 {
+                    // The taps of one kernel row read neighbouring input pixels: one copy each.
+                    g.for_each_kernel_row(b, oy, ox, |first_tap, px, count| {
+                        copy_short(
+                            &mut patch[first_tap * c..][..count * c],
+                            &x[px * c..][..count * c],
+                        );
+                    });
+                } else {
+                    g.for_each_tap(b, oy, ox, |tap, px| {
+                        copy_short(&mut patch[tap * c..][..c], &x[px * c..][..c]);
+                    });
+                }
             }
             gemm::matmul(
                 patches,
@@ -209,6 +246,21 @@ pub fn conv2d(
             );
         });
     Ok((out, vec![n, oh, ow, co]))
+}
+
+/// Copies a short run (a few pixels of a few channels): in blocks of four written out, since
+/// the library copy a `copy_from_slice` becomes costs more than the copy at this length.
+#[inline(always)]
+fn copy_short(dst: &mut [f32], src: &[f32]) {
+    let mut d = dst.chunks_exact_mut(4);
+    let mut s = src.chunks_exact(4);
+    for (d, s) in (&mut d).zip(&mut s) {
+        let s: [f32; 4] = [s[0], s[1], s[2], s[3]];
+        d.copy_from_slice(&s);
+    }
+    for (d, &s) in d.into_remainder().iter_mut().zip(s.remainder()) {
+        *d = s;
+    }
 }
 
 /// A 1x1 convolution: one matrix product `[pixels, cin] x [cin, cout]`, in blocks of pixels
@@ -843,6 +895,67 @@ mod tests {
         for &v in &t {
             assert_eq!(v, at([idx[1], idx[3], idx[0], idx[2]]));
             next_index(&mut idx, &ts);
+        }
+    }
+
+    /// The convolution (a 1x1 as one product, larger kernels through patches copied by kernel
+    /// rows or tap by tap) against the sum written out.
+    #[test]
+    fn conv2d_matches_the_direct_sum() {
+        for (case, &(h, w, c, k, co, stride, dilation, padding)) in [
+            (9, 11, 3, 3, 16, 2, 1, Padding::Same),
+            (8, 7, 5, 5, 24, 2, 1, Padding::Same),
+            (7, 6, 4, 2, 9, 2, 1, Padding::Valid),
+            (9, 9, 3, 3, 8, 1, 2, Padding::Same),
+            (5, 6, 7, 1, 33, 1, 1, Padding::Valid),
+        ]
+        .iter()
+        .enumerate()
+        {
+            let x: Vec<f32> = (0..2 * h * w * c).map(|i| value(i, 1)).collect();
+            // TFLite's [cout, kh, kw, cin] layout.
+            let filt: Vec<f32> = (0..co * k * k * c).map(|i| value(i, 2) * 0.5).collect();
+            let bias: Vec<f32> = (0..co).map(|i| value(i, 3)).collect();
+            let f = PackedConv::new(&filt, &[co, k, k, c], Some(&bias)).unwrap();
+            let win = Window {
+                padding,
+                stride: [stride, stride],
+                dilation: [dilation, dilation],
+            };
+            let (got, shape) =
+                conv2d(&x, &[2, h, w, c], &f, win, Epilogue::act(Activation::None)).unwrap();
+            let (oh, pt) = out_and_pad(h, k, stride, dilation, padding);
+            let (ow, pl) = out_and_pad(w, k, stride, dilation, padding);
+            assert_eq!(shape, vec![2, oh, ow, co]);
+            for b in 0..2 {
+                for oy in 0..oh {
+                    for ox in 0..ow {
+                        for o in 0..co {
+                            let mut s = f64::from(bias[o]);
+                            for ky in 0..k {
+                                for kx in 0..k {
+                                    let iy = (oy * stride + ky * dilation) as isize - pt as isize;
+                                    let ix = (ox * stride + kx * dilation) as isize - pl as isize;
+                                    if iy < 0 || ix < 0 || iy as usize >= h || ix as usize >= w {
+                                        continue;
+                                    }
+                                    let px = (b * h + iy as usize) * w + ix as usize;
+                                    for i in 0..c {
+                                        s += f64::from(x[px * c + i])
+                                            * f64::from(filt[((o * k + ky) * k + kx) * c + i]);
+                                    }
+                                }
+                            }
+                            let at = ((b * oh + oy) * ow + ox) * co + o;
+                            assert!(
+                                (f64::from(got[at]) - s).abs() < 1e-4,
+                                "case {case} at {b},{oy},{ox},{o}: {} vs {s}",
+                                got[at]
+                            );
+                        }
+                    }
+                }
+            }
         }
     }
 
