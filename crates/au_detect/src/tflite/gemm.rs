@@ -163,11 +163,18 @@ impl<S: Simd> Tile<'_, S> {
     fn run<const NB: usize>(&self, a: &[f32], rows: usize, out: &mut [f32]) {
         let k = self.m.k;
         let blocks = self.m.cout.div_ceil(WIDEST);
+        // A block with outputs for one vector only (8 outputs on AVX2: a layer of 8, the
+        // last 8 of 24) is done as one vector, not two of which one is padding.
+        let half = |b: usize| NB > 1 && self.m.cout - b * WIDEST <= self.lanes;
         let mut r = 0;
         while r + ROWS <= rows {
             let x: [&[f32]; ROWS] = std::array::from_fn(|t| &a[(r + t) * k..][..k]);
             for b in 0..blocks {
-                self.four_rows::<NB>(x, b, r, out);
+                if half(b) {
+                    self.four_rows::<1>(x, b, r, out);
+                } else {
+                    self.four_rows::<NB>(x, b, r, out);
+                }
             }
             r += ROWS;
         }
@@ -175,7 +182,11 @@ impl<S: Simd> Tile<'_, S> {
         // per row, block after block).
         while r < rows {
             for b in 0..blocks {
-                self.one_row::<NB>(&a[r * k..][..k], b, r, out);
+                if half(b) {
+                    self.one_row::<1>(&a[r * k..][..k], b, r, out);
+                } else {
+                    self.one_row::<NB>(&a[r * k..][..k], b, r, out);
+                }
             }
             r += 1;
         }
@@ -187,7 +198,8 @@ impl<S: Simd> Tile<'_, S> {
         let simd = self.simd;
         let k = self.m.k;
         let weights = &self.m.w[b * k * WIDEST..][..k * WIDEST];
-        let mut acc: [S::f32s; NB] = std::array::from_fn(|j| self.bias[b * NB + j]);
+        let per_block = WIDEST / self.lanes;
+        let mut acc: [S::f32s; NB] = std::array::from_fn(|j| self.bias[b * per_block + j]);
         for (&xi, w) in x.iter().zip(weights.chunks_exact(WIDEST)) {
             let (w, _) = S::as_simd_f32s(w);
             let xi = simd.splat_f32s(xi);
@@ -196,7 +208,7 @@ impl<S: Simd> Tile<'_, S> {
             }
         }
         for (j, &value) in acc.iter().enumerate() {
-            self.emit(value, r, b * NB + j, out);
+            self.emit(value, r, b * per_block + j, out);
         }
     }
 
@@ -207,7 +219,9 @@ impl<S: Simd> Tile<'_, S> {
         let simd = self.simd;
         let k = self.m.k;
         let weights = &self.m.w[b * k * WIDEST..][..k * WIDEST];
-        let mut acc: [[S::f32s; NB]; ROWS] = [std::array::from_fn(|j| self.bias[b * NB + j]); ROWS];
+        let per_block = WIDEST / self.lanes;
+        let mut acc: [[S::f32s; NB]; ROWS] =
+            [std::array::from_fn(|j| self.bias[b * per_block + j]); ROWS];
         let inputs = x[0].iter().zip(x[1]).zip(x[2].iter().zip(x[3]));
         for (((&x0, &x1), (&x2, &x3)), w) in inputs.zip(weights.chunks_exact(WIDEST)) {
             let (w, _) = S::as_simd_f32s(w);
@@ -220,7 +234,7 @@ impl<S: Simd> Tile<'_, S> {
         }
         for (t, row) in acc.iter().enumerate() {
             for (j, &value) in row.iter().enumerate() {
-                self.emit(value, r + t, b * NB + j, out);
+                self.emit(value, r + t, b * per_block + j, out);
             }
         }
     }

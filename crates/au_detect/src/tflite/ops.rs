@@ -216,6 +216,7 @@ pub fn conv2d(
     // One output row at a time: its patches side by side (zeros where a tap falls in the
     // padding), then one matrix product with the filter.
     out.par_chunks_mut(ow * co)
+        .with_min_len(rows_per_task(ow * taps * co))
         .enumerate()
         .for_each_init(Vec::new, |patches, (row, orow)| {
             let (b, oy) = (row / oh, row % oh);
@@ -263,12 +264,20 @@ fn copy_short(dst: &mut [f32], src: &[f32]) {
     }
 }
 
+/// How many rows (of `work` multiply-adds each) one task of a parallel loop takes: enough
+/// for about 100,000 multiply-adds, so that a small layer is not shared out in pieces that
+/// cost more to hand over than to compute (two threads were slower than one on the
+/// detector).
+fn rows_per_task(work: usize) -> usize {
+    (100_000 / work.max(1)).max(1)
+}
+
 /// A 1x1 convolution: one matrix product `[pixels, cin] x [cin, cout]`, in blocks of pixels
 /// shared out over the threads.
 fn pointwise(x: &[f32], pixels: usize, f: &PackedConv, epilogue: Epilogue<'_>) -> Vec<f32> {
     let (ci, co) = (f.cin, f.cout);
     let mut out = vec![0.0; pixels * co];
-    let rows_per_task = 64;
+    let rows_per_task = rows_per_task(ci * co).max(64);
     out.par_chunks_mut(rows_per_task * co)
         .zip(x.par_chunks(rows_per_task * ci))
         .enumerate()
@@ -341,6 +350,7 @@ pub fn depthwise(
     let co = f.cout;
     let mut out = vec![0.0; n * oh * ow * co];
     out.par_chunks_mut(ow * co)
+        .with_min_len(rows_per_task(ow * co * f.k[0] * f.k[1]))
         .enumerate()
         .for_each(|(row, orow)| {
             let (b, oy) = (row / oh, row % oh);
