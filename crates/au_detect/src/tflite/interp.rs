@@ -71,6 +71,10 @@ enum Step {
 /// intermediate tensors have no other reader (and are no graph output) is folded.
 #[derive(Debug, Clone)]
 struct Folded {
+    /// The convolution node. The chain runs where the ADD was when the residual is computed
+    /// after the convolution (a channel PAD of the shortcut, in the detector), else where the
+    /// convolution was.
+    conv: usize,
     /// The convolution's own activation (a RELU right after it lands here).
     act: Activation,
     /// The residual tensor and the activation after the addition.
@@ -109,12 +113,15 @@ fn fold_plan(model: &Model, prepared: &[Prepared]) -> Vec<Step> {
         };
         let Some(mut t) = out(i) else { continue };
         let mut fold = Folded {
+            conv: i,
             act: *act,
             residual: None,
             prelu: None,
             output: t,
         };
         let mut absorbed = Vec::new();
+        // Where the chain runs.
+        let mut at = i;
         if fold.act == Activation::None
             && let Some(j) = sole(t)
             && let Op::Add(add_act) = model.nodes[j].op
@@ -122,10 +129,12 @@ fn fold_plan(model: &Model, prepared: &[Prepared]) -> Vec<Step> {
             && let [Some(a), Some(b)] = model.nodes[j].inputs[..]
         {
             let other = if a == t { b } else { a };
-            let ready = producer[other].is_none_or(|p| p < i);
-            if ready && other != t && model.tensors[other].shape == model.tensors[t].shape {
+            if other != t && model.tensors[other].shape == model.tensors[t].shape {
                 fold.residual = Some((other, add_act));
                 absorbed.push(j);
+                if producer[other].is_some_and(|p| p > i) {
+                    at = j;
+                }
                 if let Some(o) = out(j) {
                     t = o;
                 }
@@ -167,10 +176,11 @@ fn fold_plan(model: &Model, prepared: &[Prepared]) -> Vec<Step> {
         }
         if !absorbed.is_empty() {
             fold.output = t;
-            steps[i] = Step::Fold(fold);
+            steps[i] = Step::Skip;
             for j in absorbed {
                 steps[j] = Step::Skip;
             }
+            steps[at] = Step::Fold(fold);
         }
     }
     steps
@@ -281,10 +291,15 @@ impl Interpreter {
         } else {
             vec![Step::Run; model.nodes.len()]
         };
+        // A folded chain reads its convolution's inputs where it runs.
         let mut last_reader = vec![None; model.tensors.len()];
-        for (i, node) in model.nodes.iter().enumerate() {
-            for &t in node.inputs.iter().flatten() {
-                last_reader[t] = Some(i);
+        for (i, (node, step)) in model.nodes.iter().zip(&steps).enumerate() {
+            let mut reads: Vec<usize> = node.inputs.iter().flatten().copied().collect();
+            if let Step::Fold(fold) = step {
+                reads.extend(model.nodes[fold.conv].inputs.iter().flatten());
+            }
+            for t in reads {
+                last_reader[t] = Some(last_reader[t].map_or(i, |l: usize| l.max(i)));
             }
         }
         let mut frees = vec![Vec::new(); model.nodes.len()];
@@ -309,6 +324,56 @@ impl Interpreter {
     /// The model.
     pub fn model(&self) -> &Model {
         &self.model
+    }
+
+    /// A convolution with the nodes folded into it: reads its input and the residual from
+    /// `values` and writes the chain's last output there.
+    fn run_folded(
+        &self,
+        fold: &Folded,
+        values: &mut [Option<Cow<'_, Tensor>>],
+    ) -> Result<(), TfliteError> {
+        let m = &self.model;
+        let node = &m.nodes[fold.conv];
+        let (Op::Conv2d(win, _), Prepared::Conv(f)) = (&node.op, &self.prepared[fold.conv]) else {
+            return Err(TfliteError::Unsupported(format!(
+                "{:?} folded as a convolution",
+                node.op
+            )));
+        };
+        let get = |t: Option<usize>| -> Result<&Tensor, TfliteError> {
+            let t =
+                t.ok_or_else(|| TfliteError::Shape(format!("{:?} is missing input 0", node.op)))?;
+            values[t].as_deref().ok_or_else(|| {
+                TfliteError::Shape(format!(
+                    "tensor {} is used before it is computed",
+                    m.tensors[t].name
+                ))
+            })
+        };
+        let x = get(node.inputs.first().copied().flatten())?;
+        let residual = match fold.residual {
+            Some((r, act)) => Some((get(Some(r))?, act)),
+            None => None,
+        };
+        let epilogue = Epilogue {
+            act: fold.act,
+            residual: residual
+                .map(|(t, act)| t.as_f32().map(|v| (v, act)))
+                .transpose()?,
+            prelu: fold.prelu.as_deref(),
+        };
+        let (data, shape) = ops::conv2d(x.as_f32()?, &x.shape, f, *win, epilogue)?;
+        if let Some((t, _)) = residual
+            && t.shape != shape
+        {
+            return Err(TfliteError::Shape(format!(
+                "residual {:?} added to a convolution output {shape:?}",
+                t.shape
+            )));
+        }
+        values[fold.output] = Some(Cow::Owned(Tensor::f32(shape, data)));
+        Ok(())
     }
 
     /// Runs the model on `inputs` (one per graph input, in order) and returns the graph outputs.
@@ -363,6 +428,11 @@ impl Interpreter {
                 continue;
             }
             let started = std::time::Instant::now();
+            if let Step::Fold(fold) = step {
+                self.run_folded(fold, &mut values)?;
+                on_node(&m.nodes[fold.conv].op, started.elapsed());
+                continue;
+            }
             let get = |k: usize| -> Result<&Tensor, TfliteError> {
                 let i = node.inputs.get(k).copied().flatten().ok_or_else(|| {
                     TfliteError::Shape(format!("{:?} is missing input {k}", node.op))
@@ -379,42 +449,9 @@ impl Interpreter {
                 Ok((x.as_f32()?.iter().map(|&v| f(v)).collect(), x.shape.clone()))
             };
             let (data, shape) = match (&node.op, prep) {
-                (Op::Conv2d(w, a), Prepared::Conv(f)) => match step {
-                    Step::Fold(fold) => {
-                        let residual = match fold.residual {
-                            Some((r, act)) => {
-                                let t = values[r].as_deref().ok_or_else(|| {
-                                    TfliteError::Shape(format!(
-                                        "tensor {} is used before it is computed",
-                                        m.tensors[r].name
-                                    ))
-                                })?;
-                                Some((t, act))
-                            }
-                            None => None,
-                        };
-                        let epilogue = Epilogue {
-                            act: fold.act,
-                            residual: residual
-                                .map(|(t, act)| t.as_f32().map(|v| (v, act)))
-                                .transpose()?,
-                            prelu: fold.prelu.as_deref(),
-                        };
-                        let (data, shape) = ops::conv2d(x.as_f32()?, &x.shape, f, *w, epilogue)?;
-                        if let Some((t, _)) = residual
-                            && t.shape != shape
-                        {
-                            return Err(TfliteError::Shape(format!(
-                                "residual {:?} added to a convolution output {shape:?}",
-                                t.shape
-                            )));
-                        }
-                        values[fold.output] = Some(Cow::Owned(Tensor::f32(shape, data)));
-                        on_node(&node.op, started.elapsed());
-                        continue;
-                    }
-                    _ => ops::conv2d(x.as_f32()?, &x.shape, f, *w, Epilogue::act(*a))?,
-                },
+                (Op::Conv2d(w, a), Prepared::Conv(f)) => {
+                    ops::conv2d(x.as_f32()?, &x.shape, f, *w, Epilogue::act(*a))?
+                }
                 (Op::DepthwiseConv2d(w, a), Prepared::Depthwise(f)) => {
                     ops::depthwise(x.as_f32()?, &x.shape, f, *w, *a)?
                 }
