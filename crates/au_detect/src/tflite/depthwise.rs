@@ -77,13 +77,21 @@ pub fn row_by_taps(
     act: Activation,
     out: &mut [f32],
 ) {
-    Arch::new().dispatch(ByTaps {
+    let op = ByTaps {
         x,
         runs,
         f,
         act,
         out,
-    });
+    };
+    // Channels that do not fill 16-float vectors (8, 24) fill 8-float ones.
+    #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
+    if !f.channels.is_multiple_of(WIDEST)
+        && let Some(v3) = pulp::x86::V3::try_new()
+    {
+        return pulp::Simd::vectorize(v3, op);
+    }
+    Arch::new().dispatch(op);
 }
 
 struct ByTaps<'a> {

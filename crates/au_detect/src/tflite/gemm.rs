@@ -167,6 +167,17 @@ impl<S: Simd> Tile<'_, S> {
         // last 8 of 24) is done as one vector, not two of which one is padding.
         let half = |b: usize| NB > 1 && self.m.cout - b * WIDEST <= self.lanes;
         let mut r = 0;
+        // With 16-float vectors (AVX-512) a block is one vector: eight rows at a time keep
+        // eight sums in flight, as many as the multiply-adds' latency needs.
+        if NB == 1 {
+            while r + 2 * ROWS <= rows {
+                let x: [&[f32]; 2 * ROWS] = std::array::from_fn(|t| &a[(r + t) * k..][..k]);
+                for b in 0..blocks {
+                    self.eight_rows(x, b, r, out);
+                }
+                r += 2 * ROWS;
+            }
+        }
         while r + ROWS <= rows {
             let x: [&[f32]; ROWS] = std::array::from_fn(|t| &a[(r + t) * k..][..k]);
             for b in 0..blocks {
@@ -236,6 +247,29 @@ impl<S: Simd> Tile<'_, S> {
             for (j, &value) in row.iter().enumerate() {
                 self.emit(value, r + t, b * per_block + j, out);
             }
+        }
+    }
+
+    /// Output block `b` (one vector) of rows `r..r + 8`.
+    #[inline(always)]
+    fn eight_rows(&self, x: [&[f32]; 2 * ROWS], b: usize, r: usize, out: &mut [f32]) {
+        let simd = self.simd;
+        let k = self.m.k;
+        let weights = &self.m.w[b * k * WIDEST..][..k * WIDEST];
+        let per_block = WIDEST / self.lanes;
+        let mut acc: [S::f32s; 2 * ROWS] = [self.bias[b * per_block]; 2 * ROWS];
+        let low = x[0].iter().zip(x[1]).zip(x[2].iter().zip(x[3]));
+        let high = x[4].iter().zip(x[5]).zip(x[6].iter().zip(x[7]));
+        for ((((&x0, &x1), (&x2, &x3)), ((&x4, &x5), (&x6, &x7))), w) in
+            low.zip(high).zip(weights.chunks_exact(WIDEST))
+        {
+            let (w, _) = S::as_simd_f32s(w);
+            for (t, xi) in [x0, x1, x2, x3, x4, x5, x6, x7].into_iter().enumerate() {
+                acc[t] = simd.mul_add_e_f32s(simd.splat_f32s(xi), w[0], acc[t]);
+            }
+        }
+        for (t, &value) in acc.iter().enumerate() {
+            self.emit(value, r + t, b * per_block, out);
         }
     }
 
