@@ -377,8 +377,13 @@ impl Interpreter {
     }
 
     /// Runs the model on `inputs` (one per graph input, in order) and returns the graph outputs.
+    ///
+    /// The whole run happens on one of rayon's threads: each operator's parallel loop then
+    /// shares out its rows directly, instead of first being handed over from the caller's
+    /// thread, which cost more than the small layers themselves (two threads were slower than
+    /// one).
     pub fn run(&self, inputs: &[Tensor]) -> Result<Vec<Tensor>, TfliteError> {
-        self.run_timed(inputs, &mut |_, _| {})
+        rayon::scope(|_| self.run_timed(inputs, &mut |_, _| {}))
     }
 
     /// As [`Interpreter::run`], reporting each operator and the time it took (for profiling).
