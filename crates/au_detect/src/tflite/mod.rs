@@ -2,6 +2,11 @@
 //! `.tflite` files and an NHWC `f32` interpreter for exactly the operators MediaPipe's
 //! FaceLandmarker networks use. `f16` weights are dequantised when the model is read; the
 //! operator code is the larger of `builtin_code` and `deprecated_builtin_code`.
+//!
+//! Speed: the convolutions run on SIMD kernels (`gemm`, `depthwise`) dispatched by `pulp` to
+//! the widest instruction set the processor has; the ADD, RELU and PRELU after a convolution
+//! are folded into it when nothing else reads their tensors; a tensor is dropped after its last
+//! reader. `benches/tflite.rs` times all three networks against LiteRT.
 
 pub mod depthwise;
 mod flatbuf;

@@ -1,6 +1,8 @@
-//! The operators, NHWC `f32`. Convolutions keep their filters repacked as `[kh][kw][cin][cout]`
-//! (depthwise: `[kh][kw][c]`) so the innermost loop runs over contiguous output channels, which
-//! the compiler vectorises; output rows are shared out over rayon's threads.
+//! The operators, NHWC `f32`. Every convolution is a matrix product (`gemm`): a 1x1 over the
+//! pixels, a larger kernel per output row over its patches (`[kh][kw][cin]` each, zeros in the
+//! padding); a depthwise convolution adds each tap's run of pixels to an output row
+//! (`depthwise`). Both kernels are SIMD over output channels, chosen at run time. Output rows
+//! are shared out over rayon's threads in tasks of at least about 100,000 multiply-adds.
 
 use rayon::prelude::*;
 
