@@ -590,6 +590,17 @@ pub fn pad(
         .collect();
     let mut out = vec![0.0; out_shape.iter().product()];
     let inner = shape[r - 1];
+    if r > 0 && pads[..2 * (r - 1)].iter().all(|&p| p == 0) {
+        // Only the channels padded (the detector's widened shortcuts): pixel after pixel.
+        let (before, width) = (pads[2 * (r - 1)] as usize, out_shape[r - 1]);
+        for (dst, src) in out
+            .chunks_exact_mut(width)
+            .zip(x.chunks_exact(inner.max(1)))
+        {
+            copy_short(&mut dst[before..before + inner], src);
+        }
+        return Ok((out, out_shape));
+    }
     let rows = x.len() / inner.max(1);
     let mut idx = vec![0usize; r.saturating_sub(1)];
     for row in 0..rows {
@@ -967,6 +978,33 @@ mod tests {
                         }
                     }
                 }
+            }
+        }
+    }
+
+    /// Padding the channels only (the shortcut) and padding other axes give the zeros around
+    /// the input where they belong.
+    #[test]
+    fn pad_puts_the_input_inside_zeros() {
+        let x: Vec<f32> = (0..2 * 3 * 5).map(|i| value(i, 9)).collect();
+        for pads in [[0, 0, 0, 0, 2, 3], [1, 0, 0, 2, 0, 1], [0, 0, 0, 0, 0, 0]] {
+            let (got, shape) = pad(&x, &[2, 3, 5], &pads).unwrap();
+            let want_shape: Vec<usize> = (0..3)
+                .map(|d| [2, 3, 5][d] + (pads[2 * d] + pads[2 * d + 1]) as usize)
+                .collect();
+            assert_eq!(shape, want_shape);
+            let mut idx = [0usize; 3];
+            for &g in &got {
+                let inside: Option<usize> = (0..3)
+                    .map(|d| {
+                        idx[d]
+                            .checked_sub(pads[2 * d] as usize)
+                            .filter(|&i| i < [2, 3, 5][d])
+                    })
+                    .collect::<Option<Vec<_>>>()
+                    .map(|i| (i[0] * 3 + i[1]) * 5 + i[2]);
+                assert_eq!(g, inside.map_or(0.0, |i| x[i]), "{pads:?} at {idx:?}");
+                next_index(&mut idx, &shape);
             }
         }
     }
