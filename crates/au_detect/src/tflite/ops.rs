@@ -521,9 +521,34 @@ pub fn binary(
         shape.ends_with(s)
     };
     let leading = |s: &[usize]| {
+        // Aligned to the output's rank by leading ones, as broadcasting does.
+        let Some(pad) = shape.len().checked_sub(s.len()) else {
+            return false;
+        };
+        let s: Vec<usize> = std::iter::repeat_n(1, pad)
+            .chain(s.iter().copied())
+            .collect();
         let kept = s.len() - s.iter().rev().take_while(|&&d| d == 1).count();
-        s.len() == shape.len() && s[..kept] == shape[..kept]
+        s[..kept] == shape[..kept]
     };
+    // An outer product: one operand constant along the trailing axes, the other spanning
+    // just those axes (a per-row scale times a per-column one).
+    if !a.is_empty() && !b.is_empty() && a.len() * b.len() == count {
+        if leading(sa) && trailing(sb) {
+            let mut out = Vec::with_capacity(count);
+            for &x in a {
+                out.extend(b.iter().map(|&y| f(x, y)));
+            }
+            return Ok((out, shape));
+        }
+        if trailing(sa) && leading(sb) {
+            let mut out = Vec::with_capacity(count);
+            for &y in b {
+                out.extend(a.iter().map(|&x| f(x, y)));
+            }
+            return Ok((out, shape));
+        }
+    }
     if a.len() == count && !b.is_empty() {
         if trailing(sb) {
             let mut out = Vec::with_capacity(count);
@@ -845,7 +870,11 @@ mod tests {
     /// The broadcast shortcuts against the general index walk.
     #[test]
     fn broadcasts_match_the_index_walk() {
-        let cases: [(&[usize], &[usize]); 7] = [
+        let cases: [(&[usize], &[usize]); 11] = [
+            (&[1, 1, 97, 1], &[64]),
+            (&[5], &[1, 3, 1]),
+            (&[64, 1], &[1, 64, 97]),
+            (&[1, 64, 97], &[64, 1]),
             (&[2, 3, 4], &[4]),
             (&[2, 3, 4], &[1, 3, 4]),
             (&[2, 3, 4], &[2, 3, 1]),
