@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """LiteRT (TensorFlow Lite, XNNPACK) latency of .tflite models, as the reference for
-benches/tflite.rs: prints one JSON object {model: {"1": ms, "all": ms}} for the models given.
+benches/tflite.rs: prints one JSON object {model: {"1": ms, "all": ms}} for the models given, each the median
+of 60 timed invocations.
 
 usage: litert_reference.py THREADS_ALL MODEL.tflite...
 """
@@ -12,16 +13,20 @@ import numpy as np
 from ai_edge_litert.interpreter import Interpreter
 
 
-def latency(path, threads, runs=30):
+def latency(path, threads, runs=60):
+    """The median of `runs` timed invocations, ms: the same statistic as the Rust side, and one
+    that a burst of load on a shared machine does not move."""
     it = Interpreter(model_path=path, num_threads=threads)
     it.allocate_tensors()
     for d in it.get_input_details():
         it.set_tensor(d["index"], np.random.default_rng(0).random(d["shape"], dtype=np.float32))
     it.invoke()
-    t = time.perf_counter()
+    times = []
     for _ in range(runs):
+        t = time.perf_counter()
         it.invoke()
-    return (time.perf_counter() - t) / runs * 1e3
+        times.append(time.perf_counter() - t)
+    return float(np.median(times)) * 1e3
 
 
 def main():

@@ -1,7 +1,8 @@
 //! Latency of the three FaceLandmarker networks on the project's TFLite interpreter, on one
 //! thread and on all threads, with LiteRT (XNNPACK, `pip install ai-edge-litert`) on the same
 //! models in the same run as the reference, and the ratio. The inputs are random tensors of
-//! each network's input shape; pre- and post-processing are not included.
+//! each network's input shape; pre- and post-processing are not included. The summary table
+//! gives medians on both sides.
 //!
 //! Goal (issue "Read action units"): whole-frame latency at most 1.0x LiteRT on one thread.
 
@@ -19,14 +20,20 @@ const NETWORKS: [&str; 3] = [
     "face_blendshapes",
 ];
 
-fn mean_ms(budget: Duration, mut f: impl FnMut()) -> f64 {
+/// The median latency (ms) of runs of `f` for about `budget`: the same statistic as
+/// `litert_reference.py`, and one that a burst of load on a shared machine (this one's timings
+/// vary by a third from run to run) does not move the way it moves a mean.
+fn median_ms(budget: Duration, mut f: impl FnMut()) -> f64 {
     f();
-    let (t, mut n) = (Instant::now(), 0u32);
-    while t.elapsed() < budget || n < 3 {
+    let start = Instant::now();
+    let mut times = Vec::new();
+    while start.elapsed() < budget || times.len() < 5 {
+        let t = Instant::now();
         f();
-        n += 1;
+        times.push(t.elapsed().as_secs_f64() * 1e3);
     }
-    t.elapsed().as_secs_f64() * 1e3 / f64::from(n)
+    times.sort_by(f64::total_cmp);
+    times[times.len() / 2]
 }
 
 fn main() {
@@ -69,10 +76,10 @@ fn main() {
         });
         group.finish();
         let budget = Duration::from_secs(1);
-        let t1 = mean_ms(budget, || {
+        let t1 = median_ms(budget, || {
             one.install(|| black_box(interp.run(std::slice::from_ref(&input)).unwrap()));
         });
-        let tn = mean_ms(budget, || {
+        let tn = median_ms(budget, || {
             black_box(interp.run(std::slice::from_ref(&input)).unwrap());
         });
         rows.push((name, t1, tn));
@@ -89,7 +96,7 @@ fn main() {
         .filter(|o| o.status.success())
         .and_then(|o| serde_json::from_slice(&o.stdout).ok());
     println!();
-    println!("TFLite interpreter latency, ms ({threads} threads for 'all'):");
+    println!("TFLite interpreter latency, median ms ({threads} threads for 'all'):");
     println!("  network                    ours 1t   ours all   LiteRT 1t  LiteRT all   ratio 1t");
     let (mut sum1, mut sumn, mut lit1, mut litn) = (0.0, 0.0, 0.0, 0.0);
     for ((name, t1, tn), path) in rows.iter().zip(&paths) {
