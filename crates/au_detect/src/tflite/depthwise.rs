@@ -1,7 +1,8 @@
-//! The depthwise convolution's kernel (channel multiplier 1): each output channel sums its own
-//! channel of the input over the filter's taps. Written over `pulp`'s SIMD vectors of channels
-//! and dispatched at run time like the matrix product (`gemm`); four vectors of channels are
-//! summed at once so the additions of one tap do not wait on each other.
+//! The depthwise convolution's kernels (channel multiplier 1): each output channel sums its own
+//! channel of the input over the filter's taps, SIMD over channels and dispatched at run time
+//! like the matrix product (`gemm`). At a horizontal stride of 1 a row is built tap by tap over
+//! runs of pixels ([`row_by_taps`]); otherwise pixel by pixel ([`row`]), four vectors of
+//! channels at once so the additions of one tap do not wait on each other.
 
 use pulp::{Arch, Simd, WithSimd};
 

@@ -3,11 +3,12 @@
 //! kernel is one per output row over its patches (see `ops::conv2d`).
 //!
 //! The kernel is written once over `pulp`'s SIMD vectors and dispatched at run time to the
-//! widest instruction set the processor has (AVX2 with FMA on most x86-64 machines, SSE2
-//! otherwise, plain scalar code elsewhere), so the build stays portable. It keeps a tile of four
-//! rows by two vectors of output channels in registers: each weight vector loaded serves four
-//! rows and each broadcast input serves two vectors. The weights are padded to whole vectors of
-//! the widest kind (16 floats) once, when the model is prepared.
+//! widest instruction set the processor has (AVX-512, AVX2 with FMA, SSE2, or plain scalar
+//! code), so the build stays portable. The weights are packed once, when the model is prepared,
+//! into column blocks of 16 outputs (`[block][k][16]`, zero past `cout`), which the kernel reads
+//! front to back. A tile keeps four rows by one block in registers (eight rows when a block is
+//! a single 16-float vector), so each weight vector loaded serves several rows; a product of
+//! fewer rows than a tile streams the weights once per row.
 
 use pulp::{Arch, Simd, WithSimd};
 
