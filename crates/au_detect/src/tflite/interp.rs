@@ -201,8 +201,9 @@ pub struct Interpreter {
 }
 
 impl Interpreter {
-    /// Prepares `model`: repacks the convolution filters and folds the ADD, RELU and PRELU
-    /// nodes that follow a convolution into it (see [`Folded`]).
+    /// Prepares `model`: repacks the convolution filters and folds into a convolution the
+    /// nodes after it (an ADD of a residual, then a RELU or a PRELU with constant slopes) when
+    /// nothing else reads the tensors between.
     pub fn new(model: Model) -> Result<Self, TfliteError> {
         Self::prepare(model, true)
     }
