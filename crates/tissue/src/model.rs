@@ -149,7 +149,8 @@ impl FaceModel {
             for v in 0..v_count {
                 let d = depth[v];
                 let dermis = (params.dermis_fraction * d).min(params.dermis_max_mm);
-                let muscle = params.muscle_fraction * d;
+                // At most 0.6 of the depth, which leaves a fifth for the fat.
+                let muscle = (params.muscle_fraction * d).max(params.muscle_min_mm.min(0.6 * d));
                 let fat = d - dermis - muscle;
                 thickness[v] = [dermis, fat, muscle];
                 let p = Vec3::from(surface.positions[v]);

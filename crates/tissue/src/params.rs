@@ -20,6 +20,12 @@ pub struct TissueParams {
     pub dermis_max_mm: f32,
     /// Thickness of the muscle layer (fascia to bone) as a fraction of the depth. Default 0.3.
     pub muscle_fraction: f32,
+    /// Smallest thickness of the muscle layer, mm, where the tissue is deep enough for it (it
+    /// takes at most 0.6 of the depth). Default 1.0. Where the lips curve tightly the depth is
+    /// only 2 to 3 mm, and the layer at `muscle_fraction` would be under a millimetre thick:
+    /// the mouth corners slide 4 mm and more over the bone when the muscles of the modiolus
+    /// pull, and over the curved bone a thinner layer's elements turn inside out.
+    pub muscle_min_mm: f32,
     /// Young's modulus of the dermis, low-strain branch, N/mm^2. Default 0.03 (30 kPa): soft
     /// enough that the skin follows the fascia under it instead of bridging over it as a stiff
     /// membrane.
@@ -61,10 +67,11 @@ pub struct TissueParams {
     /// Stability margin of the mass scaling: the step is this fraction of the critical step.
     /// Default 0.5.
     pub stability_margin: f32,
-    /// Momentum of the equilibrium solver (heavy-ball Jacobi relaxation), in [0, 1). Default 0.92.
+    /// Momentum of the equilibrium solver (heavy-ball block-Jacobi relaxation), in [0, 1).
+    /// Default 0.92.
     pub relax_momentum: f32,
-    /// Converged when the largest Jacobi correction of any node is below this, mm.
-    /// Default 1e-3.
+    /// Converged when the largest scalar Jacobi correction of any node (its force over the
+    /// bound on its stiffness, whichever step the solver takes) is below this, mm. Default 1e-3.
     pub residual_tolerance_mm: f32,
     /// Iteration budget of one equilibrium solve. Default 6000.
     pub max_iterations: u32,
@@ -79,6 +86,7 @@ impl Default for TissueParams {
             dermis_fraction: 0.2,
             dermis_max_mm: 2.0,
             muscle_fraction: 0.3,
+            muscle_min_mm: 1.0,
             dermis_modulus: 0.03,
             fat_modulus: 0.03,
             muscle_modulus: 0.0015,
@@ -131,6 +139,7 @@ impl TissueParams {
             }
         }
         let non_negative = [
+            ("muscle_min_mm", self.muscle_min_mm),
             ("volume_stiffness", self.volume_stiffness),
             ("shape_stiffness", self.shape_stiffness),
             ("restore_stiffness", self.restore_stiffness),
