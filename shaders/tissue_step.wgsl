@@ -64,6 +64,9 @@ const VOLUME_CURVATURE_ROW_SUM: f32 = 3.0;
 const SPHINCTER_SOFT_MM: f32 = 1.0;
 // A fascia node this close to the bone (mm) counts as touching it.
 const CONTACT_TOLERANCE_MM: f32 = 0.01;
+// The relaxation's block step adds this fraction of the scalar stiffness bound to every
+// direction of the node's 3x3 stiffness, so no step is more than ten times the scalar one.
+const BLOCK_FLOOR: f32 = 0.1;
 
 @group(0) @binding(0) var<uniform> u: Uniforms;
 // Positions (xyz) in [0, n), velocities in [n, 2n).
@@ -79,6 +82,8 @@ const CONTACT_TOLERANCE_MM: f32 = 0.01;
 @group(0) @binding(9) var<storage, read> muscles: array<Muscle>;
 @group(0) @binding(10) var<storage, read_write> residual_bits: atomic<u32>;
 // Per prism and corner: its share of the corner node's force (xyz) and stiffness (w).
+// Per prism corner two entries: force (xyz) and scalar stiffness bound (w); then the corner's
+// stiffness as an isotropic part (w) plus the outer product of a vector (xyz).
 @group(0) @binding(11) var<storage, read_write> element_terms: array<vec4<f32>>;
 
 fn tet_det(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, d: vec3<f32>) -> f32 {
@@ -105,14 +110,65 @@ fn tet_terms(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, d: vec3<f32>) -> TetTerms
 }
 
 // The share of a node's force and stiffness of one corner of a prism.
+struct CornerTerm {
+    force_and_bound: vec4<f32>,
+    stiffness: vec4<f32>,
+}
+
 fn corner_term(pr: Prism, g: vec3<f32>, p_k: vec3<f32>, pose_k: vec3<f32>, centroid: vec3<f32>,
                rest_centroid: vec3<f32>, pressure: f32, stiffness: f32, gradient_sum: f32,
-               edge: f32) -> vec4<f32> {
+               edge: f32) -> CornerTerm {
     let force = (pose_k - rest_centroid - (p_k - centroid)) * pr.k2 - g * pressure;
-    let diag = stiffness * length(g) * gradient_sum / pr.rest_volume
-        + abs(pressure) * VOLUME_CURVATURE_ROW_SUM * edge
-        + SHAPE_ROW_SUM * pr.k2;
-    return vec4<f32>(force, diag);
+    let isotropic = abs(pressure) * VOLUME_CURVATURE_ROW_SUM * edge + SHAPE_ROW_SUM * pr.k2;
+    let volume_bound = stiffness * length(g) * gradient_sum / pr.rest_volume;
+    // The volume term's share as a 3x3 matrix: along the gradient only, with the same bound
+    // (w w^T has the eigenvalue |w|^2 = volume_bound along g).
+    let w = g * sqrt(stiffness * gradient_sum / (pr.rest_volume * max(length(g), 1e-20)));
+    return CornerTerm(vec4<f32>(force, volume_bound + isotropic), vec4<f32>(w, isotropic));
+}
+
+fn store_corner(index: u32, t: CornerTerm) {
+    element_terms[2u * index] = t.force_and_bound;
+    element_terms[2u * index + 1u] = t.stiffness;
+}
+
+// A symmetric 3x3 matrix: the diagonal (xx, yy, zz) and the rest (xy, xz, yz).
+struct Sym3 {
+    diagonal: vec3<f32>,
+    off: vec3<f32>,
+}
+
+fn outer_off(a: vec3<f32>) -> vec3<f32> {
+    return vec3<f32>(a.x * a.y, a.x * a.z, a.y * a.z);
+}
+
+// Solves h x = b by the adjugate; `ok` is false when h is not positive definite enough to
+// trust (then the caller takes the scalar step).
+struct Sym3Solve {
+    x: vec3<f32>,
+    ok: bool,
+}
+
+fn sym3_solve(h: Sym3, b: vec3<f32>) -> Sym3Solve {
+    let a = h.diagonal.x;
+    let e = h.diagonal.y;
+    let i = h.diagonal.z;
+    let bb = h.off.x;
+    let c = h.off.y;
+    let f = h.off.z;
+    let c00 = e * i - f * f;
+    let c01 = c * f - bb * i;
+    let c02 = bb * f - e * c;
+    let c11 = a * i - c * c;
+    let c12 = bb * c - a * f;
+    let c22 = a * e - bb * bb;
+    let det = a * c00 + bb * c01 + c * c02;
+    let x = vec3<f32>(
+        c00 * b.x + c01 * b.y + c02 * b.z,
+        c01 * b.x + c11 * b.y + c12 * b.z,
+        c02 * b.x + c12 * b.y + c22 * b.z,
+    ) / det;
+    return Sym3Solve(x, det > 0.0 && all(abs(x) < vec3<f32>(1e30)));
 }
 
 // Volume preservation, k1 (V_rest - V) grad V, and the shape term k2 of one prism, for each of
@@ -183,12 +239,37 @@ fn prism_terms(@builtin(global_invocation_id) gid: vec3<u32>) {
     // Edges grow as the square root of the faces' areas.
     let edge = pr.longest_edge * max(1.0, sqrt(gradient_sum / pr.gradient_sum));
     let base = e * 6u;
-    element_terms[base] = corner_term(pr, g0, p0, q0, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge);
-    element_terms[base + 1u] = corner_term(pr, g1, p1, q1, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge);
-    element_terms[base + 2u] = corner_term(pr, g2, p2, q2, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge);
-    element_terms[base + 3u] = corner_term(pr, g3, p3, q3, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge);
-    element_terms[base + 4u] = corner_term(pr, g4, p4, q4, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge);
-    element_terms[base + 5u] = corner_term(pr, g5, p5, q5, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge);
+    store_corner(base, corner_term(pr, g0, p0, q0, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge));
+    store_corner(base + 1u, corner_term(pr, g1, p1, q1, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge));
+    store_corner(base + 2u, corner_term(pr, g2, p2, q2, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge));
+    store_corner(base + 3u, corner_term(pr, g3, p3, q3, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge));
+    store_corner(base + 4u, corner_term(pr, g4, p4, q4, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge));
+    store_corner(base + 5u, corner_term(pr, g5, p5, q5, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge));
+}
+
+// The relaxation's move of one node: the block-Jacobi step h^-1 f, which moves a node in a thin
+// layer along the layer as fast as its stiffness there allows instead of at the pace of its
+// stiffest direction. On the bone, the step is the one that minimises the node's quadratic
+// energy without going into the bone. Falls back to the scalar step f / diag.
+fn relax_step(h_in: Sym3, diag: f32, f: vec3<f32>, f_free: vec3<f32>, on_bone: bool,
+              bone_normal: vec3<f32>) -> vec3<f32> {
+    var h = h_in;
+    h.diagonal += vec3<f32>(BLOCK_FLOOR * diag);
+    var solve = sym3_solve(h, select(f, f_free, on_bone));
+    if !solve.ok {
+        return f / diag;
+    }
+    var step = solve.x;
+    let inward = dot(step, bone_normal);
+    if on_bone && inward < 0.0 {
+        let across = sym3_solve(h, bone_normal);
+        let stiff = dot(across.x, bone_normal);
+        if !across.ok || stiff <= 0.0 {
+            return f / diag;
+        }
+        step -= across.x * (inward / stiff);
+    }
+    return step;
 }
 
 @compute @workgroup_size(64)
@@ -209,7 +290,12 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     var f = vec3<f32>(0.0);
+    // A bound on the node's stiffness (its largest eigenvalue, with the neighbours' share: a
+    // Gershgorin row sum), and the stiffness as a 3x3 matrix for the relaxation's block step.
     var diag = 0.0;
+    var h = Sym3(vec3<f32>(0.0), vec3<f32>(0.0));
+    // Only the relaxation needs the matrix.
+    let relax = u.mode == MODE_RELAX;
 
     // Biphasic springs.
     for (var s = node.spring_start; s < next.spring_start; s++) {
@@ -226,7 +312,14 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
             }
             f += d * (mag / len);
             // A squeezed spring is stiffer across than along (its geometric stiffness).
-            diag += max(k, abs(mag) / len);
+            let across = abs(mag) / len;
+            diag += max(k, across);
+            // k along the spring, `across` in the two directions across it.
+            if relax {
+                let w = (k - across) / (len * len);
+                h.diagonal += vec3<f32>(across) + w * d * d;
+                h.off += w * outer_off(d);
+            }
         }
     }
 
@@ -234,14 +327,21 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
     // `prism_terms` in the dispatch before this one.
     for (var e = node.element_start; e < next.element_start; e++) {
         let r = element_refs[e];
-        let t = element_terms[r.x * 6u + r.y];
+        let index = 2u * (r.x * 6u + r.y);
+        let t = element_terms[index];
         f += t.xyz;
         diag += t.w;
+        if relax {
+            let k = element_terms[index + 1u];
+            h.diagonal += vec3<f32>(k.w) + k.xyz * k.xyz;
+            h.off += outer_off(k.xyz);
+        }
     }
 
     // Weak restoring force toward the posed rest shape.
     f += (pose[i].xyz - x) * node.restore_k;
     diag += node.restore_k;
+    h.diagonal += vec3<f32>(node.restore_k);
 
     // Muscles.
     for (var m = node.muscle_start; m < next.muscle_start; m++) {
@@ -269,6 +369,8 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
 
     // Skull non-penetration: at or inside the bone, the inward parts of force and velocity go.
     var on_bone = false;
+    // Before the bone takes its share: the block step needs it to stay on the bone.
+    let f_free = f;
     var bone_point = vec3<f32>(0.0);
     var bone_normal = vec3<f32>(0.0);
     if node.skull != NO_SKULL {
@@ -284,10 +386,6 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
             if vn < 0.0 {
                 v -= bone_normal * vn;
             }
-            // The solver's momentum would make a node bounce on the bone forever.
-            if u.mode == MODE_RELAX {
-                v = vec3<f32>(0.0);
-            }
         }
     }
 
@@ -295,24 +393,25 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
 
     // Mass scaling with the current stiffness: the step stays within half the critical one even
     // where springs stiffen or the volume barrier engages.
-    var inv_m = min(node.inv_mass, 1.0 / (diag * u.mass_per_stiffness));
+    let inv_m = min(node.inv_mass, 1.0 / (diag * u.mass_per_stiffness));
     // The mass of the last step is kept in the velocity's w. When the mass grows, momentum is
     // kept (the velocity drops); when it shrinks, the velocity is kept: either way the kinetic
     // energy does not grow, so a changing mass cannot pump energy into the tissue.
     let last_inv_m = state_in[n + i].w;
-    if u.mode != MODE_RELAX && last_inv_m > 0.0 {
+    if !relax && last_inv_m > 0.0 {
         v *= min(1.0, inv_m / last_inv_m);
     }
     var kept_inv_m = inv_m;
-    if u.mode == MODE_RELAX {
+    if relax {
         kept_inv_m = 0.0;
-        inv_m = 1.0 / diag;
         // Restart: a node moving against its force loses its momentum (no limit cycles).
         if dot(f, v) < 0.0 {
             v = vec3<f32>(0.0);
         }
+        v = v * u.velocity_keep + relax_step(h, diag, f, f_free, on_bone, bone_normal);
+    } else {
+        v = v * u.velocity_keep + f * (u.dt * inv_m);
     }
-    v = v * u.velocity_keep + f * (u.dt * inv_m);
     // No tissue moves faster than this; it keeps a jolt of the kinematic jaw from growing.
     let speed = length(v);
     if speed > u.max_speed {

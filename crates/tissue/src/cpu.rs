@@ -15,6 +15,9 @@ use crate::sim::{Simulator, StepMode};
 const SPHINCTER_SOFT_MM: f32 = 1.0;
 /// A fascia node this close to the bone (mm) counts as touching it.
 const CONTACT_TOLERANCE_MM: f32 = 0.01;
+/// The relaxation's block step adds this fraction of the scalar stiffness bound to every
+/// direction of the node's 3x3 stiffness, so no step is more than ten times the scalar one.
+const BLOCK_FLOOR: f32 = 0.1;
 
 type V3 = [f32; 3];
 
@@ -51,6 +54,77 @@ fn xyz(a: [f32; 4]) -> V3 {
     [a[0], a[1], a[2]]
 }
 
+/// A symmetric 3x3 matrix: the diagonal (xx, yy, zz) and the rest (xy, xz, yz).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Sym3 {
+    /// xx, yy, zz.
+    pub diagonal: V3,
+    /// xy, xz, yz.
+    pub off: V3,
+}
+
+impl Sym3 {
+    fn add_isotropic(&mut self, s: f32) {
+        self.diagonal = add(self.diagonal, [s; 3]);
+    }
+
+    /// Adds `w a a^T`.
+    fn add_outer(&mut self, a: V3, w: f32) {
+        self.diagonal = add(
+            self.diagonal,
+            scale([a[0] * a[0], a[1] * a[1], a[2] * a[2]], w),
+        );
+        self.off = add(self.off, scale([a[0] * a[1], a[0] * a[2], a[1] * a[2]], w));
+    }
+
+    /// Solves `self x = b` by the adjugate (as the kernel's `sym3_solve`); `None` when the
+    /// matrix is not positive definite enough to trust.
+    pub fn solve(&self, b: V3) -> Option<V3> {
+        let [a, e, i] = self.diagonal;
+        let [bb, c, f] = self.off;
+        let c00 = e * i - f * f;
+        let c01 = c * f - bb * i;
+        let c02 = bb * f - e * c;
+        let c11 = a * i - c * c;
+        let c12 = bb * c - a * f;
+        let c22 = a * e - bb * bb;
+        let det = a * c00 + bb * c01 + c * c02;
+        let x = scale(
+            [
+                c00 * b[0] + c01 * b[1] + c02 * b[2],
+                c01 * b[0] + c11 * b[1] + c12 * b[2],
+                c02 * b[0] + c12 * b[1] + c22 * b[2],
+            ],
+            1.0 / det,
+        );
+        (det > 0.0 && x.iter().all(|v| v.abs() < 1e30)).then_some(x)
+    }
+}
+
+/// The relaxation's move of one node (as the kernel's `relax_step`): the block-Jacobi step
+/// `h^-1 f`; on the bone, the step that minimises the node's quadratic energy without going
+/// into it; the scalar step `f / diag` where the block is not to be trusted.
+fn relax_step(h: Sym3, diag: f32, f: V3, f_free: V3, on_bone: bool, bone_normal: V3) -> V3 {
+    let mut h = h;
+    h.add_isotropic(BLOCK_FLOOR * diag);
+    let scalar = scale(f, 1.0 / diag);
+    let Some(mut step) = h.solve(if on_bone { f_free } else { f }) else {
+        return scalar;
+    };
+    let inward = dot(step, bone_normal);
+    if on_bone && inward < 0.0 {
+        let Some(across) = h.solve(bone_normal) else {
+            return scalar;
+        };
+        let stiff = dot(across, bone_normal);
+        if stiff <= 0.0 {
+            return scalar;
+        }
+        step = sub(step, scale(across, inward / stiff));
+    }
+    step
+}
+
 fn tet_det(a: V3, b: V3, c: V3, d: V3) -> f32 {
     dot(cross(sub(b, a), sub(c, a)), sub(d, a)) / 6.0
 }
@@ -67,8 +141,9 @@ pub struct StepInputs<'a> {
     pub model: &'a FaceModel,
     /// Posed, activated muscles.
     pub muscles: &'a [MuscleRecord],
-    /// Per prism and corner: force (xyz) and stiffness (w) from [`prism_terms`].
-    pub element_terms: &'a [[f32; 4]],
+    /// Per prism and corner, from [`prism_terms`]: force (xyz) and scalar stiffness bound (w);
+    /// then the stiffness as an isotropic part (w) plus the outer product of a vector (xyz).
+    pub element_terms: &'a [[[f32; 4]; 2]],
 }
 
 /// The step of node `i`: its new position and velocity, and its residual (the node's Jacobi
@@ -88,6 +163,9 @@ pub fn step_node(inp: &StepInputs<'_>, i: usize) -> ([f32; 4], [f32; 4], f32) {
     }
     let mut f = [0.0f32; 3];
     let mut diag = 0.0f32;
+    let mut h = Sym3::default();
+    // Only the relaxation needs the matrix.
+    let relax = u.mode == MODE_RELAX;
 
     for sp in &m.springs[node.spring_start as usize..next.spring_start as usize] {
         let d = sub(xyz(state_in[sp.other as usize]), x);
@@ -102,18 +180,28 @@ pub fn step_node(inp: &StepInputs<'_>, i: usize) -> ([f32; 4], [f32; 4], f32) {
                 k = sp.beta;
             }
             f = add(f, scale(d, mag / len));
-            diag += k.max(mag.abs() / len);
+            let across = mag.abs() / len;
+            diag += k.max(across);
+            if relax {
+                h.add_isotropic(across);
+                h.add_outer(d, (k - across) / (len * len));
+            }
         }
     }
 
     for r in &m.element_refs[node.element_start as usize..next.element_start as usize] {
-        let t = inp.element_terms[r.element as usize * 6 + r.corner as usize];
+        let [t, k] = inp.element_terms[r.element as usize * 6 + r.corner as usize];
         f = add(f, xyz(t));
         diag += t[3];
+        if relax {
+            h.add_isotropic(k[3]);
+            h.add_outer(xyz(k), 1.0);
+        }
     }
 
     f = add(f, scale(sub(xyz(pose[i]), x), node.restore_k));
     diag += node.restore_k;
+    h.add_isotropic(node.restore_k);
 
     for r in &m.muscle_refs[node.muscle_start as usize..next.muscle_start as usize] {
         let mu = inp.muscles[r.muscle as usize];
@@ -143,12 +231,15 @@ pub fn step_node(inp: &StepInputs<'_>, i: usize) -> ([f32; 4], [f32; 4], f32) {
         }
     }
 
+    let mut on_bone = false;
+    let f_free = f;
     let mut bone_point = [0.0f32; 3];
     let mut bone_normal = [0.0f32; 3];
     if node.skull != NO_SKULL {
         bone_point = xyz(state_in[node.skull as usize]);
         bone_normal = xyz(pose[n + node.skull as usize]);
-        if dot(sub(x, bone_point), bone_normal) <= CONTACT_TOLERANCE_MM {
+        on_bone = dot(sub(x, bone_point), bone_normal) <= CONTACT_TOLERANCE_MM;
+        if on_bone {
             let fn_ = dot(f, bone_normal);
             if fn_ < 0.0 {
                 f = sub(f, scale(bone_normal, fn_));
@@ -157,27 +248,26 @@ pub fn step_node(inp: &StepInputs<'_>, i: usize) -> ([f32; 4], [f32; 4], f32) {
             if vn < 0.0 {
                 v = sub(v, scale(bone_normal, vn));
             }
-            if u.mode == MODE_RELAX {
-                v = [0.0; 3];
-            }
         }
     }
 
     let residual = length(f) / diag;
-    let mut inv_m = node.inv_mass.min(1.0 / (diag * u.mass_per_stiffness));
+    let inv_m = node.inv_mass.min(1.0 / (diag * u.mass_per_stiffness));
     let last_inv_m = state_in[n + i][3];
-    if u.mode != MODE_RELAX && last_inv_m > 0.0 {
+    if !relax && last_inv_m > 0.0 {
         v = scale(v, (inv_m / last_inv_m).min(1.0));
     }
     let mut kept_inv_m = inv_m;
-    if u.mode == MODE_RELAX {
+    if relax {
         kept_inv_m = 0.0;
-        inv_m = 1.0 / diag;
         if dot(f, v) < 0.0 {
             v = [0.0; 3];
         }
+        let step = relax_step(h, diag, f, f_free, on_bone, bone_normal);
+        v = add(scale(v, u.velocity_keep), step);
+    } else {
+        v = add(scale(v, u.velocity_keep), scale(f, u.dt * inv_m));
     }
-    v = add(scale(v, u.velocity_keep), scale(f, u.dt * inv_m));
     let speed = length(v);
     if speed > u.max_speed {
         v = scale(v, u.max_speed / speed);
@@ -209,20 +299,27 @@ fn corner_term(
     stiffness: f32,
     gradient_sum: f32,
     edge: f32,
-) -> [f32; 4] {
+) -> [[f32; 4]; 2] {
     let force = sub(
         scale(sub(sub(pose_k, rest_centroid), sub(p_k, centroid)), pr.k2),
         scale(g, pressure),
     );
-    let diag = stiffness * length(g) * gradient_sum / pr.rest_volume
-        + pressure.abs() * VOLUME_CURVATURE_ROW_SUM * edge
-        + SHAPE_ROW_SUM * pr.k2;
-    [force[0], force[1], force[2], diag]
+    let isotropic = pressure.abs() * VOLUME_CURVATURE_ROW_SUM * edge + SHAPE_ROW_SUM * pr.k2;
+    let volume_bound = stiffness * length(g) * gradient_sum / pr.rest_volume;
+    // The volume term's share as a 3x3 matrix: along the gradient only, with the same bound.
+    let w = scale(
+        g,
+        (stiffness * gradient_sum / (pr.rest_volume * length(g).max(1e-20))).sqrt(),
+    );
+    [
+        [force[0], force[1], force[2], volume_bound + isotropic],
+        [w[0], w[1], w[2], isotropic],
+    ]
 }
 
 /// Volume preservation, `k1 (V_rest - V) grad V`, and the shape term `k2` of one prism, for
 /// each of its six corners (as the kernel's `prism_terms`).
-pub fn prism_terms(state_in: &[[f32; 4]], pose: &[[f32; 4]], pr: &Prism) -> [[f32; 4]; 6] {
+pub fn prism_terms(state_in: &[[f32; 4]], pose: &[[f32; 4]], pr: &Prism) -> [[[f32; 4]; 2]; 6] {
     let p: [V3; 6] = pr.nodes.map(|id| xyz(state_in[id as usize]));
     let q: [V3; 6] = pr.nodes.map(|id| xyz(pose[id as usize]));
     let sum6 = |v: &[V3; 6]| add(add(add(add(add(v[0], v[1]), v[2]), v[3]), v[4]), v[5]);
@@ -300,7 +397,7 @@ pub struct CpuSim<'m> {
     pose: Vec<[f32; 4]>,
     muscles: Vec<MuscleRecord>,
     residuals: Vec<f32>,
-    element_terms: Vec<[f32; 4]>,
+    element_terms: Vec<[[f32; 4]; 2]>,
     threads: Threads,
     jaw: crate::jaw::JawPose,
 }
@@ -320,7 +417,7 @@ impl<'m> CpuSim<'m> {
             pose,
             muscles: model.muscle_records(&a),
             residuals: vec![0.0; model.node_count()],
-            element_terms: vec![[0.0; 4]; model.prisms.len() * 6],
+            element_terms: vec![[[0.0; 4]; 2]; model.prisms.len() * 6],
             threads,
             jaw: a.jaw(),
         }

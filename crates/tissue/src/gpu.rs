@@ -298,7 +298,7 @@ impl<'m> GpuSim<'m> {
         });
         let element_terms = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("element terms"),
-            size: (model.prisms.len().max(1) * 6 * 16) as u64,
+            size: (model.prisms.len().max(1) * 6 * 32) as u64,
             usage: wgpu::BufferUsages::STORAGE,
             mapped_at_creation: false,
         });

@@ -110,7 +110,7 @@ pub struct MuscleRecord {
 pub struct StepUniforms {
     /// Number of nodes.
     pub node_count: u32,
-    /// 0: dynamics (semi-implicit Euler), 1: equilibrium relaxation (Jacobi with momentum).
+    /// 0: dynamics (semi-implicit Euler), 1: equilibrium relaxation (block Jacobi with momentum).
     pub mode: u32,
     /// The biphasic knee, dimensionless strain.
     pub critical_strain: f32,

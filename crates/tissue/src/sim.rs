@@ -11,11 +11,16 @@ use crate::muscles::Activations;
 pub enum StepMode {
     /// Semi-implicit Euler with the model's time step, masses and damping.
     Dynamics,
-    /// One iteration of the equilibrium solver: Jacobi relaxation (each node moves by its force
-    /// over its current stiffness) with heavy-ball momentum `relax_momentum`; a node whose
-    /// velocity points against its force, or that touches the bone, starts again from rest (an
-    /// adaptive restart, as in FIRE), which keeps the non-smooth parts (contact, the biphasic
-    /// knee, the volume barrier) from holding the solver in a limit cycle.
+    /// One iteration of the equilibrium solver: block-Jacobi relaxation with heavy-ball
+    /// momentum `relax_momentum`. Each node moves by its force times the inverse of its own 3x3
+    /// stiffness (springs along and across, the prisms' volume terms along their gradients), so
+    /// a node of a thin layer moves along the layer at the pace of its stiffness there, not of
+    /// its stiffest direction; a tenth of the scalar stiffness bound is added in every
+    /// direction, which keeps a step within ten times the scalar Jacobi step. A node on the
+    /// bone takes the step that minimises its quadratic energy without going into the bone, and
+    /// keeps its momentum along the bone. A node whose velocity points against its force starts
+    /// again from rest (an adaptive restart, as in FIRE), which keeps the non-smooth parts (the
+    /// biphasic knee, the volume barrier) from holding the solver in a limit cycle.
     Relax,
 }
 
