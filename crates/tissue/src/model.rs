@@ -264,6 +264,9 @@ impl FaceModel {
                 }
             }
         }
+        // In the order of the nodes that read them (by layer, then by the lowest node), so that
+        // a step's node pass finds the terms of neighbouring nodes close together in memory.
+        prisms.sort_by_key(|p| p.nodes[..3].iter().copied().min());
         // Columns: one spring per vertex and layer, stiffness E A / t.
         for v in 0..v_count as u32 {
             for layer in 0..3 {
