@@ -1,14 +1,14 @@
 //! The CPU twin of `shaders/tissue_step.wgsl`: the same two passes (prism terms, then the node
-//! step) in the same order of operations, so that the two can be compared number for number. It runs on one thread or on
+//! step) in the same order of operations, so that the two can be compared number for number.
+//! The prism pass is in [`crate::prism`], eight prisms at a time. It runs on one thread or on
 //! all (rayon), and is a complete simulator in its own right.
 
 use crate::error::Result;
-use crate::layout::{MODE_RELAX, MuscleRecord, NO_SKULL, Prism, StepUniforms};
-use crate::model::{
-    BARRIER_FLOOR, BARRIER_GAIN, BARRIER_START, FaceModel, PRISM_REVERSED, SHAPE_ROW_SUM,
-    VOLUME_CURVATURE_ROW_SUM,
-};
+use crate::layout::{MODE_RELAX, MuscleRecord, NO_SKULL, StepUniforms};
+use crate::model::FaceModel;
 use crate::muscles::Activations;
+pub use crate::prism::prism_terms;
+use crate::prism::{CornerTerms, LANES, prism_terms_lanes};
 use crate::sim::{Simulator, StepMode};
 
 /// Within this distance (mm) of its target a sphincter's pull fades out linearly.
@@ -36,14 +36,6 @@ fn scale(a: V3, s: f32) -> V3 {
 #[inline]
 fn dot(a: V3, b: V3) -> f32 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-#[inline]
-fn cross(a: V3, b: V3) -> V3 {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
 }
 #[inline]
 fn length(a: V3) -> f32 {
@@ -125,10 +117,6 @@ fn relax_step(h: Sym3, diag: f32, f: V3, f_free: V3, on_bone: bool, bone_normal:
     step
 }
 
-fn tet_det(a: V3, b: V3, c: V3, d: V3) -> f32 {
-    dot(cross(sub(b, a), sub(c, a)), sub(d, a)) / 6.0
-}
-
 /// The read-only inputs of one step.
 pub struct StepInputs<'a> {
     /// Dispatch constants.
@@ -143,7 +131,7 @@ pub struct StepInputs<'a> {
     pub muscles: &'a [MuscleRecord],
     /// Per prism and corner, from [`prism_terms`]: force (xyz) and scalar stiffness bound (w);
     /// then the stiffness as an isotropic part (w) plus the outer product of a vector (xyz).
-    pub element_terms: &'a [[[f32; 4]; 2]],
+    pub element_terms: &'a [CornerTerms],
 }
 
 /// The step of node `i`: its new position and velocity, and its residual (the node's Jacobi
@@ -286,100 +274,6 @@ pub fn step_node(inp: &StepInputs<'_>, i: usize) -> ([f32; 4], [f32; 4], f32) {
     )
 }
 
-/// The share of a node's force and stiffness of one corner of a prism (as `corner_term`).
-#[allow(clippy::too_many_arguments)]
-fn corner_term(
-    pr: &Prism,
-    g: V3,
-    p_k: V3,
-    pose_k: V3,
-    centroid: V3,
-    rest_centroid: V3,
-    pressure: f32,
-    stiffness: f32,
-    gradient_sum: f32,
-    edge: f32,
-) -> [[f32; 4]; 2] {
-    let force = sub(
-        scale(sub(sub(pose_k, rest_centroid), sub(p_k, centroid)), pr.k2),
-        scale(g, pressure),
-    );
-    let isotropic = pressure.abs() * VOLUME_CURVATURE_ROW_SUM * edge + SHAPE_ROW_SUM * pr.k2;
-    let volume_bound = stiffness * length(g) * gradient_sum / pr.rest_volume;
-    // The volume term's share as a 3x3 matrix: along the gradient only, with the same bound.
-    let w = scale(
-        g,
-        (stiffness * gradient_sum / (pr.rest_volume * length(g).max(1e-20))).sqrt(),
-    );
-    [
-        [force[0], force[1], force[2], volume_bound + isotropic],
-        [w[0], w[1], w[2], isotropic],
-    ]
-}
-
-/// Volume preservation, `k1 (V_rest - V) grad V`, and the shape term `k2` of one prism, for
-/// each of its six corners (as the kernel's `prism_terms`).
-pub fn prism_terms(state_in: &[[f32; 4]], pose: &[[f32; 4]], pr: &Prism) -> [[[f32; 4]; 2]; 6] {
-    let p: [V3; 6] = pr.nodes.map(|id| xyz(state_in[id as usize]));
-    let q: [V3; 6] = pr.nodes.map(|id| xyz(pose[id as usize]));
-    let sum6 = |v: &[V3; 6]| add(add(add(add(add(v[0], v[1]), v[2]), v[3]), v[4]), v[5]);
-    let centroid = scale(sum6(&p), 1.0 / 6.0);
-    let rest_centroid = scale(sum6(&q), 1.0 / 6.0);
-    let mut volume = 0.0f32;
-    let mut grads = [[0.0f32; 3]; 6];
-    let r = PRISM_REVERSED.map(|k| p[k]);
-    for t in 0..3 {
-        let (a, b, cc, d) = (p[t], p[t + 1], p[t + 2], p[t + 3]);
-        volume -= 0.5 * tet_det(a, b, cc, d);
-        let g1 = scale(cross(sub(cc, a), sub(d, a)), 1.0 / 12.0);
-        let g2 = scale(cross(sub(d, a), sub(b, a)), 1.0 / 12.0);
-        let g3 = scale(cross(sub(b, a), sub(cc, a)), 1.0 / 12.0);
-        grads[t] = add(grads[t], add(add(g1, g2), g3));
-        grads[t + 1] = sub(grads[t + 1], g1);
-        grads[t + 2] = sub(grads[t + 2], g2);
-        grads[t + 3] = sub(grads[t + 3], g3);
-        let (ra, rb, rc, rd) = (r[t], r[t + 1], r[t + 2], r[t + 3]);
-        volume += 0.5 * tet_det(ra, rb, rc, rd);
-        let h1 = scale(cross(sub(rc, ra), sub(rd, ra)), 1.0 / 12.0);
-        let h2 = scale(cross(sub(rd, ra), sub(rb, ra)), 1.0 / 12.0);
-        let h3 = scale(cross(sub(rb, ra), sub(rc, ra)), 1.0 / 12.0);
-        let o = &PRISM_REVERSED;
-        grads[o[t]] = sub(grads[o[t]], add(add(h1, h2), h3));
-        grads[o[t + 1]] = add(grads[o[t + 1]], h1);
-        grads[o[t + 2]] = add(grads[o[t + 2]], h2);
-        grads[o[t + 3]] = add(grads[o[t + 3]], h3);
-    }
-    let gradient_sum = length(grads[0])
-        + length(grads[1])
-        + length(grads[2])
-        + length(grads[3])
-        + length(grads[4])
-        + length(grads[5]);
-    let j = volume / pr.rest_volume;
-    let mut pressure = pr.k1 * (j - 1.0);
-    let mut stiffness = pr.k1;
-    if j < BARRIER_START {
-        let jc = j.max(BARRIER_FLOOR);
-        pressure += pr.k1 * BARRIER_GAIN * (1.0 - BARRIER_START / jc);
-        stiffness += pr.k1 * BARRIER_GAIN * BARRIER_START / (jc * jc);
-    }
-    let edge = pr.longest_edge * (gradient_sum / pr.gradient_sum).sqrt().max(1.0);
-    std::array::from_fn(|k| {
-        corner_term(
-            pr,
-            grads[k],
-            p[k],
-            q[k],
-            centroid,
-            rest_centroid,
-            pressure,
-            stiffness,
-            gradient_sum,
-            edge,
-        )
-    })
-}
-
 /// How many threads the CPU twin uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Threads {
@@ -397,7 +291,7 @@ pub struct CpuSim<'m> {
     pose: Vec<[f32; 4]>,
     muscles: Vec<MuscleRecord>,
     residuals: Vec<f32>,
-    element_terms: Vec<[[f32; 4]; 2]>,
+    element_terms: Vec<CornerTerms>,
     threads: Threads,
     jaw: crate::jaw::JawPose,
 }
@@ -428,16 +322,17 @@ impl<'m> CpuSim<'m> {
         let (state, pose, prisms) = (&self.state, &self.pose, &self.model.prisms);
         match self.threads {
             Threads::One => {
-                for (terms, pr) in self.element_terms.chunks_exact_mut(6).zip(prisms) {
-                    terms.copy_from_slice(&prism_terms(state, pose, pr));
+                let groups = self.element_terms.chunks_mut(6 * LANES);
+                for (out, group) in groups.zip(prisms.chunks(LANES)) {
+                    prism_terms_lanes(state, pose, group, out);
                 }
             }
             Threads::All => {
                 use rayon::prelude::*;
                 self.element_terms
-                    .par_chunks_exact_mut(6)
-                    .zip(prisms.par_iter())
-                    .for_each(|(terms, pr)| terms.copy_from_slice(&prism_terms(state, pose, pr)));
+                    .par_chunks_mut(6 * LANES)
+                    .zip(prisms.par_chunks(LANES))
+                    .for_each(|(out, group)| prism_terms_lanes(state, pose, group, out));
             }
         }
         let inputs = StepInputs {

@@ -35,6 +35,7 @@ pub mod layout;
 pub mod model;
 pub mod muscles;
 pub mod params;
+pub mod prism;
 pub mod rigid;
 pub mod sim;
 pub mod surface;
