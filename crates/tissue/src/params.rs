@@ -12,7 +12,7 @@ pub struct TissueParams {
     /// Loop subdivision level of the skin surface, 0 to 3. Level 0 is the 468-vertex canonical
     /// mesh. Default 1 (1,790 vertices): the lowest level at which the lids and lips are fine
     /// enough for the anatomy tests, and four times cheaper per step than level 2 (a new
-    /// expression's equilibrium takes about 0.6 s at level 1 on 2 CPU cores today).
+    /// expression's equilibrium takes about 0.4 s at level 1 on 2 CPU cores today).
     pub subdivision: u32,
     /// Thickness of the dermis layer as a fraction of the local soft-tissue depth. Default 0.2.
     pub dermis_fraction: f32,
