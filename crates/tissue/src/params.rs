@@ -72,6 +72,12 @@ pub struct TissueParams {
     pub relax_momentum: f32,
     /// Converged when the largest scalar Jacobi correction of any node (its force over the
     /// bound on its stiffness, whichever step the solver takes) is below this, mm. Default 1e-3.
+    /// This bounds the last step, not the distance to the exact equilibrium: where the tissue
+    /// is soft (the fascia sliding over the bone at the mouth corners) the solve stops short.
+    /// Against a solve to 1e-5, a joy expression from rest at the default is off by at most
+    /// 1.1 mm at the skin (mouth corners 61 and 291: 0.48 mm) and 2.3 mm at the fascia; lower
+    /// the tolerance where that matters, at the cost of more iterations (2,150 instead of 300
+    /// for 1e-5).
     pub residual_tolerance_mm: f32,
     /// Iteration budget of one equilibrium solve. Default 6000.
     pub max_iterations: u32,
