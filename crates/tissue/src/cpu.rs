@@ -8,7 +8,7 @@ use crate::layout::{MODE_RELAX, MuscleRecord, NO_SKULL, StepUniforms};
 use crate::model::FaceModel;
 use crate::muscles::Activations;
 pub use crate::prism::prism_terms;
-use crate::prism::{CornerTerms, LANES, prism_terms_lanes};
+use crate::prism::{CornerTerms, LANES, add, dot, length, prism_terms_lanes, scale, sub};
 use crate::sim::{Simulator, StepMode};
 
 /// Within this distance (mm) of its target a sphincter's pull fades out linearly.
@@ -21,26 +21,6 @@ const BLOCK_FLOOR: f32 = 0.1;
 
 type V3 = [f32; 3];
 
-#[inline]
-fn sub(a: V3, b: V3) -> V3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-#[inline]
-fn add(a: V3, b: V3) -> V3 {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-#[inline]
-fn scale(a: V3, s: f32) -> V3 {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-#[inline]
-fn dot(a: V3, b: V3) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-#[inline]
-fn length(a: V3) -> f32 {
-    dot(a, a).sqrt()
-}
 #[inline]
 fn xyz(a: [f32; 4]) -> V3 {
     [a[0], a[1], a[2]]

@@ -130,19 +130,19 @@ impl Real for Lanes {
 type V<T> = [T; 3];
 
 #[inline(always)]
-fn add<T: Real>(a: V<T>, b: V<T>) -> V<T> {
+pub(crate) fn add<T: Real>(a: V<T>, b: V<T>) -> V<T> {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 #[inline(always)]
-fn sub<T: Real>(a: V<T>, b: V<T>) -> V<T> {
+pub(crate) fn sub<T: Real>(a: V<T>, b: V<T>) -> V<T> {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 #[inline(always)]
-fn scale<T: Real>(a: V<T>, s: T) -> V<T> {
+pub(crate) fn scale<T: Real>(a: V<T>, s: T) -> V<T> {
     [a[0] * s, a[1] * s, a[2] * s]
 }
 #[inline(always)]
-fn dot<T: Real>(a: V<T>, b: V<T>) -> T {
+pub(crate) fn dot<T: Real>(a: V<T>, b: V<T>) -> T {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 #[inline(always)]
@@ -154,7 +154,7 @@ fn cross<T: Real>(a: V<T>, b: V<T>) -> V<T> {
     ]
 }
 #[inline(always)]
-fn length<T: Real>(a: V<T>) -> T {
+pub(crate) fn length<T: Real>(a: V<T>) -> T {
     dot(a, a).sqrt()
 }
 
