@@ -115,15 +115,15 @@ struct CornerTerm {
     stiffness: vec4<f32>,
 }
 
-fn corner_term(pr: Prism, g: vec3<f32>, p_k: vec3<f32>, pose_k: vec3<f32>, centroid: vec3<f32>,
-               rest_centroid: vec3<f32>, pressure: f32, stiffness: f32, gradient_sum: f32,
-               edge: f32) -> CornerTerm {
+// `g_length` is |g|; `isotropic` the corners' common share of the shape and curvature terms.
+fn corner_term(pr: Prism, g: vec3<f32>, g_length: f32, p_k: vec3<f32>, pose_k: vec3<f32>,
+               centroid: vec3<f32>, rest_centroid: vec3<f32>, pressure: f32, stiffness: f32,
+               gradient_sum: f32, isotropic: f32) -> CornerTerm {
     let force = (pose_k - rest_centroid - (p_k - centroid)) * pr.k2 - g * pressure;
-    let isotropic = abs(pressure) * VOLUME_CURVATURE_ROW_SUM * edge + SHAPE_ROW_SUM * pr.k2;
-    let volume_bound = stiffness * length(g) * gradient_sum / pr.rest_volume;
+    let volume_bound = stiffness * g_length * gradient_sum / pr.rest_volume;
     // The volume term's share as a 3x3 matrix: along the gradient only, with the same bound
     // (w w^T has the eigenvalue |w|^2 = volume_bound along g).
-    let w = g * sqrt(stiffness * gradient_sum / (pr.rest_volume * max(length(g), 1e-20)));
+    let w = g * sqrt(stiffness * gradient_sum / (pr.rest_volume * max(g_length, 1e-20)));
     return CornerTerm(vec4<f32>(force, volume_bound + isotropic), vec4<f32>(w, isotropic));
 }
 
@@ -225,7 +225,13 @@ fn prism_terms(@builtin(global_invocation_id) gid: vec3<u32>) {
     let b2 = tet_terms(p1, p3, p5, p4);
     volume += 0.5 * b2.det;
     g1 -= b2.g1 + b2.g2 + b2.g3; g3 += b2.g1; g5 += b2.g2; g4 += b2.g3;
-    let gradient_sum = length(g0) + length(g1) + length(g2) + length(g3) + length(g4) + length(g5);
+    let l0 = length(g0);
+    let l1 = length(g1);
+    let l2 = length(g2);
+    let l3 = length(g3);
+    let l4 = length(g4);
+    let l5 = length(g5);
+    let gradient_sum = l0 + l1 + l2 + l3 + l4 + l5;
     // Below half its rest volume an element also meets a barrier that grows as 1 / J and
     // keeps it from turning inside out.
     let j = volume / pr.rest_volume;
@@ -238,13 +244,14 @@ fn prism_terms(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     // Edges grow as the square root of the faces' areas.
     let edge = pr.longest_edge * max(1.0, sqrt(gradient_sum / pr.gradient_sum));
+    let isotropic = abs(pressure) * VOLUME_CURVATURE_ROW_SUM * edge + SHAPE_ROW_SUM * pr.k2;
     let base = e * 6u;
-    store_corner(base, corner_term(pr, g0, p0, q0, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge));
-    store_corner(base + 1u, corner_term(pr, g1, p1, q1, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge));
-    store_corner(base + 2u, corner_term(pr, g2, p2, q2, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge));
-    store_corner(base + 3u, corner_term(pr, g3, p3, q3, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge));
-    store_corner(base + 4u, corner_term(pr, g4, p4, q4, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge));
-    store_corner(base + 5u, corner_term(pr, g5, p5, q5, centroid, rest_centroid, pressure, stiffness, gradient_sum, edge));
+    store_corner(base, corner_term(pr, g0, l0, p0, q0, centroid, rest_centroid, pressure, stiffness, gradient_sum, isotropic));
+    store_corner(base + 1u, corner_term(pr, g1, l1, p1, q1, centroid, rest_centroid, pressure, stiffness, gradient_sum, isotropic));
+    store_corner(base + 2u, corner_term(pr, g2, l2, p2, q2, centroid, rest_centroid, pressure, stiffness, gradient_sum, isotropic));
+    store_corner(base + 3u, corner_term(pr, g3, l3, p3, q3, centroid, rest_centroid, pressure, stiffness, gradient_sum, isotropic));
+    store_corner(base + 4u, corner_term(pr, g4, l4, p4, q4, centroid, rest_centroid, pressure, stiffness, gradient_sum, isotropic));
+    store_corner(base + 5u, corner_term(pr, g5, l5, p5, q5, centroid, rest_centroid, pressure, stiffness, gradient_sum, isotropic));
 }
 
 // The relaxation's move of one node: the block-Jacobi step h^-1 f, which moves a node in a thin
