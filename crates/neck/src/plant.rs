@@ -237,9 +237,17 @@ pub fn right_jacobian_inverse(phi: DVec3) -> DMat3 {
 }
 
 /// The rotation vector `phi` of a unit quaternion and `J_r^-1(phi)` together, with one
-/// arctangent and no sine or cosine: with `t` the angle and `(w, v)` the quaternion,
-/// `(1 + cos t) / sin t = cot(t / 2) = w / |v|`.
+/// arctangent and no sine or cosine (see [`rotation_vector_and_coefficient`]).
 pub fn rotation_vector_and_jacobian(q: DQuat) -> (DVec3, DMat3) {
+    let (phi, c) = rotation_vector_and_coefficient(q);
+    let px = skew(phi);
+    (phi, DMat3::IDENTITY + px * 0.5 + px * px * c)
+}
+
+/// The rotation vector `phi` of a unit quaternion and the coefficient `c` of
+/// `J_r^-1(phi) = I + [phi]x / 2 + c [phi]x^2`, with one arctangent and no sine or cosine:
+/// with `t` the angle and `(w, v)` the quaternion, `(1 + cos t) / sin t = cot(t / 2) = w / |v|`.
+pub fn rotation_vector_and_coefficient(q: DQuat) -> (DVec3, f64) {
     let q = if q.w < 0.0 { -q } else { q };
     let s = q.xyz().length();
     let t = 2.0 * s.atan2(q.w);
@@ -253,8 +261,33 @@ pub fn rotation_vector_and_jacobian(q: DQuat) -> (DVec3, DMat3) {
     } else {
         1.0 / (t * t) - q.w / (2.0 * s * t)
     };
-    let px = skew(phi);
-    (phi, DMat3::IDENTITY + px * 0.5 + px * px * c)
+    (phi, c)
+}
+
+/// `J_r^-1(phi)^T g` for `J_r^-1 = I + [phi]x / 2 + c [phi]x^2`, by cross products
+/// (`[phi]x` is antisymmetric and its square symmetric): `g - phi x g / 2 + c phi x (phi x g)`.
+#[inline]
+pub fn jacobian_inverse_transpose_times(phi: DVec3, c: f64, g: DVec3) -> DVec3 {
+    let pg = phi.cross(g);
+    g - pg * 0.5 + phi.cross(pg) * c
+}
+
+/// The unit quaternion `exp(v / 2)` of a rotation vector `v` (rad): `(sin(h) v / |v|, cos h)`
+/// with `h = |v| / 2`. A physics step turns a joint by far less than 0.01 rad, where the
+/// series to `h^6` are exact to rounding (the next terms are below `1e-20`) and spare a
+/// square root, a sine and a cosine; larger turns take the trigonometric form.
+#[inline]
+pub fn quat_from_rotation_vector(v: DVec3) -> DQuat {
+    let h2 = 0.25 * v.length_squared();
+    if h2 < 1e-4 {
+        // sin(h) / h and cos(h), their Taylor series in h^2 (Horner).
+        let sinc = 1.0 - h2 / 6.0 * (1.0 - h2 / 20.0 * (1.0 - h2 / 42.0));
+        let cos = 1.0 - h2 / 2.0 * (1.0 - h2 / 12.0 * (1.0 - h2 / 30.0 * (1.0 - h2 / 56.0)));
+        let xyz = v * (0.5 * sinc);
+        DQuat::from_xyzw(xyz.x, xyz.y, xyz.z, cos)
+    } else {
+        DQuat::from_scaled_axis(v)
+    }
 }
 
 impl Plant {
@@ -334,11 +367,12 @@ impl Plant {
     pub fn passive_torques(&self, s: &JointState) -> [DVec3; JOINTS] {
         std::array::from_fn(|i| {
             let j = &self.joints[i];
-            let (phi, jr_inv) = rotation_vector_and_jacobian(s.rotation[i]);
+            let (phi, c) = rotation_vector_and_coefficient(s.rotation[i]);
             let mut grad = j.stiffness * self.params.stiffness_scale * phi;
             let beyond = phi - phi.clamp(j.lo, j.hi);
             grad += beyond * self.params.limit_stiffness;
-            -(jr_inv.transpose() * grad) - j.damping * self.params.damping_scale * s.velocity[i]
+            -jacobian_inverse_transpose_times(phi, c, grad)
+                - j.damping * self.params.damping_scale * s.velocity[i]
         })
     }
 
@@ -513,7 +547,7 @@ impl Plant {
         let mut s = self.state.clone();
         for i in 0..JOINTS {
             s.velocity[i] += start[i] * (0.5 * dt);
-            let dq = DQuat::from_scaled_axis(s.velocity[i] * dt);
+            let dq = quat_from_rotation_vector(s.velocity[i] * dt);
             s.rotation[i] = (s.rotation[i] * dq).normalize();
         }
         self.time += dt;
@@ -579,6 +613,27 @@ mod tests {
                     .iter()
                     .all(|d| d.abs() < 1e-9),
                 "seed {seed}"
+            );
+        }
+    }
+
+    #[test]
+    fn matrix_free_jacobian_product_and_series_exponential_match_the_plain_forms() {
+        for seed in 0..50 {
+            let x = seed as f64;
+            let phi = DVec3::new(x.sin(), (1.7 * x).cos(), (0.3 * x).sin()) * (0.02 * x);
+            let g = DVec3::new((2.3 * x).cos(), 1.0 - 0.1 * x, (0.9 * x).sin());
+            let q = DQuat::from_scaled_axis(phi);
+            let (p, c) = rotation_vector_and_coefficient(q);
+            let plain = rotation_vector_and_jacobian(q).1.transpose() * g;
+            let fast = jacobian_inverse_transpose_times(p, c, g);
+            assert!((plain - fast).length() < 1e-12 * g.length(), "seed {seed}");
+            // Turns from a physics step's size up to where the series hands over.
+            let v = phi * (10f64).powf(-(seed % 5) as f64) * 0.1;
+            let (fast, plain) = (quat_from_rotation_vector(v), DQuat::from_scaled_axis(v));
+            assert!(
+                (fast - plain).length() < 4e-16,
+                "seed {seed}: {fast} against {plain}"
             );
         }
     }
