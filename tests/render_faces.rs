@@ -369,7 +369,7 @@ fn own_readings() -> impl FnMut(&Solved, f32) -> Vec<Reading> {
 }
 
 /// The landmark error that the renders are held to today, a fraction of the inter-ocular
-/// distance. Issue 3 asks for 0.03; the renders measure 0.031 to 0.081 (printed by these tests),
+/// distance. Issue 3 asks for 0.03; the renders measure 0.032 to 0.081 (printed by these tests),
 /// so the full criterion is the ignored test below.
 const LANDMARK_GUARD: f32 = 0.10;
 
@@ -391,8 +391,9 @@ fn landmark_excess(errors: &[(String, f32)], limit: f32) -> Vec<String> {
 /// The expressions (and yaws) whose blendshape criteria the renders meet today.
 fn met_today(line: &str) -> bool {
     line.starts_with("sadness")
-        || line.starts_with("surprise yaw -30")
-        || line.starts_with("surprise yaw +0")
+        || line.starts_with("surprise")
+        || line.starts_with("joy yaw +0")
+        || line.starts_with("fear yaw -30")
 }
 
 #[test]
@@ -414,9 +415,11 @@ fn own_detector_finds_one_face_near_the_models_vertices_in_fresh_renders() {
 }
 
 /// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector.
-/// Not met yet: the landmarks lie 3.1 to 8.1% of the IOD from the vertices, and joy's smile,
-/// anger's browDown, disgust's noseSneer / mouthUpperUp and fear's mouthStretch stay near
-/// neutral because the muscles move the skin too little (see the issue's note).
+/// Not met yet: the landmarks lie 3.2 to 8.1% of the IOD from the vertices, and joy's smile at
+/// 30 degrees, anger's browDown, disgust's noseSneer / mouthUpperUp and fear's mouthStretch
+/// (except at yaw -30) stay near neutral because the muscles move the skin too little; stronger
+/// muscles invert muscle-layer elements at the mouth in the stability test (see the issue's
+/// note).
 #[test]
 #[ignore = "issue 3 criteria not met yet: landmark error above 3% of the IOD; joy, anger, disgust and fear blendshapes too weak"]
 fn detector_criteria_of_issue_3_in_full() {

@@ -345,8 +345,11 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
     MuscleSpec {
         name: "risorius",
         action_units: &[20],
+        // From the masseteric fascia level with the mouth corner (over landmark 435), so that
+        // it draws the corner sideways; an origin above and behind the jaw angle (361) drew it
+        // mostly back into the face.
         shape: linear(
-            at(&[361], [-4.0, -6.0, 12.0]),
+            at(&[435], [-6.0, -2.0, 14.0]),
             at(&[291], [2.0, 0.0, -2.0]),
             14.0,
             6.0,

@@ -252,10 +252,14 @@ fn eye(lid_centroid: Vec3, left: bool) -> Vec<RigidMesh> {
     vec![sclera, iris, pupil]
 }
 
-/// A curved slab of teeth along a parabolic arch behind the lips.
+/// A curved slab of teeth along a parabolic arch behind the lips: the incisors 6 mm behind the
+/// inner lip contour, the arch 12 mm deeper at the mouth corners and running on 10% past them
+/// behind the cheeks, about where a dental arch sits. (An arch 9 mm back and 20 mm deep at the
+/// corners showed, from 30 degrees, the dark cavity between the lips and a lone block of teeth,
+/// and MediaPipe read a smile there as hardly one.)
 fn teeth(corner_left: Vec3, upper_lip: Vec3, upper: bool) -> RigidMesh {
-    let half_width = corner_left.x.abs() * 0.95;
-    let front_z = upper_lip.z - 9.0;
+    let half_width = corner_left.x.abs() * 1.1;
+    let front_z = upper_lip.z - 6.0;
     let y_mid = corner_left.y;
     let (y0, y1) = if upper {
         (y_mid - 0.5, y_mid + 9.0)
@@ -267,7 +271,7 @@ fn teeth(corner_left: Vec3, upper_lip: Vec3, upper: bool) -> RigidMesh {
     for i in 0..=steps {
         let s = -1.0 + 2.0 * i as f32 / steps as f32;
         let x = half_width * s;
-        let z = front_z - 20.0 * s * s;
+        let z = front_z - 12.0 * s * s;
         for (dz, y) in [(0.0, y0), (0.0, y1), (-6.0, y1), (-6.0, y0)] {
             positions.push([x * (1.0 + dz / 60.0), y, z + dz]);
         }
@@ -290,7 +294,7 @@ fn teeth(corner_left: Vec3, upper_lip: Vec3, upper: bool) -> RigidMesh {
             Vec3::new(
                 0.0,
                 (y0 + y1) * 0.5,
-                centre_z - 20.0 * (p.x / half_width).powi(2),
+                centre_z - 12.0 * (p.x / half_width).powi(2),
             )
         },
         [0.93, 0.91, 0.84, 1.0],
