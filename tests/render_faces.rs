@@ -394,6 +394,8 @@ fn met_today(line: &str) -> bool {
         || line.starts_with("surprise")
         || line.starts_with("joy yaw +0")
         || line.starts_with("fear yaw -30")
+        || line.starts_with("anger yaw -30")
+        || line.starts_with("anger yaw +30")
 }
 
 #[test]
@@ -416,8 +418,8 @@ fn own_detector_finds_one_face_near_the_models_vertices_in_fresh_renders() {
 
 /// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector.
 /// Not met yet: the landmarks lie 3.2 to 8.1% of the IOD from the vertices, and joy's smile at
-/// 30 degrees, anger's browDown, disgust's noseSneer / mouthUpperUp and fear's mouthStretch
-/// (except at yaw -30) stay near neutral because the muscles move the skin too little; stronger
+/// 30 degrees, anger's browDown from the front, disgust's noseSneer / mouthUpperUp and fear's
+/// mouthStretch (except at yaw -30) stay near neutral because the muscles move the skin too little; stronger
 /// muscles invert muscle-layer elements at the mouth in the stability test (see the issue's
 /// note).
 #[test]

@@ -145,7 +145,12 @@ const MOUTH_MIDDLE: &[u32] = &[13, 14];
 /// of [`crate::TissueParams`] need for displacements of a few millimetres (they were tuned by
 /// the anatomy tests in `tests/anatomy.rs`, which state the displacements aimed at). Zygomaticus
 /// major is the strongest, 45 N, so that a full smile reads as one to a face detector (the
-/// renderer's tests); 60 N made the GPU and CPU relaxations part, 85 N inverted elements.
+/// renderer's tests); 60 N made the GPU and CPU relaxations part, 85 N inverted elements. The
+/// brow lowerers (corrugator 25.2 N, depressor supercilii 22.4 N, procerus 16.8 N) are twice,
+/// and orbicularis oculi's orbital part (25 N) one and a half times, their first figures, so
+/// that anger's lowered brows read to MediaPipe at 30 degrees of yaw. Stronger mouth muscles
+/// (levator labii superioris 35-50 N, risorius 28-56 N, platysma 28-40 N, all of them with the
+/// smile's at 60 N) turned muscle-layer elements at the mouth inside out in the stability test.
 pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
     MuscleSpec {
         name: "frontalis_medial",
@@ -181,7 +186,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             8.0,
         ),
         bone: Bone::Skull,
-        max_force: 12.6,
+        max_force: 25.2,
     },
     MuscleSpec {
         name: "depressor_supercilii",
@@ -193,7 +198,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             8.0,
         ),
         bone: Bone::Skull,
-        max_force: 11.2,
+        max_force: 22.4,
     },
     MuscleSpec {
         name: "procerus",
@@ -205,7 +210,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             10.0,
         ),
         bone: Bone::Skull,
-        max_force: 8.4,
+        max_force: 16.8,
     },
     MuscleSpec {
         name: "orbicularis_oculi_orbital",
@@ -222,7 +227,7 @@ pub const MUSCLES: [MuscleSpec; MUSCLE_PAIRS] = [
             pull_inward: 0.0,
         },
         bone: Bone::Skull,
-        max_force: 16.8,
+        max_force: 25.0,
     },
     MuscleSpec {
         name: "orbicularis_oculi_palpebral_upper",
