@@ -62,6 +62,13 @@ pub struct RigidParts {
 }
 
 const SKIN: [f32; 4] = [0.80, 0.57, 0.47, 1.0];
+/// How far the head shell runs on under the face's outer edge, mm.
+const FLANGE_MM: f32 = 6.0;
+/// How far beneath the skin surface it runs there, mm.
+const FLANGE_DEPTH_MM: f32 = 1.5;
+/// The flange fades in over 20 mm above this height (model y, mm; the mouth corners are at
+/// about -43, the eyes at about +30).
+const FLANGE_FROM_Y_MM: f32 = -10.0;
 const HEAD_CENTRE: Vec3 = Vec3::new(0.0, 15.0, -40.0);
 const HEAD_RADII: Vec3 = Vec3::new(66.0, 115.0, 100.0);
 
@@ -112,6 +119,26 @@ fn head_shell(surface: &Surface) -> RigidMesh {
     let back = Vec3::NEG_Z;
     let rings = 14;
     let mut positions = Vec::new();
+    // A flange first: the shell runs on FLANGE_MM under the skin's outer edge, FLANGE_DEPTH_MM
+    // beneath its surface, so that when the muscles pull that edge a millimetre or two into
+    // the face (the brow lowerers do at the forehead), the shell shows there, not the gap.
+    let normals = surface.vertex_normals();
+    let centre = outer
+        .iter()
+        .map(|&b| Vec3::from(surface.positions[b as usize]))
+        .sum::<Vec3>()
+        / outer.len() as f32;
+    for &b in outer {
+        let p = Vec3::from(surface.positions[b as usize]);
+        let n = Vec3::from(normals[b as usize]);
+        let to_centre = centre - p;
+        let inward = (to_centre - n * to_centre.dot(n)).normalize_or_zero();
+        // Only the upper face's edge: the lower edge moves with the mandible, and a flange
+        // fixed to the skull would stand out of the skin there when the jaw opens.
+        let t = ((p.y - FLANGE_FROM_Y_MM) / 20.0).clamp(0.0, 1.0);
+        let w = t * t * (3.0 - 2.0 * t);
+        positions.push((p + (inward * FLANGE_MM - n * FLANGE_DEPTH_MM) * w).to_array());
+    }
     for &b in outer {
         positions.push(surface.positions[b as usize]);
     }
@@ -130,7 +157,8 @@ fn head_shell(surface: &Surface) -> RigidMesh {
     let pole = positions.len() as u32;
     positions.push((HEAD_CENTRE + back * ellipsoid_radius(back)).to_array());
     let mut triangles = Vec::new();
-    for j in 0..rings - 1 {
+    // The flange ring, the edge ring and `rings - 1` more: `rings` bands between them.
+    for j in 0..rings {
         for i in 0..k {
             let a = (j * k + i) as u32;
             let b = (j * k + (i + 1) % k) as u32;
@@ -140,7 +168,7 @@ fn head_shell(surface: &Surface) -> RigidMesh {
             triangles.push([a, d, c]);
         }
     }
-    let last = ((rings - 1) * k) as u32;
+    let last = (rings * k) as u32;
     for i in 0..k as u32 {
         triangles.push([last + i, last + (i + 1) % k as u32, pole]);
     }
