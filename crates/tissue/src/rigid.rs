@@ -128,6 +128,7 @@ fn head_shell(surface: &Surface) -> RigidMesh {
         .map(|&b| Vec3::from(surface.positions[b as usize]))
         .sum::<Vec3>()
         / outer.len() as f32;
+    let mut flange = Vec::with_capacity(outer.len());
     for &b in outer {
         let p = Vec3::from(surface.positions[b as usize]);
         let n = Vec3::from(normals[b as usize]);
@@ -137,6 +138,7 @@ fn head_shell(surface: &Surface) -> RigidMesh {
         // fixed to the skull would stand out of the skin there when the jaw opens.
         let t = ((p.y - FLANGE_FROM_Y_MM) / 20.0).clamp(0.0, 1.0);
         let w = t * t * (3.0 - 2.0 * t);
+        flange.push(w);
         positions.push((p + (inward * FLANGE_MM - n * FLANGE_DEPTH_MM) * w).to_array());
     }
     for &b in outer {
@@ -164,8 +166,14 @@ fn head_shell(surface: &Surface) -> RigidMesh {
             let b = (j * k + (i + 1) % k) as u32;
             let c = a + k as u32;
             let d = b + k as u32;
-            triangles.push([a, b, d]);
-            triangles.push([a, d, c]);
+            // Where the flange has faded out, its vertex is the edge's and the triangle on it
+            // would have no area.
+            if j > 0 || flange[(i + 1) % k] > 0.0 {
+                triangles.push([a, b, d]);
+            }
+            if j > 0 || flange[i] > 0.0 {
+                triangles.push([a, d, c]);
+            }
         }
     }
     let last = (rings * k) as u32;
