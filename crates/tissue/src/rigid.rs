@@ -237,13 +237,19 @@ fn sphere_cap(
             positions.push((centre + d * radius).to_array());
         }
     }
+    // A ring at a pole is one point: the triangles with two corners on it have no area.
+    let (pole_first, pole_last) = (min_polar.sin().abs() < 1e-6, max_polar.sin().abs() < 1e-6);
     let mut triangles = Vec::new();
     for j in 0..rings {
         for i in 0..segments {
             let a = j * segments + i;
             let b = j * segments + (i + 1) % segments;
-            triangles.push([a, b, b + segments]);
-            triangles.push([a, b + segments, a + segments]);
+            if !(pole_first && j == 0) {
+                triangles.push([a, b, b + segments]);
+            }
+            if !(pole_last && j == rings - 1) {
+                triangles.push([a, b + segments, a + segments]);
+            }
         }
     }
     (positions, triangles)

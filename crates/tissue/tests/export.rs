@@ -57,5 +57,25 @@ fn glb_loads_with_the_models_counts_and_bounds() {
             "missing {name}"
         );
     }
+    // No mesh has a triangle without area (validators flag them, and they shade nothing).
+    for mesh in doc.meshes() {
+        for prim in mesh.primitives() {
+            let reader = prim.reader(|b| Some(&buffers[b.index()]));
+            let p: Vec<glam::Vec3> = reader
+                .read_positions()
+                .unwrap()
+                .map(glam::Vec3::from)
+                .collect();
+            let indices: Vec<u32> = reader.read_indices().unwrap().into_u32().collect();
+            let flat = indices
+                .chunks_exact(3)
+                .filter(|t| {
+                    let [a, b, c] = [t[0], t[1], t[2]].map(|i| p[i as usize]);
+                    (b - a).cross(c - a).length() < 1e-12
+                })
+                .count();
+            assert_eq!(flat, 0, "{:?}: {flat} triangles without area", mesh.name());
+        }
+    }
     std::fs::remove_dir_all(&dir).ok();
 }
