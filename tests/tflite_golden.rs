@@ -108,6 +108,15 @@ fn folded_nodes_give_the_unfolded_outputs() {
                 .fold(0f32, f32::max);
             assert!(worst <= 1e-5 * scale, "{network}: {worst} of {scale}");
         }
+        // The second run writes its convolutions into the first run's buffers (recycled,
+        // not zeroed), and a different input first leaves other values in them.
+        let other = Tensor::f32(info.shape.clone(), vec![0.25; n]);
+        folded.run(std::slice::from_ref(&other)).unwrap();
+        assert_eq!(
+            folded.run(std::slice::from_ref(&input)).unwrap(),
+            a,
+            "{network}: a run on recycled buffers differs"
+        );
         println!("{network}: {} nodes folded", folded.folded_nodes());
         if network != "face_blendshapes" {
             assert!(folded.folded_nodes() > 0, "{network}: nothing folded");

@@ -85,9 +85,11 @@ pub fn row_by_taps(
         act,
         out,
     };
-    // Channels that do not fill 16-float vectors (8, 24) fill 8-float ones.
+    // Channels that neither fill 16-float vectors nor divide them (24) fill 8-float ones; a
+    // divisor of 16 (8 channels) puts several pixels in one vector.
     #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
     if !f.channels.is_multiple_of(WIDEST)
+        && !WIDEST.is_multiple_of(f.channels)
         && let Some(v3) = pulp::x86::V3::try_new()
     {
         return pulp::Simd::vectorize(v3, op);
@@ -138,6 +140,40 @@ impl WithSimd for ByTaps<'_> {
             }
             for v in ov.iter_mut() {
                 *v = activate(simd, act, *v);
+            }
+        } else if lanes.is_multiple_of(c) && act != Activation::Tanh {
+            // Several pixels per vector (8 channels in 16 floats): the pixels of a run are
+            // consecutive, so a run is one stretch of floats, and each tap's weights are
+            // repeated across the vector.
+            let taps = f.w.len() / f.padded;
+            let repeated: Vec<S::f32s> = (0..taps)
+                .map(|t| {
+                    let mut v = [0f32; WIDEST];
+                    for (i, w) in v[..lanes].iter_mut().enumerate() {
+                        *w = f.w[t * f.padded + i % c];
+                    }
+                    load(simd, &v[..lanes])
+                })
+                .collect();
+            for &(tap, o0, count, i0) in runs {
+                let wt = repeated[tap];
+                let (sv, st) = S::as_simd_f32s(&x[i0 * c..][..count * c]);
+                let (dv, dt) = S::as_mut_simd_f32s(&mut out[o0 * c..][..count * c]);
+                for (d, &s) in dv.iter_mut().zip(sv) {
+                    *d = simd.mul_add_e_f32s(s, wt, *d);
+                }
+                // Whole pixels are left over, so the channel is the index modulo c.
+                let w = &f.w[tap * f.padded..][..c];
+                for (k, (d, &s)) in dt.iter_mut().zip(st).enumerate() {
+                    *d += s * w[k % c];
+                }
+            }
+            let (ov, ot) = S::as_mut_simd_f32s(out);
+            for v in ov.iter_mut() {
+                *v = activate(simd, act, *v);
+            }
+            for v in ot.iter_mut() {
+                *v = act.apply(*v);
             }
         } else {
             for &(tap, o0, count, i0) in runs {

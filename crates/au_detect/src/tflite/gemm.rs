@@ -87,18 +87,67 @@ impl Epilogue<'_> {
 /// `out[r][c] = epilogue(bias[c] + sum_i a[r][i] w[i][c])` for the `rows` rows of `a`
 /// (`[rows, k]`), into `out` (`[rows, cout]`), with the best instruction set of this processor.
 pub fn matmul(a: &[f32], rows: usize, m: &PackedMatrix, epilogue: Epilogue<'_>, out: &mut [f32]) {
-    Arch::new().dispatch(MatMul {
-        a,
+    let op = MatMul {
+        a: Rows::Dense(a),
         rows,
         m,
         epilogue,
         out,
-    });
+    };
+    // Eight outputs fill an 8-float vector: whole stores instead of masked ones. (With more
+    // outputs, 24 or 72, the 16-float kernel with one masked vector is as fast or faster.)
+    #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
+    if m.cout == 8
+        && let Some(v3) = pulp::x86::V3::try_new()
+    {
+        return pulp::Simd::vectorize(v3, op);
+    }
+    Arch::new().dispatch(op);
+}
+
+/// As [`matmul`] with row `r` of `a` read from `x` at `starts[r] + offsets[i]`: the product
+/// of a convolution straight from its input (every output pixel's taps lie at the same
+/// offsets from its first), with no patches copied. `offsets` has `m.k` entries.
+pub fn matmul_gathered(
+    x: &[f32],
+    starts: &[usize],
+    offsets: &[usize],
+    m: &PackedMatrix,
+    epilogue: Epilogue<'_>,
+    out: &mut [f32],
+) {
+    let op = MatMul {
+        a: Rows::Gathered { x, starts, offsets },
+        rows: starts.len(),
+        m,
+        epilogue,
+        out,
+    };
+    #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
+    if m.cout == 8
+        && let Some(v3) = pulp::x86::V3::try_new()
+    {
+        return pulp::Simd::vectorize(v3, op);
+    }
+    Arch::new().dispatch(op);
+}
+
+/// Where a product's rows come from.
+#[derive(Clone, Copy)]
+enum Rows<'a> {
+    /// Row `r` is `a[r * k..][..k]`.
+    Dense(&'a [f32]),
+    /// Row `r`'s element `i` is `x[starts[r] + offsets[i]]`.
+    Gathered {
+        x: &'a [f32],
+        starts: &'a [usize],
+        offsets: &'a [usize],
+    },
 }
 
 /// One matrix product, as `pulp` dispatches it.
 struct MatMul<'a> {
-    a: &'a [f32],
+    a: Rows<'a>,
     rows: usize,
     m: &'a PackedMatrix,
     epilogue: Epilogue<'a>,
@@ -117,7 +166,16 @@ impl WithSimd for MatMul<'_> {
             epilogue,
             out,
         } = self;
-        assert!(a.len() >= rows * m.k && out.len() >= rows * m.cout);
+        match a {
+            Rows::Dense(a) => assert!(a.len() >= rows * m.k),
+            Rows::Gathered { x, starts, offsets } => {
+                assert_eq!(offsets.len(), m.k, "one offset per row of the weights");
+                let reach = offsets.iter().max().map_or(0, |o| o + 1);
+                let last = starts.iter().max().map_or(0, |s| s + reach);
+                assert!(last <= x.len(), "rows reach {last} of {} inputs", x.len());
+            }
+        }
+        assert!(out.len() >= rows * m.cout);
         if let Some((r, _)) = epilogue.residual {
             assert!(r.len() >= rows * m.cout, "residual of {rows} x {}", m.cout);
         }
@@ -135,14 +193,20 @@ impl WithSimd for MatMul<'_> {
             epilogue,
         };
         // Vectors per 16-output block, a constant of each instruction set.
-        match lanes {
-            16 => t.run::<1>(a, rows, out),
-            8 => t.run::<2>(a, rows, out),
-            4 => t.run::<4>(a, rows, out),
-            2 => t.run::<8>(a, rows, out),
-            1 => t.run::<16>(a, rows, out),
+        let tanh = epilogue.act == Activation::Tanh;
+        match (lanes, tanh) {
+            (16, false) => t.run::<1, false>(a, rows, out),
+            (16, true) => t.run::<1, true>(a, rows, out),
+            (8, false) => t.run::<2, false>(a, rows, out),
+            (8, true) => t.run::<2, true>(a, rows, out),
+            (4, false) => t.run::<4, false>(a, rows, out),
+            (4, true) => t.run::<4, true>(a, rows, out),
+            (2, false) => t.run::<8, false>(a, rows, out),
+            (2, true) => t.run::<8, true>(a, rows, out),
+            (1, false) => t.run::<16, false>(a, rows, out),
+            (1, true) => t.run::<16, true>(a, rows, out),
             // No instruction set has vectors of another width that divides 16 floats.
-            other => unreachable!("pulp vectors of {other} floats"),
+            (other, _) => unreachable!("pulp vectors of {other} floats"),
         }
     }
 }
@@ -161,7 +225,100 @@ struct Tile<'a, S: Simd> {
 impl<S: Simd> Tile<'_, S> {
     /// The whole product, `NB` vectors making a block of 16 outputs.
     #[inline(always)]
-    fn run<const NB: usize>(&self, a: &[f32], rows: usize, out: &mut [f32]) {
+    fn run<const NB: usize, const TANH: bool>(&self, a: Rows<'_>, rows: usize, out: &mut [f32]) {
+        match a {
+            Rows::Dense(a) => self.run_dense::<NB, TANH>(a, rows, out),
+            Rows::Gathered { x, starts, offsets } => {
+                self.run_gathered::<NB, TANH>(x, starts, offsets, out)
+            }
+        }
+    }
+
+    /// The product of gathered rows: tiles as in [`Self::run_dense`].
+    #[inline(always)]
+    fn run_gathered<const NB: usize, const TANH: bool>(
+        &self,
+        x: &[f32],
+        starts: &[usize],
+        offsets: &[usize],
+        out: &mut [f32],
+    ) {
+        let blocks = self.m.cout.div_ceil(WIDEST);
+        let half = |b: usize| NB > 1 && self.m.cout - b * WIDEST <= self.lanes;
+        let rows = starts.len();
+        let mut r = 0;
+        if NB == 1 {
+            while r + 2 * ROWS <= rows {
+                for b in 0..blocks {
+                    self.gathered::<{ 2 * ROWS }, 1, TANH>(x, &starts[r..], offsets, b, r, out);
+                }
+                r += 2 * ROWS;
+            }
+        }
+        while r + ROWS <= rows {
+            for b in 0..blocks {
+                if half(b) {
+                    self.gathered::<ROWS, 1, TANH>(x, &starts[r..], offsets, b, r, out);
+                } else {
+                    self.gathered::<ROWS, NB, TANH>(x, &starts[r..], offsets, b, r, out);
+                }
+            }
+            r += ROWS;
+        }
+        while r < rows {
+            for b in 0..blocks {
+                if half(b) {
+                    self.gathered::<1, 1, TANH>(x, &starts[r..], offsets, b, r, out);
+                } else {
+                    self.gathered::<1, NB, TANH>(x, &starts[r..], offsets, b, r, out);
+                }
+            }
+            r += 1;
+        }
+    }
+
+    /// Output block `b` of the `T` gathered rows from `r` (whose starts begin `starts`).
+    #[inline(always)]
+    fn gathered<const T: usize, const NB: usize, const TANH: bool>(
+        &self,
+        x: &[f32],
+        starts: &[usize],
+        offsets: &[usize],
+        b: usize,
+        r: usize,
+        out: &mut [f32],
+    ) {
+        let simd = self.simd;
+        let k = self.m.k;
+        let weights = &self.m.w[b * k * WIDEST..][..k * WIDEST];
+        let per_block = WIDEST / self.lanes;
+        let reach = offsets.iter().max().map_or(0, |o| o + 1);
+        // Each row's stretch of the input, so that a tap's index is checked against it alone.
+        let rows: [&[f32]; T] = std::array::from_fn(|t| &x[starts[t]..][..reach]);
+        let mut acc: [[S::f32s; NB]; T] =
+            [std::array::from_fn(|j| self.bias[b * per_block + j]); T];
+        for (&o, w) in offsets.iter().zip(weights.chunks_exact(WIDEST)) {
+            let (w, _) = S::as_simd_f32s(w);
+            for t in 0..T {
+                let xi = simd.splat_f32s(rows[t][o]);
+                for j in 0..NB {
+                    acc[t][j] = simd.mul_add_e_f32s(xi, w[j], acc[t][j]);
+                }
+            }
+        }
+        for j in 0..NB {
+            self.emit_rows::<T, TANH>(acc.map(|row| row[j]), r, b * per_block + j, out);
+        }
+    }
+
+    /// The product of dense rows, `NB` vectors making a block of 16 outputs.
+    #[inline(always)]
+    fn run_dense<const NB: usize, const TANH: bool>(
+        &self,
+        a: &[f32],
+        rows: usize,
+        out: &mut [f32],
+    ) {
         let k = self.m.k;
         let blocks = self.m.cout.div_ceil(WIDEST);
         // A block with outputs for one vector only (8 outputs on AVX2: a layer of 8, the
@@ -174,7 +331,7 @@ impl<S: Simd> Tile<'_, S> {
             while r + 2 * ROWS <= rows {
                 let x: [&[f32]; 2 * ROWS] = std::array::from_fn(|t| &a[(r + t) * k..][..k]);
                 for b in 0..blocks {
-                    self.eight_rows(x, b, r, out);
+                    self.eight_rows::<TANH>(x, b, r, out);
                 }
                 r += 2 * ROWS;
             }
@@ -183,9 +340,9 @@ impl<S: Simd> Tile<'_, S> {
             let x: [&[f32]; ROWS] = std::array::from_fn(|t| &a[(r + t) * k..][..k]);
             for b in 0..blocks {
                 if half(b) {
-                    self.four_rows::<1>(x, b, r, out);
+                    self.four_rows::<1, TANH>(x, b, r, out);
                 } else {
-                    self.four_rows::<NB>(x, b, r, out);
+                    self.four_rows::<NB, TANH>(x, b, r, out);
                 }
             }
             r += ROWS;
@@ -195,9 +352,9 @@ impl<S: Simd> Tile<'_, S> {
         while r < rows {
             for b in 0..blocks {
                 if half(b) {
-                    self.one_row::<1>(&a[r * k..][..k], b, r, out);
+                    self.one_row::<1, TANH>(&a[r * k..][..k], b, r, out);
                 } else {
-                    self.one_row::<NB>(&a[r * k..][..k], b, r, out);
+                    self.one_row::<NB, TANH>(&a[r * k..][..k], b, r, out);
                 }
             }
             r += 1;
@@ -206,7 +363,13 @@ impl<S: Simd> Tile<'_, S> {
 
     /// Output block `b` of row `r`.
     #[inline(always)]
-    fn one_row<const NB: usize>(&self, x: &[f32], b: usize, r: usize, out: &mut [f32]) {
+    fn one_row<const NB: usize, const TANH: bool>(
+        &self,
+        x: &[f32],
+        b: usize,
+        r: usize,
+        out: &mut [f32],
+    ) {
         let simd = self.simd;
         let k = self.m.k;
         let weights = &self.m.w[b * k * WIDEST..][..k * WIDEST];
@@ -220,14 +383,20 @@ impl<S: Simd> Tile<'_, S> {
             }
         }
         for (j, &value) in acc.iter().enumerate() {
-            self.emit(value, r, b * per_block + j, out);
+            self.emit_rows::<1, TANH>([value], r, b * per_block + j, out);
         }
     }
 
     /// Output block `b` of rows `r..r + 4`: each weight vector serves four rows. The rows and
     /// the block's weights are walked by zipped iterators, so the loop has no index checks.
     #[inline(always)]
-    fn four_rows<const NB: usize>(&self, x: [&[f32]; ROWS], b: usize, r: usize, out: &mut [f32]) {
+    fn four_rows<const NB: usize, const TANH: bool>(
+        &self,
+        x: [&[f32]; ROWS],
+        b: usize,
+        r: usize,
+        out: &mut [f32],
+    ) {
         let simd = self.simd;
         let k = self.m.k;
         let weights = &self.m.w[b * k * WIDEST..][..k * WIDEST];
@@ -244,16 +413,20 @@ impl<S: Simd> Tile<'_, S> {
                 }
             }
         }
-        for (t, row) in acc.iter().enumerate() {
-            for (j, &value) in row.iter().enumerate() {
-                self.emit(value, r + t, b * per_block + j, out);
-            }
+        for j in 0..NB {
+            self.emit_rows::<ROWS, TANH>(acc.map(|row| row[j]), r, b * per_block + j, out);
         }
     }
 
     /// Output block `b` (one vector) of rows `r..r + 8`.
     #[inline(always)]
-    fn eight_rows(&self, x: [&[f32]; 2 * ROWS], b: usize, r: usize, out: &mut [f32]) {
+    fn eight_rows<const TANH: bool>(
+        &self,
+        x: [&[f32]; 2 * ROWS],
+        b: usize,
+        r: usize,
+        out: &mut [f32],
+    ) {
         let simd = self.simd;
         let k = self.m.k;
         let weights = &self.m.w[b * k * WIDEST..][..k * WIDEST];
@@ -269,44 +442,55 @@ impl<S: Simd> Tile<'_, S> {
                 acc[t] = simd.mul_add_e_f32s(simd.splat_f32s(xi), w[0], acc[t]);
             }
         }
-        for (t, &value) in acc.iter().enumerate() {
-            self.emit(value, r + t, b * per_block, out);
-        }
+        self.emit_rows::<{ 2 * ROWS }, TANH>(acc, r, b * per_block, out);
     }
 
-    /// The epilogue of output vector `v` of row `r`, and its store.
+    /// The epilogue and stores of output vector `v` of the `R` rows from `r`, with one decision
+    /// per tile instead of one per row: with few inputs per output (8 or 16 channels) the
+    /// per-row branches cost more than the multiply-adds. `TANH` (the product's activation is
+    /// tanh, element by element through memory) is a constant, so that the other products'
+    /// sums stay in registers.
     #[inline(always)]
-    fn emit(&self, value: S::f32s, r: usize, v: usize, out: &mut [f32]) {
+    fn emit_rows<const R: usize, const TANH: bool>(
+        &self,
+        mut acc: [S::f32s; R],
+        r: usize,
+        v: usize,
+        out: &mut [f32],
+    ) {
         let simd = self.simd;
         let cout = self.m.cout;
-        let e = &self.epilogue;
         let c0 = v * self.lanes;
         if c0 >= cout {
             return;
         }
-        let at = r * cout + c0;
         let len = (cout - c0).min(self.lanes);
-        let mut value = activate(simd, e.act, value);
-        if e.act == Activation::Tanh {
-            // Element by element, through memory (no vector tanh).
-            let mut lanes = [0f32; WIDEST];
-            store(simd, &mut lanes[..self.lanes], value);
-            lanes.iter_mut().for_each(|x| *x = x.tanh());
-            value = load(simd, &lanes[..self.lanes]);
+        let e = &self.epilogue;
+        activate_all(simd, e.act, &mut acc);
+        if TANH {
+            for a in &mut acc {
+                let mut lanes = [0f32; WIDEST];
+                store(simd, &mut lanes[..self.lanes], *a);
+                lanes.iter_mut().for_each(|x| *x = x.tanh());
+                *a = load(simd, &lanes[..self.lanes]);
+            }
         }
         if let Some((res, act)) = e.residual {
-            value = simd.add_f32s(value, load(simd, &res[at..][..len]));
-            value = activate(simd, act, value);
+            for (t, a) in acc.iter_mut().enumerate() {
+                *a = simd.add_f32s(*a, load(simd, &res[(r + t) * cout + c0..][..len]));
+            }
+            activate_all(simd, act, &mut acc);
         }
         if let Some(slopes) = self.prelu {
             let zero = simd.splat_f32s(0.0);
-            value = simd.mul_add_e_f32s(
-                slopes[v],
-                simd.min_f32s(value, zero),
-                simd.max_f32s(value, zero),
-            );
+            let s = slopes[v];
+            for a in &mut acc {
+                *a = simd.mul_add_e_f32s(s, simd.min_f32s(*a, zero), simd.max_f32s(*a, zero));
+            }
         }
-        store(simd, &mut out[at..][..len], value);
+        for (t, &value) in acc.iter().enumerate() {
+            store(simd, &mut out[(r + t) * cout + c0..][..len], value);
+        }
     }
 }
 
@@ -329,7 +513,24 @@ pub(crate) fn store<S: Simd>(simd: S, s: &mut [f32], v: S::f32s) {
     }
 }
 
-/// The fused activation on a vector (tanh is applied after the store, element by element).
+/// [`activate`] on every vector of `x`, the activation matched once.
+#[inline(always)]
+fn activate_all<S: Simd, const R: usize>(simd: S, act: Activation, x: &mut [S::f32s; R]) {
+    match act {
+        Activation::None | Activation::Tanh => {}
+        Activation::Relu => x
+            .iter_mut()
+            .for_each(|v| *v = activate(simd, Activation::Relu, *v)),
+        Activation::ReluN1To1 => x
+            .iter_mut()
+            .for_each(|v| *v = activate(simd, Activation::ReluN1To1, *v)),
+        Activation::Relu6 => x
+            .iter_mut()
+            .for_each(|v| *v = activate(simd, Activation::Relu6, *v)),
+    }
+}
+
+/// The fused activation on a vector (tanh is left to the caller, element by element).
 #[inline(always)]
 pub(crate) fn activate<S: Simd>(simd: S, act: Activation, x: S::f32s) -> S::f32s {
     match act {
@@ -389,6 +590,8 @@ mod tests {
             (13, 27, 40),
             (64, 32, 17),
             (5, 130, 33),
+            (21, 16, 8),
+            (11, 8, 16),
         ]
         .iter()
         .enumerate()
@@ -423,9 +626,20 @@ mod tests {
             matmul(&a, rows, &m, Epilogue::act(act), &mut fast);
             let mut fast_fused = vec![f32::NAN; rows * cout];
             matmul(&a, rows, &m, fused, &mut fast_fused);
+            // The same rows gathered from a wider layout: three values between rows.
+            let stride = k + 3;
+            let mut x = vec![f32::NAN; rows * stride + 1];
+            for r in 0..rows {
+                x[1 + r * stride..][..k].copy_from_slice(&a[r * k..][..k]);
+            }
+            let starts: Vec<usize> = (0..rows).map(|r| 1 + r * stride).collect();
+            let offsets: Vec<usize> = (0..k).collect();
+            let mut gathered = vec![f32::NAN; rows * cout];
+            matmul_gathered(&x, &starts, &offsets, &m, fused, &mut gathered);
+            assert_eq!(gathered, fast_fused, "case {case}: gathered rows");
             let mut scalar = vec![f32::NAN; rows * cout];
             MatMul {
-                a: &a,
+                a: Rows::Dense(&a),
                 rows,
                 m: &m,
                 epilogue: Epilogue::act(act),

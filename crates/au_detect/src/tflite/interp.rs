@@ -198,6 +198,10 @@ pub struct Interpreter {
     frees: Vec<Vec<usize>>,
     /// The constant tensors, made once; a run borrows them.
     constants: Vec<Option<Tensor>>,
+    /// For each tensor, whether a convolution writes it (its elements then go to [`Pool`]).
+    pooled: Vec<bool>,
+    /// The convolutions' output buffers, kept from one run to the next.
+    recycled: Recycled,
 }
 
 impl Interpreter {
@@ -313,12 +317,24 @@ impl Interpreter {
                 frees[i].push(t);
             }
         }
+        let mut pooled = vec![false; model.tensors.len()];
+        for (node, step) in model.nodes.iter().zip(&steps) {
+            match step {
+                Step::Fold(fold) => pooled[fold.output] = true,
+                Step::Run if matches!(node.op, Op::Conv2d(..) | Op::DepthwiseConv2d(..)) => {
+                    node.outputs.iter().for_each(|&t| pooled[t] = true)
+                }
+                _ => {}
+            }
+        }
         Ok(Self {
             model,
             prepared,
             steps,
             frees,
             constants,
+            pooled,
+            recycled: Recycled::default(),
         })
     }
 
@@ -329,10 +345,21 @@ impl Interpreter {
 
     /// A convolution with the nodes folded into it: reads its input and the residual from
     /// `values` and writes the chain's last output there.
+    /// Elements of tensor `t` by the model's shape (0 when a dimension is unknown).
+    fn elements(&self, t: usize) -> usize {
+        self.model.tensors[t].shape.iter().product()
+    }
+
+    /// Elements of `node`'s first output.
+    fn output_elements(&self, node: &super::model::Node) -> usize {
+        node.outputs.first().map_or(0, |&t| self.elements(t))
+    }
+
     fn run_folded(
         &self,
         fold: &Folded,
         values: &mut [Option<Cow<'_, Tensor>>],
+        pool: &mut Pool,
     ) -> Result<(), TfliteError> {
         let m = &self.model;
         let node = &m.nodes[fold.conv];
@@ -364,7 +391,8 @@ impl Interpreter {
                 .transpose()?,
             prelu: fold.prelu.as_deref(),
         };
-        let (data, shape) = ops::conv2d(x.as_f32()?, &x.shape, f, *win, epilogue)?;
+        let buffer = pool.take(self.elements(fold.output));
+        let (data, shape) = ops::conv2d(x.as_f32()?, &x.shape, f, *win, epilogue, buffer)?;
         if let Some((t, _)) = residual
             && t.shape != shape
         {
@@ -418,6 +446,7 @@ impl Interpreter {
             }
             values[i] = Some(Cow::Borrowed(t));
         }
+        let mut pool = self.recycled.take();
         for (index, ((node, prep), step)) in m
             .nodes
             .iter()
@@ -427,7 +456,10 @@ impl Interpreter {
         {
             if index > 0 {
                 for &t in &self.frees[index - 1] {
-                    values[t] = None;
+                    let value = values[t].take();
+                    if self.pooled[t] {
+                        pool.give(value);
+                    }
                 }
             }
             if let Step::Skip = step {
@@ -435,7 +467,7 @@ impl Interpreter {
             }
             let started = std::time::Instant::now();
             if let Step::Fold(fold) = step {
-                self.run_folded(fold, &mut values)?;
+                self.run_folded(fold, &mut values, &mut pool)?;
                 on_node(&m.nodes[fold.conv].op, started.elapsed());
                 continue;
             }
@@ -456,10 +488,12 @@ impl Interpreter {
             };
             let (data, shape) = match (&node.op, prep) {
                 (Op::Conv2d(w, a), Prepared::Conv(f)) => {
-                    ops::conv2d(x.as_f32()?, &x.shape, f, *w, Epilogue::act(*a))?
+                    let buffer = pool.take(self.output_elements(node));
+                    ops::conv2d(x.as_f32()?, &x.shape, f, *w, Epilogue::act(*a), buffer)?
                 }
                 (Op::DepthwiseConv2d(w, a), Prepared::Depthwise(f)) => {
-                    ops::depthwise(x.as_f32()?, &x.shape, f, *w, *a)?
+                    let buffer = pool.take(self.output_elements(node));
+                    ops::depthwise(x.as_f32()?, &x.shape, f, *w, *a, buffer)?
                 }
                 (Op::MaxPool2d(w, k, a), _) => ops::max_pool(x.as_f32()?, &x.shape, *w, *k, *a)?,
                 (Op::Add(a), _) => {
@@ -579,13 +613,83 @@ impl Interpreter {
             values[out] = Some(Cow::Owned(Tensor::f32(shape, data)));
             on_node(&node.op, started.elapsed());
         }
-        m.outputs
+        let outputs = m
+            .outputs
             .iter()
             .map(|&i| {
                 values[i].take().map(Cow::into_owned).ok_or_else(|| {
                     TfliteError::Shape(format!("output {} was never computed", m.tensors[i].name))
                 })
             })
-            .collect()
+            .collect();
+        for (value, &pooled) in values.into_iter().zip(&self.pooled) {
+            if pooled {
+                pool.give(value);
+            }
+        }
+        self.recycled.put_back(pool);
+        outputs
+    }
+}
+
+/// The elements of the convolutions' outputs that a run has dropped, handed to the
+/// convolutions that come after (in this run or the next) as their outputs: those write every
+/// element, so a recycled buffer needs no zeroing and is memory the process already has (a
+/// fresh zeroed vector per output took a tenth of the landmark network's time).
+#[derive(Default)]
+struct Pool {
+    free: Vec<Vec<f32>>,
+}
+
+impl Pool {
+    /// Keeps a dropped tensor's elements, if the run owned them.
+    fn give(&mut self, value: Option<Cow<'_, Tensor>>) {
+        if let Some(Cow::Owned(Tensor {
+            data: Data::F32(v), ..
+        })) = value
+        {
+            self.free.push(v);
+        }
+    }
+
+    /// The smallest kept buffer that holds `len` elements without growing, else an empty one.
+    fn take(&mut self, len: usize) -> Vec<f32> {
+        let best = (self.free.iter().enumerate())
+            .filter(|(_, v)| v.capacity() >= len)
+            .min_by_key(|(_, v)| v.capacity())
+            .map(|(i, _)| i);
+        best.map_or_else(Vec::new, |i| self.free.swap_remove(i))
+    }
+}
+
+/// The [`Pool`] an interpreter keeps between runs. Runs at the same time each take what is
+/// there when they start (the others start empty); a clone starts empty.
+#[derive(Default)]
+struct Recycled(std::sync::Mutex<Pool>);
+
+impl Recycled {
+    fn take(&self) -> Pool {
+        self.0
+            .lock()
+            .map(|mut p| std::mem::take(&mut *p))
+            .unwrap_or_default()
+    }
+
+    fn put_back(&self, pool: Pool) {
+        if let Ok(mut p) = self.0.lock() {
+            p.free.extend(pool.free);
+        }
+    }
+}
+
+impl Clone for Recycled {
+    fn clone(&self) -> Self {
+        Self::default()
+    }
+}
+
+impl std::fmt::Debug for Recycled {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Recycled")
     }
 }

@@ -100,6 +100,17 @@ impl Geometry {
         }
     }
 
+    /// Whether every tap of output pixel (`oy`, `ox`) falls inside the input (none in the
+    /// padding).
+    fn inside(&self, oy: usize, ox: usize) -> bool {
+        let fits = |o: usize, axis: usize, size: usize| {
+            let first = o * self.stride[axis];
+            let last = first + (self.k[axis] - 1) * self.dilation[axis];
+            first >= self.pad[axis] && last - self.pad[axis] < size
+        };
+        fits(oy, 0, self.h) && fits(ox, 1, self.w)
+    }
+
     /// With a horizontal stride of 1: calls `f(tap, first output pixel, count, first input
     /// pixel)` for each tap of output row `oy` of image `b`, with the run of output pixels whose
     /// tap falls inside the input (those read consecutive input pixels).
@@ -182,12 +193,16 @@ impl Geometry {
 
 /// CONV_2D on an `[n, h, w, cin]` input, with what follows it folded in (`epilogue`: its
 /// residual, when there is one, is the whole output's).
+///
+/// `buffer` becomes the output: a tensor's elements that are no longer needed (or an empty
+/// vector). Every element is written, so its old values do not matter and are not zeroed.
 pub fn conv2d(
     x: &[f32],
     shape: &[usize],
     f: &PackedConv,
     win: Window,
     epilogue: Epilogue<'_>,
+    buffer: Vec<f32>,
 ) -> Result<(Vec<f32>, Vec<usize>), TfliteError> {
     let [n, h, w, c] = *shape else {
         return Err(TfliteError::Shape(format!("conv input {shape:?}")));
@@ -211,43 +226,82 @@ pub fn conv2d(
         )));
     }
     if f.k == [1, 1] && win.stride == [1, 1] {
-        return Ok((pointwise(x, n * h * w, f, epilogue), vec![n, h, w, f.cout]));
+        let out = output_buffer(buffer, n * h * w * f.cout);
+        return Ok((pointwise(x, f, epilogue, out), vec![n, h, w, f.cout]));
     }
     let taps = f.k[0] * f.k[1] * c;
-    let mut out = vec![0.0; n * oh * ow * co];
-    // One output row at a time: its patches side by side (zeros where a tap falls in the
-    // padding), then one matrix product with the filter.
+    let mut out = output_buffer(buffer, n * oh * ow * co);
+    // Where each tap of an output pixel sits in the input, from the pixel's first tap: the
+    // filter matrix's rows, in [kh][kw][cin] order.
+    let mut offsets = Vec::with_capacity(taps);
+    for ky in 0..f.k[0] {
+        for kx in 0..f.k[1] {
+            let pixel = ky * g.dilation[0] * w + kx * g.dilation[1];
+            offsets.extend((0..c).map(|ci| pixel * c + ci));
+        }
+    }
+    // One output row at a time. The pixels whose taps all fall inside the input are one
+    // product read straight from the input at those offsets; the few at the borders, with
+    // taps in the padding, have their patches copied side by side (zeros in the padding)
+    // for a product of their own. Copying every patch cost more than the product at 3 input
+    // channels.
     out.par_chunks_mut(ow * co)
         .with_min_len(rows_per_task(ow * taps * co))
         .enumerate()
-        .for_each_init(Vec::new, |patches, (row, orow)| {
-            let (b, oy) = (row / oh, row % oh);
-            patches.clear();
-            patches.resize(ow * taps, 0.0);
-            for ox in 0..ow {
-                let patch = &mut patches[ox * taps..][..taps];
-                if g.dilation[1] == 1 {
-                    // The taps of one kernel row read neighbouring input pixels: one copy each.
-                    g.for_each_kernel_row(b, oy, ox, |first_tap, px, count| {
-                        copy_short(
-                            &mut patch[first_tap * c..][..count * c],
-                            &x[px * c..][..count * c],
-                        );
-                    });
-                } else {
-                    g.for_each_tap(b, oy, ox, |tap, px| {
-                        copy_short(&mut patch[tap * c..][..c], &x[px * c..][..c]);
-                    });
+        .for_each_init(
+            || (Vec::new(), Vec::new()),
+            |(patches, starts), (row, orow)| {
+                let (b, oy) = (row / oh, row % oh);
+                let lo = (0..ow).find(|&ox| g.inside(oy, ox)).unwrap_or(ow);
+                let hi = (lo..ow).find(|&ox| !g.inside(oy, ox)).unwrap_or(ow);
+                if lo < hi {
+                    starts.clear();
+                    let iy = oy * g.stride[0] - g.pad[0];
+                    starts.extend(
+                        (lo..hi).map(|ox| ((b * h + iy) * w + ox * g.stride[1] - g.pad[1]) * c),
+                    );
+                    gemm::matmul_gathered(
+                        x,
+                        starts,
+                        &offsets,
+                        &f.matrix,
+                        rows_of(epilogue, (row * ow + lo) * co, (hi - lo) * co),
+                        &mut orow[lo * co..hi * co],
+                    );
                 }
-            }
-            gemm::matmul(
-                patches,
-                ow,
-                &f.matrix,
-                rows_of(epilogue, row * ow * co, orow.len()),
-                orow,
-            );
-        });
+                for span in [0..lo, hi.max(lo)..ow] {
+                    if span.is_empty() {
+                        continue;
+                    }
+                    let count = span.len();
+                    patches.clear();
+                    patches.resize(count * taps, 0.0);
+                    for (k, ox) in span.clone().enumerate() {
+                        let patch = &mut patches[k * taps..][..taps];
+                        if g.dilation[1] == 1 {
+                            // The taps of one kernel row read neighbouring input pixels.
+                            g.for_each_kernel_row(b, oy, ox, |first_tap, px, run| {
+                                copy_short(
+                                    &mut patch[first_tap * c..][..run * c],
+                                    &x[px * c..][..run * c],
+                                );
+                            });
+                        } else {
+                            g.for_each_tap(b, oy, ox, |tap, px| {
+                                copy_short(&mut patch[tap * c..][..c], &x[px * c..][..c]);
+                            });
+                        }
+                    }
+                    gemm::matmul(
+                        patches,
+                        count,
+                        &f.matrix,
+                        rows_of(epilogue, (row * ow + span.start) * co, count * co),
+                        &mut orow[span.start * co..span.end * co],
+                    );
+                }
+            },
+        );
     Ok((out, vec![n, oh, ow, co]))
 }
 
@@ -266,6 +320,17 @@ fn copy_short(dst: &mut [f32], src: &[f32]) {
     }
 }
 
+/// `buffer` made `len` long for an operator that writes every element: its old values stay
+/// (only a part that grows is zeroed), so a recycled tensor costs no pass over memory.
+fn output_buffer(mut buffer: Vec<f32>, len: usize) -> Vec<f32> {
+    if buffer.len() >= len {
+        buffer.truncate(len);
+    } else {
+        buffer.resize(len, 0.0);
+    }
+    buffer
+}
+
 /// How many rows (of `work` multiply-adds each) one task of a parallel loop takes: enough
 /// for about 100,000 multiply-adds, so that a small layer is not shared out in pieces that
 /// cost more to hand over than to compute (two threads were slower than one on the
@@ -276,9 +341,8 @@ fn rows_per_task(work: usize) -> usize {
 
 /// A 1x1 convolution: one matrix product `[pixels, cin] x [cin, cout]`, in blocks of pixels
 /// shared out over the threads.
-fn pointwise(x: &[f32], pixels: usize, f: &PackedConv, epilogue: Epilogue<'_>) -> Vec<f32> {
+fn pointwise(x: &[f32], f: &PackedConv, epilogue: Epilogue<'_>, mut out: Vec<f32>) -> Vec<f32> {
     let (ci, co) = (f.cin, f.cout);
-    let mut out = vec![0.0; pixels * co];
     let rows_per_task = rows_per_task(ci * co).max(64);
     out.par_chunks_mut(rows_per_task * co)
         .zip(x.par_chunks(rows_per_task * ci))
@@ -331,12 +395,15 @@ impl PackedDepthwise {
 }
 
 /// DEPTHWISE_CONV_2D.
+///
+/// `buffer` becomes the output, as in [`conv2d`].
 pub fn depthwise(
     x: &[f32],
     shape: &[usize],
     f: &PackedDepthwise,
     win: Window,
     act: Activation,
+    buffer: Vec<f32>,
 ) -> Result<(Vec<f32>, Vec<usize>), TfliteError> {
     let [n, h, w, c] = *shape else {
         return Err(TfliteError::Shape(format!("depthwise input {shape:?}")));
@@ -350,7 +417,7 @@ pub fn depthwise(
     let g = Geometry::new(h, w, f.k, win);
     let [oh, ow] = g.out;
     let co = f.cout;
-    let mut out = vec![0.0; n * oh * ow * co];
+    let mut out = output_buffer(buffer, n * oh * ow * co);
     out.par_chunks_mut(ow * co)
         .with_min_len(rows_per_task(ow * co * f.k[0] * f.k[1]))
         .enumerate()
@@ -419,21 +486,24 @@ pub fn max_pool(
     );
     let [oh, ow] = g.out;
     let mut out = vec![f32::NEG_INFINITY; n * oh * ow * c];
-    for b in 0..n {
-        for oy in 0..oh {
-            for ox in 0..ow {
-                let o = &mut out[((b * oh + oy) * ow + ox) * c..][..c];
+    // Output rows in parallel. `if s > v` (not `f32::max`, whose NaN rule costs a blend per
+    // element) is one vector maximum; a NaN input is passed over, as TFLite's comparison does.
+    out.par_chunks_mut(ow * c)
+        .with_min_len(rows_per_task(ow * c * k[0] * k[1]))
+        .enumerate()
+        .for_each(|(row, orow)| {
+            let (b, oy) = (row / oh, row % oh);
+            for (ox, o) in orow.chunks_exact_mut(c).enumerate() {
                 g.for_each_tap(b, oy, ox, |_, px| {
                     for (v, &s) in o.iter_mut().zip(&x[px * c..][..c]) {
-                        *v = v.max(s);
+                        *v = if s > *v { s } else { *v };
                     }
                 });
-                for v in o.iter_mut() {
-                    *v = act.apply(*v);
-                }
             }
-        }
-    }
+            if act != Activation::None {
+                orow.iter_mut().for_each(|v| *v = act.apply(*v));
+            }
+        });
     Ok((out, vec![n, oh, ow, c]))
 }
 
@@ -960,6 +1030,7 @@ mod tests {
             (7, 6, 4, 2, 9, 2, 1, Padding::Valid),
             (9, 9, 3, 3, 8, 1, 2, Padding::Same),
             (5, 6, 7, 1, 33, 1, 1, Padding::Valid),
+            (5, 6, 16, 1, 8, 1, 1, Padding::Valid),
         ]
         .iter()
         .enumerate()
@@ -974,8 +1045,17 @@ mod tests {
                 stride: [stride, stride],
                 dilation: [dilation, dilation],
             };
-            let (got, shape) =
-                conv2d(&x, &[2, h, w, c], &f, win, Epilogue::act(Activation::None)).unwrap();
+            // A recycled output buffer: every element must be written over its NaN.
+            let stale = vec![f32::NAN; 3 * h * w * co];
+            let (got, shape) = conv2d(
+                &x,
+                &[2, h, w, c],
+                &f,
+                win,
+                Epilogue::act(Activation::None),
+                stale,
+            )
+            .unwrap();
             let (oh, pt) = out_and_pad(h, k, stride, dilation, padding);
             let (ow, pl) = out_and_pad(w, k, stride, dilation, padding);
             assert_eq!(shape, vec![2, oh, ow, co]);
@@ -1046,6 +1126,7 @@ mod tests {
             (9, 8, 24, 5, 1, 2, Padding::Same),
             (8, 8, 16, 3, 2, 1, Padding::Same),
             (5, 7, 3, 3, 1, 1, Padding::Same),
+            (6, 7, 4, 3, 1, 1, Padding::Same),
         ]
         .iter()
         .enumerate()
@@ -1059,7 +1140,9 @@ mod tests {
                 stride: [stride, stride],
                 dilation: [dilation, dilation],
             };
-            let (got, shape) = depthwise(&x, &[2, h, w, c], &f, win, Activation::Relu6).unwrap();
+            let stale = vec![f32::NAN; 3 * h * w * c];
+            let (got, shape) =
+                depthwise(&x, &[2, h, w, c], &f, win, Activation::Relu6, stale).unwrap();
             let (oh, pt) = out_and_pad(h, k, stride, dilation, padding);
             let (ow, pl) = out_and_pad(w, k, stride, dilation, padding);
             assert_eq!(shape, vec![2, oh, ow, c]);
