@@ -23,6 +23,9 @@ pub struct PaddedFilter {
     pub w: Vec<f32>,
     /// `[padded]`, zero past `channels`.
     pub bias: Vec<f32>,
+    /// When the channels divide 16 (8, 4, 2, 1): each tap's weights repeated across 16
+    /// floats (`[taps][16]`), then the bias the same way: a vector then holds whole pixels.
+    pub repeated: Option<Vec<f32>>,
 }
 
 impl PaddedFilter {
@@ -36,11 +39,17 @@ impl PaddedFilter {
         }
         let mut pb = vec![0.0; padded];
         pb[..channels].copy_from_slice(bias);
+        let repeated = (channels > 0 && WIDEST.is_multiple_of(channels)).then(|| {
+            let rows = w.chunks_exact(channels).chain([bias]);
+            rows.flat_map(|row| (0..WIDEST).map(move |i| row[i % channels]))
+                .collect()
+        });
         Self {
             channels,
             padded,
             w: pw,
             bias: pb,
+            repeated,
         }
     }
 }
@@ -119,10 +128,8 @@ impl WithSimd for ByTaps<'_> {
         } = self;
         let c = f.channels;
         let lanes = size_of::<S::f32s>() / size_of::<f32>();
-        for px in out.chunks_exact_mut(c) {
-            px.copy_from_slice(&f.bias[..c]);
-        }
         if c % lanes == 0 {
+            fill_bias::<S>(f, lanes, out);
             let per = c / lanes;
             let vectors = f.padded / lanes;
             let (w, _) = S::as_simd_f32s(&f.w);
@@ -141,41 +148,68 @@ impl WithSimd for ByTaps<'_> {
             for v in ov.iter_mut() {
                 *v = activate(simd, act, *v);
             }
-        } else if lanes.is_multiple_of(c) && act != Activation::Tanh {
-            // Several pixels per vector (8 channels in 16 floats): the pixels of a run are
-            // consecutive, so a run is one stretch of floats, and each tap's weights are
-            // repeated across the vector.
-            let taps = f.w.len() / f.padded;
-            let repeated: Vec<S::f32s> = (0..taps)
-                .map(|t| {
-                    let mut v = [0f32; WIDEST];
-                    for (i, w) in v[..lanes].iter_mut().enumerate() {
-                        *w = f.w[t * f.padded + i % c];
+        } else if let Some(repeated) = f.repeated.as_ref().filter(|_| act != Activation::Tanh) {
+            // Several pixels per vector (8 channels in 16 floats), the taps' weights repeated
+            // across it. Where every tap of the row reaches the pixels (all but the borders),
+            // a vector's sum is made in a register over all taps and stored once; the
+            // borders take the taps' runs one by one.
+            let per = lanes / c;
+            let pattern = |t: usize| load(simd, &repeated[t * WIDEST..][..lanes]);
+            let weights: Vec<S::f32s> = runs.iter().map(|r| pattern(r.0)).collect();
+            let bias = pattern(repeated.len() / WIDEST - 1);
+            let pixels = out.len() / c;
+            let lo = runs.iter().map(|r| r.1).max().unwrap_or(0);
+            let hi = runs
+                .iter()
+                .map(|r| r.1 + r.2)
+                .min()
+                .unwrap_or(pixels)
+                .max(lo);
+            let whole = lo + (hi - lo) / per * per;
+            // Each run's input pixel for output pixel `p` is `p + shift`.
+            let shift: Vec<usize> = runs.iter().map(|r| r.3.wrapping_sub(r.1)).collect();
+            let mut p = lo;
+            while p + 2 * per <= whole {
+                let (mut a0, mut a1) = (bias, bias);
+                for (&sh, &wt) in shift.iter().zip(&weights) {
+                    let src = &x[p.wrapping_add(sh) * c..][..2 * lanes];
+                    a0 = simd.mul_add_e_f32s(load(simd, &src[..lanes]), wt, a0);
+                    a1 = simd.mul_add_e_f32s(load(simd, &src[lanes..]), wt, a1);
+                }
+                let dst = &mut out[p * c..][..2 * lanes];
+                store(simd, &mut dst[..lanes], activate(simd, act, a0));
+                store(simd, &mut dst[lanes..], activate(simd, act, a1));
+                p += 2 * per;
+            }
+            while p < whole {
+                let mut a = bias;
+                for (&sh, &wt) in shift.iter().zip(&weights) {
+                    let src = &x[p.wrapping_add(sh) * c..][..lanes];
+                    a = simd.mul_add_e_f32s(load(simd, src), wt, a);
+                }
+                store(simd, &mut out[p * c..][..lanes], activate(simd, act, a));
+                p += per;
+            }
+            // The pixels outside [lo, whole): bias, then each run's taps, element by element.
+            let w = &f.w;
+            for span in [0..lo, whole..pixels] {
+                for q in span {
+                    let o = &mut out[q * c..][..c];
+                    o.copy_from_slice(&f.bias[..c]);
+                    for &(tap, o0, count, i0) in runs {
+                        if (o0..o0 + count).contains(&q) {
+                            let src = &x[(i0 + q - o0) * c..][..c];
+                            for ((d, &s), &wv) in o.iter_mut().zip(src).zip(&w[tap * f.padded..]) {
+                                *d += s * wv;
+                            }
+                        }
                     }
-                    load(simd, &v[..lanes])
-                })
-                .collect();
-            for &(tap, o0, count, i0) in runs {
-                let wt = repeated[tap];
-                let (sv, st) = S::as_simd_f32s(&x[i0 * c..][..count * c]);
-                let (dv, dt) = S::as_mut_simd_f32s(&mut out[o0 * c..][..count * c]);
-                for (d, &s) in dv.iter_mut().zip(sv) {
-                    *d = simd.mul_add_e_f32s(s, wt, *d);
-                }
-                // Whole pixels are left over, so the channel is the index modulo c.
-                let w = &f.w[tap * f.padded..][..c];
-                for (k, (d, &s)) in dt.iter_mut().zip(st).enumerate() {
-                    *d += s * w[k % c];
+                    o.iter_mut().for_each(|v| *v = act.apply(*v));
                 }
             }
-            let (ov, ot) = S::as_mut_simd_f32s(out);
-            for v in ov.iter_mut() {
-                *v = activate(simd, act, *v);
-            }
-            for v in ot.iter_mut() {
-                *v = act.apply(*v);
-            }
+            return;
         } else {
+            fill_bias::<S>(f, lanes, out);
             for &(tap, o0, count, i0) in runs {
                 let wt = &f.w[tap * f.padded..][..c];
                 let src = &x[i0 * c..][..count * c];
@@ -193,6 +227,35 @@ impl WithSimd for ByTaps<'_> {
         if act == Activation::Tanh && c % lanes == 0 {
             out.iter_mut().for_each(|v| *v = v.tanh());
         }
+    }
+}
+
+/// Writes the bias into every pixel of `out` (`[pixels][channels]`): a vector at a time when
+/// the channels fill whole vectors or a vector holds whole pixels (a copy per pixel of 8
+/// channels cost more than the convolution's row).
+#[inline(always)]
+fn fill_bias<S: Simd>(f: &PaddedFilter, lanes: usize, out: &mut [f32]) {
+    let c = f.channels;
+    let pattern: Vec<f32> = if c.is_multiple_of(lanes) {
+        f.bias[..c].to_vec()
+    } else if lanes.is_multiple_of(c) {
+        (0..lanes).map(|i| f.bias[i % c]).collect()
+    } else {
+        for px in out.chunks_exact_mut(c) {
+            px.copy_from_slice(&f.bias[..c]);
+        }
+        return;
+    };
+    let (pv, _) = S::as_simd_f32s(&pattern);
+    let (ov, tail) = S::as_mut_simd_f32s(out);
+    for chunk in ov.chunks_mut(pv.len()) {
+        for (d, &b) in chunk.iter_mut().zip(pv) {
+            *d = b;
+        }
+    }
+    // Whole pixels are left over (fewer than a vector's worth).
+    for (k, d) in tail.iter_mut().enumerate() {
+        *d = f.bias[k % c];
     }
 }
 

@@ -327,10 +327,23 @@ impl<S: Simd> Tile<'_, S> {
         let mut r = 0;
         // With 16-float vectors (AVX-512) a block is one vector: eight rows at a time keep
         // eight sums in flight, as many as the multiply-adds' latency needs.
-        if NB == 1 {
+        if NB == 1 && blocks == 1 {
             while r + 2 * ROWS <= rows {
                 let x: [&[f32]; 2 * ROWS] = std::array::from_fn(|t| &a[(r + t) * k..][..k]);
-                for b in 0..blocks {
+                self.eight_rows::<TANH>(x, 0, r, out);
+                r += 2 * ROWS;
+            }
+        } else if NB == 1 {
+            while r + 2 * ROWS <= rows {
+                let x: [&[f32]; 2 * ROWS] = std::array::from_fn(|t| &a[(r + t) * k..][..k]);
+                // Two blocks at a time: each broadcast input then serves two multiply-adds,
+                // which halves the loads per multiply-add.
+                let mut b = 0;
+                while b + 2 <= blocks {
+                    self.eight_rows_two_blocks::<TANH>(x, b, r, out);
+                    b += 2;
+                }
+                if b < blocks {
                     self.eight_rows::<TANH>(x, b, r, out);
                 }
                 r += 2 * ROWS;
@@ -443,6 +456,40 @@ impl<S: Simd> Tile<'_, S> {
             }
         }
         self.emit_rows::<{ 2 * ROWS }, TANH>(acc, r, b * per_block, out);
+    }
+
+    /// Output blocks `b` and `b + 1` (one vector each) of rows `r..r + 8`.
+    #[inline(always)]
+    fn eight_rows_two_blocks<const TANH: bool>(
+        &self,
+        x: [&[f32]; 2 * ROWS],
+        b: usize,
+        r: usize,
+        out: &mut [f32],
+    ) {
+        let simd = self.simd;
+        let k = self.m.k;
+        let w0 = &self.m.w[b * k * WIDEST..][..k * WIDEST];
+        let w1 = &self.m.w[(b + 1) * k * WIDEST..][..k * WIDEST];
+        let per_block = WIDEST / self.lanes;
+        let mut acc0: [S::f32s; 2 * ROWS] = [self.bias[b * per_block]; 2 * ROWS];
+        let mut acc1: [S::f32s; 2 * ROWS] = [self.bias[(b + 1) * per_block]; 2 * ROWS];
+        let low = x[0].iter().zip(x[1]).zip(x[2].iter().zip(x[3]));
+        let high = x[4].iter().zip(x[5]).zip(x[6].iter().zip(x[7]));
+        let weights = w0.chunks_exact(WIDEST).zip(w1.chunks_exact(WIDEST));
+        for ((((&x0, &x1), (&x2, &x3)), ((&x4, &x5), (&x6, &x7))), (u, v)) in
+            low.zip(high).zip(weights)
+        {
+            let (u, _) = S::as_simd_f32s(u);
+            let (v, _) = S::as_simd_f32s(v);
+            for (t, xi) in [x0, x1, x2, x3, x4, x5, x6, x7].into_iter().enumerate() {
+                let xi = simd.splat_f32s(xi);
+                acc0[t] = simd.mul_add_e_f32s(xi, u[0], acc0[t]);
+                acc1[t] = simd.mul_add_e_f32s(xi, v[0], acc1[t]);
+            }
+        }
+        self.emit_rows::<{ 2 * ROWS }, TANH>(acc0, r, b * per_block, out);
+        self.emit_rows::<{ 2 * ROWS }, TANH>(acc1, r, (b + 1) * per_block, out);
     }
 
     /// The epilogue and stores of output vector `v` of the `R` rows from `r`, with one decision

@@ -498,31 +498,39 @@ impl Interpreter {
                 (Op::MaxPool2d(w, k, a), _) => ops::max_pool(x.as_f32()?, &x.shape, *w, *k, *a)?,
                 (Op::Add(a), _) => {
                     let y = get(1)?;
-                    let a = *a;
-                    ops::binary(x.as_f32()?, &x.shape, y.as_f32()?, &y.shape, move |p, q| {
-                        a.apply(p + q)
-                    })?
+                    let (x, y) = ((x.as_f32()?, &x.shape), (y.as_f32()?, &y.shape));
+                    // Without an activation the loop vectorises; a match per element stops it.
+                    match *a {
+                        Activation::None => ops::binary(x.0, x.1, y.0, y.1, |p, q| p + q)?,
+                        a => ops::binary(x.0, x.1, y.0, y.1, move |p, q| a.apply(p + q))?,
+                    }
                 }
                 (Op::Sub(a), _) => {
                     let y = get(1)?;
-                    let a = *a;
-                    ops::binary(x.as_f32()?, &x.shape, y.as_f32()?, &y.shape, move |p, q| {
-                        a.apply(p - q)
-                    })?
+                    let (x, y) = ((x.as_f32()?, &x.shape), (y.as_f32()?, &y.shape));
+                    // Without an activation the loop vectorises; a match per element stops it.
+                    match *a {
+                        Activation::None => ops::binary(x.0, x.1, y.0, y.1, |p, q| p - q)?,
+                        a => ops::binary(x.0, x.1, y.0, y.1, move |p, q| a.apply(p - q))?,
+                    }
                 }
                 (Op::Mul(a), _) => {
                     let y = get(1)?;
-                    let a = *a;
-                    ops::binary(x.as_f32()?, &x.shape, y.as_f32()?, &y.shape, move |p, q| {
-                        a.apply(p * q)
-                    })?
+                    let (x, y) = ((x.as_f32()?, &x.shape), (y.as_f32()?, &y.shape));
+                    // Without an activation the loop vectorises; a match per element stops it.
+                    match *a {
+                        Activation::None => ops::binary(x.0, x.1, y.0, y.1, |p, q| p * q)?,
+                        a => ops::binary(x.0, x.1, y.0, y.1, move |p, q| a.apply(p * q))?,
+                    }
                 }
                 (Op::Div(a), _) => {
                     let y = get(1)?;
-                    let a = *a;
-                    ops::binary(x.as_f32()?, &x.shape, y.as_f32()?, &y.shape, move |p, q| {
-                        a.apply(p / q)
-                    })?
+                    let (x, y) = ((x.as_f32()?, &x.shape), (y.as_f32()?, &y.shape));
+                    // Without an activation the loop vectorises; a match per element stops it.
+                    match *a {
+                        Activation::None => ops::binary(x.0, x.1, y.0, y.1, |p, q| p / q)?,
+                        a => ops::binary(x.0, x.1, y.0, y.1, move |p, q| a.apply(p / q))?,
+                    }
                 }
                 (Op::SquaredDifference, _) => {
                     let y = get(1)?;

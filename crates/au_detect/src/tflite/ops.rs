@@ -895,6 +895,20 @@ pub fn reduce(
         let inner: usize = shape[last + 1..].iter().product();
         let span: usize = shape[first..=last].iter().product();
         for (o, block) in x.chunks_exact((span * inner).max(1)).enumerate() {
+            if inner == 1 {
+                // The last axes: eight running sums (they vectorise; one would be a chain
+                // of dependent additions), added together at the end.
+                let mut lanes = [0f64; 8];
+                let mut chunks = block.chunks_exact(8);
+                for c in &mut chunks {
+                    for (s, &v) in lanes.iter_mut().zip(c) {
+                        *s += f64::from(v);
+                    }
+                }
+                let rest: f64 = chunks.remainder().iter().map(|&v| f64::from(v)).sum();
+                out[o] = lanes.iter().sum::<f64>() + rest;
+                continue;
+            }
             let sums = &mut out[o * inner..][..inner];
             for run in block.chunks_exact(inner.max(1)) {
                 for (s, &v) in sums.iter_mut().zip(run) {
