@@ -249,7 +249,13 @@ impl<S: Simd> Tile<'_, S> {
         let mut r = 0;
         if NB == 1 {
             while r + 2 * ROWS <= rows {
-                for b in 0..blocks {
+                // Two blocks at a time, as in the dense product.
+                let mut b = 0;
+                while b + 2 <= blocks {
+                    self.gathered_two_blocks::<TANH>(x, &starts[r..], offsets, b, r, out);
+                    b += 2;
+                }
+                if b < blocks {
                     self.gathered::<{ 2 * ROWS }, 1, TANH>(x, &starts[r..], offsets, b, r, out);
                 }
                 r += 2 * ROWS;
@@ -275,6 +281,40 @@ impl<S: Simd> Tile<'_, S> {
             }
             r += 1;
         }
+    }
+
+    /// Output blocks `b` and `b + 1` (one vector each) of the eight gathered rows from `r`.
+    #[inline(always)]
+    fn gathered_two_blocks<const TANH: bool>(
+        &self,
+        x: &[f32],
+        starts: &[usize],
+        offsets: &[usize],
+        b: usize,
+        r: usize,
+        out: &mut [f32],
+    ) {
+        const T: usize = 2 * ROWS;
+        let simd = self.simd;
+        let k = self.m.k;
+        let w0 = &self.m.w[b * k * WIDEST..][..k * WIDEST];
+        let w1 = &self.m.w[(b + 1) * k * WIDEST..][..k * WIDEST];
+        let reach = offsets.iter().max().map_or(0, |o| o + 1);
+        let rows: [&[f32]; T] = std::array::from_fn(|t| &x[starts[t]..][..reach]);
+        let mut acc0: [S::f32s; T] = [self.bias[b]; T];
+        let mut acc1: [S::f32s; T] = [self.bias[b + 1]; T];
+        let weights = w0.chunks_exact(WIDEST).zip(w1.chunks_exact(WIDEST));
+        for (&o, (u, v)) in offsets.iter().zip(weights) {
+            let (u, _) = S::as_simd_f32s(u);
+            let (v, _) = S::as_simd_f32s(v);
+            for t in 0..T {
+                let xi = simd.splat_f32s(rows[t][o]);
+                acc0[t] = simd.mul_add_e_f32s(xi, u[0], acc0[t]);
+                acc1[t] = simd.mul_add_e_f32s(xi, v[0], acc1[t]);
+            }
+        }
+        self.emit_rows::<T, TANH>(acc0, r, b, out);
+        self.emit_rows::<T, TANH>(acc1, r, b + 1, out);
     }
 
     /// Output block `b` of the `T` gathered rows from `r` (whose starts begin `starts`).

@@ -1141,6 +1141,8 @@ mod tests {
             (8, 8, 16, 3, 2, 1, Padding::Same),
             (5, 7, 3, 3, 1, 1, Padding::Same),
             (6, 7, 4, 3, 1, 1, Padding::Same),
+            (6, 9, 64, 3, 1, 1, Padding::Same),
+            (5, 6, 16, 3, 1, 1, Padding::Valid),
         ]
         .iter()
         .enumerate()
