@@ -23,9 +23,13 @@ pub struct PaddedFilter {
     pub w: Vec<f32>,
     /// `[padded]`, zero past `channels`.
     pub bias: Vec<f32>,
-    /// When the channels divide 16 (8, 4, 2, 1): each tap's weights repeated across 16
-    /// floats (`[taps][16]`), then the bias the same way: a vector then holds whole pixels.
+    /// When the channels are no multiple of 16: each tap's weights repeated over
+    /// [`Self::period`] floats, then the bias the same way (`[taps + 1][period]`), so that a
+    /// run of whole pixels is a stretch of floats whose weights cycle through whole vectors.
     pub repeated: Option<Vec<f32>>,
+    /// The least common multiple of 16 and the channels, in floats (16 when the channels
+    /// divide 16: a vector then holds whole pixels).
+    pub period: usize,
 }
 
 impl PaddedFilter {
@@ -39,9 +43,16 @@ impl PaddedFilter {
         }
         let mut pb = vec![0.0; padded];
         pb[..channels].copy_from_slice(bias);
-        let repeated = (channels > 0 && WIDEST.is_multiple_of(channels)).then(|| {
+        let gcd = |mut a: usize, mut b: usize| {
+            while b > 0 {
+                (a, b) = (b, a % b);
+            }
+            a
+        };
+        let period = WIDEST / gcd(WIDEST, channels.max(1)) * channels.max(1);
+        let repeated = (channels > 0 && !channels.is_multiple_of(WIDEST)).then(|| {
             let rows = w.chunks_exact(channels).chain([bias]);
-            rows.flat_map(|row| (0..WIDEST).map(move |i| row[i % channels]))
+            rows.flat_map(|row| (0..period).map(move |i| row[i % channels]))
                 .collect()
         });
         Self {
@@ -50,6 +61,7 @@ impl PaddedFilter {
             w: pw,
             bias: pb,
             repeated,
+            period,
         }
     }
 }
@@ -94,15 +106,6 @@ pub fn row_by_taps(
         act,
         out,
     };
-    // Channels that neither fill 16-float vectors nor divide them (24) fill 8-float ones; a
-    // divisor of 16 (8 channels) puts several pixels in one vector.
-    #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
-    if !f.channels.is_multiple_of(WIDEST)
-        && !WIDEST.is_multiple_of(f.channels)
-        && let Some(v3) = pulp::x86::V3::try_new()
-    {
-        return pulp::Simd::vectorize(v3, op);
-    }
     Arch::new().dispatch(op);
 }
 
@@ -148,7 +151,9 @@ impl WithSimd for ByTaps<'_> {
             for v in ov.iter_mut() {
                 *v = activate(simd, act, *v);
             }
-        } else if let Some(repeated) = f.repeated.as_ref().filter(|_| act != Activation::Tanh) {
+        } else if let Some(repeated) =
+            (f.repeated.as_ref()).filter(|_| WIDEST.is_multiple_of(c) && act != Activation::Tanh)
+        {
             // Several pixels per vector (8 channels in 16 floats), the taps' weights repeated
             // across it. Where every tap of the row reaches the pixels (all but the borders),
             // a vector's sum is made in a register over all taps and stored once; the
@@ -205,6 +210,47 @@ impl WithSimd for ByTaps<'_> {
                         }
                     }
                     o.iter_mut().for_each(|v| *v = act.apply(*v));
+                }
+            }
+            return;
+        } else if let Some(repeated) = &f.repeated {
+            // Any other channel count (24, 28, 36): a run of whole pixels is a stretch of
+            // floats, and its weights cycle through the repeated pattern's whole vectors.
+            let period = f.period / lanes;
+            let (pattern, _) = S::as_simd_f32s(repeated);
+            let bias = &pattern[repeated.len() / f.period * period - period..][..period];
+            let (ov, ot) = S::as_mut_simd_f32s(out);
+            for chunk in ov.chunks_mut(period) {
+                chunk.copy_from_slice(&bias[..chunk.len()]);
+            }
+            let start = ov.len() * lanes;
+            for (k, d) in ot.iter_mut().enumerate() {
+                *d = f.bias[(start + k) % c];
+            }
+            for &(tap, o0, count, i0) in runs {
+                let wt = &pattern[tap * period..][..period];
+                let (dv, dt) = S::as_mut_simd_f32s(&mut out[o0 * c..][..count * c]);
+                let (sv, st) = S::as_simd_f32s(&x[i0 * c..][..count * c]);
+                for (dc, sc) in dv.chunks_mut(period).zip(sv.chunks(period)) {
+                    for ((d, &s), &w) in dc.iter_mut().zip(sc).zip(wt) {
+                        *d = simd.mul_add_e_f32s(s, w, *d);
+                    }
+                }
+                let start = dv.len() * lanes;
+                let w = &f.w[tap * f.padded..][..c];
+                for (k, (d, &s)) in dt.iter_mut().zip(st).enumerate() {
+                    *d += s * w[(start + k) % c];
+                }
+            }
+            if act == Activation::Tanh {
+                out.iter_mut().for_each(|v| *v = v.tanh());
+            } else {
+                let (ov, ot) = S::as_mut_simd_f32s(out);
+                for v in ov.iter_mut() {
+                    *v = activate(simd, act, *v);
+                }
+                for v in ot.iter_mut() {
+                    *v = act.apply(*v);
                 }
             }
             return;
