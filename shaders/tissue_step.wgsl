@@ -54,7 +54,7 @@ const MODE_RELAX: u32 = 1u;
 // Row sum of the shape term's stiffness in units of k2 (see model.rs).
 const SHAPE_ROW_SUM: f32 = 5.0 / 3.0;
 // The volume barrier (see model.rs): where it starts (J = V / V_rest), its gain in units of k1,
-// and the J below which it stops growing.
+// and the J below which it goes on linearly.
 const BARRIER_START: f32 = 0.5;
 const BARRIER_GAIN: f32 = 4.0;
 const BARRIER_FLOOR: f32 = 0.02;
@@ -239,7 +239,9 @@ fn prism_terms(@builtin(global_invocation_id) gid: vec3<u32>) {
     var stiffness = pr.k1;
     if j < BARRIER_START {
         let jc = max(j, BARRIER_FLOOR);
-        pressure += pr.k1 * BARRIER_GAIN * (1.0 - BARRIER_START / jc);
+        // Below the floor the barrier goes on along its tangent, so that it keeps growing.
+        pressure += pr.k1 * BARRIER_GAIN
+            * (1.0 - BARRIER_START / jc + BARRIER_START / (jc * jc) * (j - jc));
         stiffness += pr.k1 * BARRIER_GAIN * BARRIER_START / (jc * jc);
     }
     // Edges grow as the square root of the faces' areas.

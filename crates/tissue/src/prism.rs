@@ -217,7 +217,8 @@ pub fn terms<T: Real>(p: [V<T>; 6], q: [V<T>; 6], pr: PrismConstants<T>) -> [[[T
     }
     let lengths = grads.map(length);
     let gradient_sum = lengths[0] + lengths[1] + lengths[2] + lengths[3] + lengths[4] + lengths[5];
-    // Below half its rest volume an element also meets a barrier that grows as 1 / J.
+    // Below half its rest volume an element also meets a barrier that grows as 1 / J (and
+    // on along its tangent below the floor).
     let j = volume / pr.rest_volume;
     let one = T::splat(1.0);
     let gain = pr.k1 * T::splat(BARRIER_GAIN);
@@ -225,7 +226,10 @@ pub fn terms<T: Real>(p: [V<T>; 6], q: [V<T>; 6], pr: PrismConstants<T>) -> [[[T
     let pressure = pr.k1 * (j - one);
     let pressure = j.select_below(
         BARRIER_START,
-        pressure + gain * (one - T::splat(BARRIER_START) / jc),
+        pressure
+            + gain
+                * (one - T::splat(BARRIER_START) / jc
+                    + T::splat(BARRIER_START) / (jc * jc) * (j - jc)),
         pressure,
     );
     let stiffness = j.select_below(

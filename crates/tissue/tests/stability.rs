@@ -59,6 +59,25 @@ fn random_and_full_activations_are_stable() {
         "all ones".into(),
         Activations::from_slice(&[1.0; myoface_tissue::ACTIVATION_LEN]).unwrap(),
     ));
+    // The joy expression of `data/expressions/joy.json` with the jaw at 0.2 and 0.25: the
+    // mouth corners' muscle-layer prisms turned inside out (volume ratio -1.6) while the
+    // volume barrier stopped growing below its floor.
+    for jaw in [0.2, 0.25] {
+        let mut joy = Activations::neutral();
+        for (muscle, value) in [
+            ("zygomaticus_major", 1.0),
+            ("levator_anguli_oris", 1.0),
+            ("zygomaticus_minor", 0.6),
+            ("risorius", 1.0),
+            ("buccinator", 0.8),
+            ("orbicularis_oculi_orbital", 1.0),
+            ("levator_labii_superioris", 0.3),
+            ("jaw_rotation", jaw),
+        ] {
+            joy.set(muscle, value).unwrap();
+        }
+        cases.push((format!("joy with the jaw at {jaw}"), joy));
+    }
     let (mut worst_iterations, mut worst_residual, mut worst_pen, mut min_vol, mut folded) =
         (0, 0.0f32, 0.0f32, f32::INFINITY, 0);
     for (name, a) in &cases {
