@@ -214,44 +214,48 @@ impl WithSimd for ByTaps<'_> {
             }
             return;
         } else if let Some(repeated) = &f.repeated {
-            // Any other channel count (24, 28, 36): a run of whole pixels is a stretch of
-            // floats, and its weights cycle through the repeated pattern's whole vectors.
+            // Any other channel count (24, 28, 36): a group of whole pixels fills whole
+            // vectors (2 pixels of 24 channels are 3 vectors), and its weights are the
+            // repeated pattern's. Each interior group's sums over all taps are made in
+            // registers, four vectors at a time, and stored once; the borders take the taps
+            // one by one.
             let period = f.period / lanes;
+            let group = f.period / c;
             let (pattern, _) = S::as_simd_f32s(repeated);
-            let bias = &pattern[repeated.len() / f.period * period - period..][..period];
-            let (ov, ot) = S::as_mut_simd_f32s(out);
-            for chunk in ov.chunks_mut(period) {
-                chunk.copy_from_slice(&bias[..chunk.len()]);
-            }
-            let start = ov.len() * lanes;
-            for (k, d) in ot.iter_mut().enumerate() {
-                *d = f.bias[(start + k) % c];
-            }
-            for &(tap, o0, count, i0) in runs {
-                let wt = &pattern[tap * period..][..period];
-                let (dv, dt) = S::as_mut_simd_f32s(&mut out[o0 * c..][..count * c]);
-                let (sv, st) = S::as_simd_f32s(&x[i0 * c..][..count * c]);
-                for (dc, sc) in dv.chunks_mut(period).zip(sv.chunks(period)) {
-                    for ((d, &s), &w) in dc.iter_mut().zip(sc).zip(wt) {
-                        *d = simd.mul_add_e_f32s(s, w, *d);
-                    }
+            let pixels = out.len() / c;
+            let (lo, hi) = interior(runs, pixels);
+            let whole = lo + (hi - lo) / group * group;
+            let sums = Groups {
+                simd,
+                x,
+                c,
+                lanes,
+                shift: &(runs.iter())
+                    .map(|r| r.3.wrapping_sub(r.1).wrapping_mul(c))
+                    .collect::<Vec<_>>(),
+                first_weight: &runs.iter().map(|r| r.0 * period).collect::<Vec<_>>(),
+                pattern,
+                bias: repeated.len() / f.period * period - period,
+                act,
+            };
+            let mut p = lo;
+            while p < whole {
+                let mut j = 0;
+                while j + 4 <= period {
+                    sums.vectors::<4>(p, j, out);
+                    j += 4;
                 }
-                let start = dv.len() * lanes;
-                let w = &f.w[tap * f.padded..][..c];
-                for (k, (d, &s)) in dt.iter_mut().zip(st).enumerate() {
-                    *d += s * w[(start + k) % c];
+                match period - j {
+                    3 => sums.vectors::<3>(p, j, out),
+                    2 => sums.vectors::<2>(p, j, out),
+                    1 => sums.vectors::<1>(p, j, out),
+                    _ => {}
                 }
+                p += group;
             }
+            border_pixels(x, runs, f, act, [0..lo, whole..pixels], out);
             if act == Activation::Tanh {
                 out.iter_mut().for_each(|v| *v = v.tanh());
-            } else {
-                let (ov, ot) = S::as_mut_simd_f32s(out);
-                for v in ov.iter_mut() {
-                    *v = activate(simd, act, *v);
-                }
-                for v in ot.iter_mut() {
-                    *v = act.apply(*v);
-                }
             }
             return;
         } else {
@@ -272,6 +276,88 @@ impl WithSimd for ByTaps<'_> {
         }
         if act == Activation::Tanh && c % lanes == 0 {
             out.iter_mut().for_each(|v| *v = v.tanh());
+        }
+    }
+}
+
+/// The output pixels that every tap of a row reaches (all its runs cover them), as a range.
+fn interior(runs: &[(usize, usize, usize, usize)], pixels: usize) -> (usize, usize) {
+    let lo = runs.iter().map(|r| r.1).max().unwrap_or(0);
+    let hi = runs
+        .iter()
+        .map(|r| r.1 + r.2)
+        .min()
+        .unwrap_or(pixels)
+        .max(lo);
+    (lo, hi)
+}
+
+/// The pixels of `spans` (outside the interior): the bias, then each run's taps that reach
+/// them, element by element. Tanh is left to the caller.
+fn border_pixels(
+    x: &[f32],
+    runs: &[(usize, usize, usize, usize)],
+    f: &PaddedFilter,
+    act: Activation,
+    spans: [std::ops::Range<usize>; 2],
+    out: &mut [f32],
+) {
+    let c = f.channels;
+    for q in spans.into_iter().flatten() {
+        let o = &mut out[q * c..][..c];
+        o.copy_from_slice(&f.bias[..c]);
+        for &(tap, o0, count, i0) in runs {
+            if (o0..o0 + count).contains(&q) {
+                let src = &x[(i0 + q - o0) * c..][..c];
+                for ((d, &s), &wv) in o.iter_mut().zip(src).zip(&f.w[tap * f.padded..]) {
+                    *d += s * wv;
+                }
+            }
+        }
+        if act != Activation::Tanh {
+            o.iter_mut().for_each(|v| *v = act.apply(*v));
+        }
+    }
+}
+
+/// What the register sums of one row's interior pixel groups share.
+struct Groups<'a, S: Simd> {
+    simd: S,
+    x: &'a [f32],
+    c: usize,
+    lanes: usize,
+    /// Per run: its input for output pixel `p` starts at float `p * c + shift` (wrapping).
+    shift: &'a [usize],
+    /// Per run: its tap's first pattern vector.
+    first_weight: &'a [usize],
+    pattern: &'a [S::f32s],
+    /// The bias's first pattern vector.
+    bias: usize,
+    act: Activation,
+}
+
+impl<S: Simd> Groups<'_, S> {
+    /// Vectors `j..j + NV` of the group of pixels from `p`, over every run's tap (the tanh
+    /// activation is left to the caller).
+    #[inline(always)]
+    fn vectors<const NV: usize>(&self, p: usize, j: usize, out: &mut [f32]) {
+        let (simd, lanes) = (self.simd, self.lanes);
+        let mut acc: [S::f32s; NV] = std::array::from_fn(|t| self.pattern[self.bias + j + t]);
+        let at = p * self.c + j * lanes;
+        for (&sh, &fw) in self.shift.iter().zip(self.first_weight) {
+            let src = &self.x[at.wrapping_add(sh)..][..NV * lanes];
+            let wt = &self.pattern[fw + j..][..NV];
+            for t in 0..NV {
+                acc[t] = simd.mul_add_e_f32s(load(simd, &src[t * lanes..][..lanes]), wt[t], acc[t]);
+            }
+        }
+        let dst = &mut out[p * self.c + j * lanes..][..NV * lanes];
+        for t in 0..NV {
+            store(
+                simd,
+                &mut dst[t * lanes..][..lanes],
+                activate(simd, self.act, acc[t]),
+            );
         }
     }
 }
