@@ -1,8 +1,9 @@
 //! The depthwise convolution's kernels (channel multiplier 1): each output channel sums its own
 //! channel of the input over the filter's taps, SIMD over channels and dispatched at run time
-//! like the matrix product (`gemm`). At a horizontal stride of 1 a row is built tap by tap over
-//! runs of pixels ([`row_by_taps`]); otherwise pixel by pixel ([`row`]), four vectors of
-//! channels at once so the additions of one tap do not wait on each other.
+//! like the matrix product (`gemm`). At a horizontal stride of 1 a row is summed in groups of
+//! whole pixels that fill whole vectors, over all taps in registers ([`row_by_taps`]);
+//! otherwise pixel by pixel ([`row`]), four vectors of channels at once so the additions of
+//! one tap do not wait on each other.
 
 use pulp::{Arch, Simd, WithSimd};
 
@@ -11,6 +12,8 @@ use super::model::Activation;
 
 /// The widest vector, in floats: the filter's rows are padded to a multiple of it.
 const WIDEST: usize = 16;
+/// Floats that the stride-1 kernel's pixel groups reach at least: four of the widest vectors.
+const GROUP: usize = 4 * WIDEST;
 
 /// A depthwise filter with its rows padded for the kernel.
 #[derive(Debug, Clone)]
@@ -23,12 +26,13 @@ pub struct PaddedFilter {
     pub w: Vec<f32>,
     /// `[padded]`, zero past `channels`.
     pub bias: Vec<f32>,
-    /// When the channels are no multiple of 16: each tap's weights repeated over
-    /// [`Self::period`] floats, then the bias the same way (`[taps + 1][period]`), so that a
-    /// run of whole pixels is a stretch of floats whose weights cycle through whole vectors.
-    pub repeated: Option<Vec<f32>>,
-    /// The least common multiple of 16 and the channels, in floats (16 when the channels
-    /// divide 16: a vector then holds whole pixels).
+    /// Each tap's weights repeated over [`Self::period`] floats, then the bias the same way
+    /// (`[taps + 1][period]`): the weights of a group of whole pixels that fills whole
+    /// vectors.
+    pub repeated: Vec<f32>,
+    /// The floats of the fewest whole pixels that fill whole 16-float vectors, repeated
+    /// until they are at least four vectors (64 floats: 8 pixels of 8 channels, 4 of 24, 2 of
+    /// 72).
     pub period: usize,
 }
 
@@ -49,12 +53,16 @@ impl PaddedFilter {
             }
             a
         };
-        let period = WIDEST / gcd(WIDEST, channels.max(1)) * channels.max(1);
-        let repeated = (channels > 0 && !channels.is_multiple_of(WIDEST)).then(|| {
-            let rows = w.chunks_exact(channels).chain([bias]);
-            rows.flat_map(|row| (0..period).map(move |i| row[i % channels]))
-                .collect()
-        });
+        // The fewest whole pixels that fill whole vectors, taken again until they reach
+        // four vectors (more would leave whole rows of a small layer to the border path).
+        let whole = WIDEST / gcd(WIDEST, channels.max(1)) * channels.max(1);
+        let period = whole * GROUP.div_ceil(whole);
+        let rows = w.chunks_exact(channels.max(1)).chain([bias]);
+        let repeated = rows
+            .flat_map(|row| {
+                (0..period).map(move |i| row.get(i % channels.max(1)).copied().unwrap_or(0.0))
+            })
+            .collect();
         Self {
             channels,
             padded,
@@ -86,12 +94,12 @@ pub fn row(
     });
 }
 
-/// One output row of a stride-1 depthwise convolution, tap by tap: `runs` lists, for each tap,
-/// the run of output pixels it reaches inside the input as (tap index, first output pixel,
-/// pixel count, first input pixel index); a tap's run reads consecutive input pixels. The row
-/// (`[pixels][channels]`, in the first-level cache) starts as the bias and each run adds its
-/// products; no per-pixel bookkeeping, which dominated the pixel-by-pixel kernel at 8 to 16
-/// channels.
+/// One output row of a stride-1 depthwise convolution: `runs` lists, for each tap, the run of
+/// output pixels it reaches inside the input as (tap index, first output pixel, pixel count,
+/// first input pixel index); a tap's run reads consecutive input pixels. The pixels that every
+/// run reaches are taken in groups of [`PaddedFilter::period`] floats (whole pixels filling
+/// whole vectors, so 8 or 24 channels waste no lanes), each group's sums over all taps kept in
+/// registers and stored once; the few border pixels are summed tap by tap.
 pub fn row_by_taps(
     x: &[f32],
     runs: &[(usize, usize, usize, usize)],
@@ -130,151 +138,50 @@ impl WithSimd for ByTaps<'_> {
             out,
         } = self;
         let c = f.channels;
-        let lanes = size_of::<S::f32s>() / size_of::<f32>();
-        if c % lanes == 0 {
-            fill_bias::<S>(f, lanes, out);
-            let per = c / lanes;
-            let vectors = f.padded / lanes;
-            let (w, _) = S::as_simd_f32s(&f.w);
-            let (xv, _) = S::as_simd_f32s(x);
-            let (ov, _) = S::as_mut_simd_f32s(out);
-            for &(tap, o0, count, i0) in runs {
-                let wt = &w[tap * vectors..][..per];
-                let src = &xv[i0 * per..][..count * per];
-                let dst = &mut ov[o0 * per..][..count * per];
-                for (d, s) in dst.chunks_exact_mut(per).zip(src.chunks_exact(per)) {
-                    for j in 0..per {
-                        d[j] = simd.mul_add_e_f32s(s[j], wt[j], d[j]);
-                    }
-                }
-            }
-            for v in ov.iter_mut() {
-                *v = activate(simd, act, *v);
-            }
-        } else if let Some(repeated) =
-            (f.repeated.as_ref()).filter(|_| WIDEST.is_multiple_of(c) && act != Activation::Tanh)
-        {
-            // Several pixels per vector (8 channels in 16 floats), the taps' weights repeated
-            // across it. Where every tap of the row reaches the pixels (all but the borders),
-            // a vector's sum is made in a register over all taps and stored once; the
-            // borders take the taps' runs one by one.
-            let per = lanes / c;
-            let pattern = |t: usize| load(simd, &repeated[t * WIDEST..][..lanes]);
-            let weights: Vec<S::f32s> = runs.iter().map(|r| pattern(r.0)).collect();
-            let bias = pattern(repeated.len() / WIDEST - 1);
-            let pixels = out.len() / c;
-            let lo = runs.iter().map(|r| r.1).max().unwrap_or(0);
-            let hi = runs
-                .iter()
-                .map(|r| r.1 + r.2)
-                .min()
-                .unwrap_or(pixels)
-                .max(lo);
-            let whole = lo + (hi - lo) / per * per;
-            // Each run's input pixel for output pixel `p` is `p + shift`.
-            let shift: Vec<usize> = runs.iter().map(|r| r.3.wrapping_sub(r.1)).collect();
-            let mut p = lo;
-            while p + 2 * per <= whole {
-                let (mut a0, mut a1) = (bias, bias);
-                for (&sh, &wt) in shift.iter().zip(&weights) {
-                    let src = &x[p.wrapping_add(sh) * c..][..2 * lanes];
-                    a0 = simd.mul_add_e_f32s(load(simd, &src[..lanes]), wt, a0);
-                    a1 = simd.mul_add_e_f32s(load(simd, &src[lanes..]), wt, a1);
-                }
-                let dst = &mut out[p * c..][..2 * lanes];
-                store(simd, &mut dst[..lanes], activate(simd, act, a0));
-                store(simd, &mut dst[lanes..], activate(simd, act, a1));
-                p += 2 * per;
-            }
-            while p < whole {
-                let mut a = bias;
-                for (&sh, &wt) in shift.iter().zip(&weights) {
-                    let src = &x[p.wrapping_add(sh) * c..][..lanes];
-                    a = simd.mul_add_e_f32s(load(simd, src), wt, a);
-                }
-                store(simd, &mut out[p * c..][..lanes], activate(simd, act, a));
-                p += per;
-            }
-            // The pixels outside [lo, whole): bias, then each run's taps, element by element.
-            let w = &f.w;
-            for span in [0..lo, whole..pixels] {
-                for q in span {
-                    let o = &mut out[q * c..][..c];
-                    o.copy_from_slice(&f.bias[..c]);
-                    for &(tap, o0, count, i0) in runs {
-                        if (o0..o0 + count).contains(&q) {
-                            let src = &x[(i0 + q - o0) * c..][..c];
-                            for ((d, &s), &wv) in o.iter_mut().zip(src).zip(&w[tap * f.padded..]) {
-                                *d += s * wv;
-                            }
-                        }
-                    }
-                    o.iter_mut().for_each(|v| *v = act.apply(*v));
-                }
-            }
+        if c == 0 {
             return;
-        } else if let Some(repeated) = &f.repeated {
-            // Any other channel count (24, 28, 36): a group of whole pixels fills whole
-            // vectors (2 pixels of 24 channels are 3 vectors), and its weights are the
-            // repeated pattern's. Each interior group's sums over all taps are made in
-            // registers, four vectors at a time, and stored once; the borders take the taps
-            // one by one.
-            let period = f.period / lanes;
-            let group = f.period / c;
-            let (pattern, _) = S::as_simd_f32s(repeated);
-            let pixels = out.len() / c;
-            let (lo, hi) = interior(runs, pixels);
-            let whole = lo + (hi - lo) / group * group;
-            let sums = Groups {
-                simd,
-                x,
-                c,
-                lanes,
-                shift: &(runs.iter())
-                    .map(|r| r.3.wrapping_sub(r.1).wrapping_mul(c))
-                    .collect::<Vec<_>>(),
-                first_weight: &runs.iter().map(|r| r.0 * period).collect::<Vec<_>>(),
-                pattern,
-                bias: repeated.len() / f.period * period - period,
-                act,
-            };
-            let mut p = lo;
-            while p < whole {
-                let mut j = 0;
-                while j + 4 <= period {
-                    sums.vectors::<4>(p, j, out);
-                    j += 4;
-                }
-                match period - j {
-                    3 => sums.vectors::<3>(p, j, out),
-                    2 => sums.vectors::<2>(p, j, out),
-                    1 => sums.vectors::<1>(p, j, out),
-                    _ => {}
-                }
-                p += group;
-            }
-            border_pixels(x, runs, f, act, [0..lo, whole..pixels], out);
-            if act == Activation::Tanh {
-                out.iter_mut().for_each(|v| *v = v.tanh());
-            }
-            return;
-        } else {
-            fill_bias::<S>(f, lanes, out);
-            for &(tap, o0, count, i0) in runs {
-                let wt = &f.w[tap * f.padded..][..c];
-                let src = &x[i0 * c..][..count * c];
-                let dst = &mut out[o0 * c..][..count * c];
-                for (d, s) in dst.chunks_exact_mut(c).zip(src.chunks_exact(c)) {
-                    for ((d, &s), &w) in d.iter_mut().zip(s).zip(wt) {
-                        *d += s * w;
-                    }
-                }
-            }
-            for v in out.iter_mut() {
-                *v = act.apply(*v);
-            }
         }
-        if act == Activation::Tanh && c % lanes == 0 {
+        // A group of whole pixels fills whole vectors (a group is `period` floats: four
+        // pixels of 16 channels, two of 24, eight of 8), and its weights are the repeated
+        // pattern's. Each interior group's sums over all taps stay in registers, four vectors
+        // at a time, and are stored once; the borders take the taps one by one.
+        let lanes = size_of::<S::f32s>() / size_of::<f32>();
+        let period = f.period / lanes;
+        let group = f.period / c;
+        let (pattern, _) = S::as_simd_f32s(&f.repeated);
+        let pixels = out.len() / c;
+        let (lo, hi) = interior(runs, pixels);
+        let whole = lo + (hi - lo) / group * group;
+        let sums = Groups {
+            simd,
+            x,
+            c,
+            lanes,
+            shift: &(runs.iter())
+                .map(|r| r.3.wrapping_sub(r.1).wrapping_mul(c))
+                .collect::<Vec<_>>(),
+            first_weight: &runs.iter().map(|r| r.0 * period).collect::<Vec<_>>(),
+            pattern,
+            bias: f.repeated.len() / f.period * period - period,
+            act,
+        };
+        let mut p = lo;
+        while p < whole {
+            let mut j = 0;
+            while j + 4 <= period {
+                sums.vectors::<4>(p, j, out);
+                j += 4;
+            }
+            match period - j {
+                3 => sums.vectors::<3>(p, j, out),
+                2 => sums.vectors::<2>(p, j, out),
+                1 => sums.vectors::<1>(p, j, out),
+                _ => {}
+            }
+            p += group;
+        }
+        border_pixels(x, runs, f, act, [0..lo, whole..pixels], out);
+        if act == Activation::Tanh {
             out.iter_mut().for_each(|v| *v = v.tanh());
         }
     }
@@ -359,35 +266,6 @@ impl<S: Simd> Groups<'_, S> {
                 activate(simd, self.act, acc[t]),
             );
         }
-    }
-}
-
-/// Writes the bias into every pixel of `out` (`[pixels][channels]`): a vector at a time when
-/// the channels fill whole vectors or a vector holds whole pixels (a copy per pixel of 8
-/// channels cost more than the convolution's row).
-#[inline(always)]
-fn fill_bias<S: Simd>(f: &PaddedFilter, lanes: usize, out: &mut [f32]) {
-    let c = f.channels;
-    let pattern: Vec<f32> = if c.is_multiple_of(lanes) {
-        f.bias[..c].to_vec()
-    } else if lanes.is_multiple_of(c) {
-        (0..lanes).map(|i| f.bias[i % c]).collect()
-    } else {
-        for px in out.chunks_exact_mut(c) {
-            px.copy_from_slice(&f.bias[..c]);
-        }
-        return;
-    };
-    let (pv, _) = S::as_simd_f32s(&pattern);
-    let (ov, tail) = S::as_mut_simd_f32s(out);
-    for chunk in ov.chunks_mut(pv.len()) {
-        for (d, &b) in chunk.iter_mut().zip(pv) {
-            *d = b;
-        }
-    }
-    // Whole pixels are left over (fewer than a vector's worth).
-    for (k, d) in tail.iter_mut().enumerate() {
-        *d = f.bias[k % c];
     }
 }
 
