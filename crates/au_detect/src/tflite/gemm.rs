@@ -105,19 +105,24 @@ pub fn matmul(a: &[f32], rows: usize, m: &PackedMatrix, epilogue: Epilogue<'_>, 
     Arch::new().dispatch(op);
 }
 
-/// As [`matmul`] with row `r` of `a` read from `x` at `starts[r] + offsets[i]`: the product
-/// of a convolution straight from its input (every output pixel's taps lie at the same
-/// offsets from its first), with no patches copied. `offsets` has `m.k` entries.
+/// As [`matmul`] with row `r` of `a` read from `x` as the runs `x[starts[r] + offset..][..len]`
+/// of `segments` (`(offset, len)`, together `m.k` long) one after the other: the product of a
+/// convolution straight from its input (every output pixel's kernel rows lie at the same
+/// offsets from its first tap), with no patches copied.
 pub fn matmul_gathered(
     x: &[f32],
     starts: &[usize],
-    offsets: &[usize],
+    segments: &[(usize, usize)],
     m: &PackedMatrix,
     epilogue: Epilogue<'_>,
     out: &mut [f32],
 ) {
     let op = MatMul {
-        a: Rows::Gathered { x, starts, offsets },
+        a: Rows::Gathered {
+            x,
+            starts,
+            segments,
+        },
         rows: starts.len(),
         m,
         epilogue,
@@ -137,11 +142,11 @@ pub fn matmul_gathered(
 enum Rows<'a> {
     /// Row `r` is `a[r * k..][..k]`.
     Dense(&'a [f32]),
-    /// Row `r`'s element `i` is `x[starts[r] + offsets[i]]`.
+    /// Row `r` is the runs `x[starts[r] + offset..][..len]` of `segments`, one after another.
     Gathered {
         x: &'a [f32],
         starts: &'a [usize],
-        offsets: &'a [usize],
+        segments: &'a [(usize, usize)],
     },
 }
 
@@ -168,9 +173,14 @@ impl WithSimd for MatMul<'_> {
         } = self;
         match a {
             Rows::Dense(a) => assert!(a.len() >= rows * m.k),
-            Rows::Gathered { x, starts, offsets } => {
-                assert_eq!(offsets.len(), m.k, "one offset per row of the weights");
-                let reach = offsets.iter().max().map_or(0, |o| o + 1);
+            Rows::Gathered {
+                x,
+                starts,
+                segments,
+            } => {
+                let k: usize = segments.iter().map(|s| s.1).sum();
+                assert_eq!(k, m.k, "segments as long as a row of the weights");
+                let reach = segments.iter().map(|s| s.0 + s.1).max().unwrap_or(0);
                 let last = starts.iter().max().map_or(0, |s| s + reach);
                 assert!(last <= x.len(), "rows reach {last} of {} inputs", x.len());
             }
@@ -228,9 +238,11 @@ impl<S: Simd> Tile<'_, S> {
     fn run<const NB: usize, const TANH: bool>(&self, a: Rows<'_>, rows: usize, out: &mut [f32]) {
         match a {
             Rows::Dense(a) => self.run_dense::<NB, TANH>(a, rows, out),
-            Rows::Gathered { x, starts, offsets } => {
-                self.run_gathered::<NB, TANH>(x, starts, offsets, out)
-            }
+            Rows::Gathered {
+                x,
+                starts,
+                segments,
+            } => self.run_gathered::<NB, TANH>(x, starts, segments, out),
         }
     }
 
@@ -240,7 +252,7 @@ impl<S: Simd> Tile<'_, S> {
         &self,
         x: &[f32],
         starts: &[usize],
-        offsets: &[usize],
+        segments: &[(usize, usize)],
         out: &mut [f32],
     ) {
         let blocks = self.m.cout.div_ceil(WIDEST);
@@ -252,11 +264,11 @@ impl<S: Simd> Tile<'_, S> {
                 // Two blocks at a time, as in the dense product.
                 let mut b = 0;
                 while b + 2 <= blocks {
-                    self.gathered_two_blocks::<TANH>(x, &starts[r..], offsets, b, r, out);
+                    self.gathered_two_blocks::<TANH>(x, &starts[r..], segments, b, r, out);
                     b += 2;
                 }
                 if b < blocks {
-                    self.gathered::<{ 2 * ROWS }, 1, TANH>(x, &starts[r..], offsets, b, r, out);
+                    self.gathered::<{ 2 * ROWS }, 1, TANH>(x, &starts[r..], segments, b, r, out);
                 }
                 r += 2 * ROWS;
             }
@@ -264,9 +276,9 @@ impl<S: Simd> Tile<'_, S> {
         while r + ROWS <= rows {
             for b in 0..blocks {
                 if half(b) {
-                    self.gathered::<ROWS, 1, TANH>(x, &starts[r..], offsets, b, r, out);
+                    self.gathered::<ROWS, 1, TANH>(x, &starts[r..], segments, b, r, out);
                 } else {
-                    self.gathered::<ROWS, NB, TANH>(x, &starts[r..], offsets, b, r, out);
+                    self.gathered::<ROWS, NB, TANH>(x, &starts[r..], segments, b, r, out);
                 }
             }
             r += ROWS;
@@ -274,9 +286,9 @@ impl<S: Simd> Tile<'_, S> {
         while r < rows {
             for b in 0..blocks {
                 if half(b) {
-                    self.gathered::<1, 1, TANH>(x, &starts[r..], offsets, b, r, out);
+                    self.gathered::<1, 1, TANH>(x, &starts[r..], segments, b, r, out);
                 } else {
-                    self.gathered::<1, NB, TANH>(x, &starts[r..], offsets, b, r, out);
+                    self.gathered::<1, NB, TANH>(x, &starts[r..], segments, b, r, out);
                 }
             }
             r += 1;
@@ -289,7 +301,7 @@ impl<S: Simd> Tile<'_, S> {
         &self,
         x: &[f32],
         starts: &[usize],
-        offsets: &[usize],
+        segments: &[(usize, usize)],
         b: usize,
         r: usize,
         out: &mut [f32],
@@ -299,19 +311,28 @@ impl<S: Simd> Tile<'_, S> {
         let k = self.m.k;
         let w0 = &self.m.w[b * k * WIDEST..][..k * WIDEST];
         let w1 = &self.m.w[(b + 1) * k * WIDEST..][..k * WIDEST];
-        let reach = offsets.iter().max().map_or(0, |o| o + 1);
-        let rows: [&[f32]; T] = std::array::from_fn(|t| &x[starts[t]..][..reach]);
         let mut acc0: [S::f32s; T] = [self.bias[b]; T];
         let mut acc1: [S::f32s; T] = [self.bias[b + 1]; T];
-        let weights = w0.chunks_exact(WIDEST).zip(w1.chunks_exact(WIDEST));
-        for (&o, (u, v)) in offsets.iter().zip(weights) {
-            let (u, _) = S::as_simd_f32s(u);
-            let (v, _) = S::as_simd_f32s(v);
-            for t in 0..T {
-                let xi = simd.splat_f32s(rows[t][o]);
-                acc0[t] = simd.mul_add_e_f32s(xi, u[0], acc0[t]);
-                acc1[t] = simd.mul_add_e_f32s(xi, v[0], acc1[t]);
+        let mut done = 0;
+        for &(offset, len) in segments {
+            // The eight rows' runs walked by zipped iterators: no index checks inside.
+            let x: [&[f32]; T] = std::array::from_fn(|t| &x[starts[t] + offset..][..len]);
+            let low = x[0].iter().zip(x[1]).zip(x[2].iter().zip(x[3]));
+            let high = x[4].iter().zip(x[5]).zip(x[6].iter().zip(x[7]));
+            let u = w0[done * WIDEST..][..len * WIDEST].chunks_exact(WIDEST);
+            let v = w1[done * WIDEST..][..len * WIDEST].chunks_exact(WIDEST);
+            for ((((&x0, &x1), (&x2, &x3)), ((&x4, &x5), (&x6, &x7))), (u, v)) in
+                low.zip(high).zip(u.zip(v))
+            {
+                let (u, _) = S::as_simd_f32s(u);
+                let (v, _) = S::as_simd_f32s(v);
+                for (t, xi) in [x0, x1, x2, x3, x4, x5, x6, x7].into_iter().enumerate() {
+                    let xi = simd.splat_f32s(xi);
+                    acc0[t] = simd.mul_add_e_f32s(xi, u[0], acc0[t]);
+                    acc1[t] = simd.mul_add_e_f32s(xi, v[0], acc1[t]);
+                }
             }
+            done += len;
         }
         self.emit_rows::<T, TANH>(acc0, r, b, out);
         self.emit_rows::<T, TANH>(acc1, r, b + 1, out);
@@ -323,7 +344,7 @@ impl<S: Simd> Tile<'_, S> {
         &self,
         x: &[f32],
         starts: &[usize],
-        offsets: &[usize],
+        segments: &[(usize, usize)],
         b: usize,
         r: usize,
         out: &mut [f32],
@@ -332,19 +353,22 @@ impl<S: Simd> Tile<'_, S> {
         let k = self.m.k;
         let weights = &self.m.w[b * k * WIDEST..][..k * WIDEST];
         let per_block = WIDEST / self.lanes;
-        let reach = offsets.iter().max().map_or(0, |o| o + 1);
-        // Each row's stretch of the input, so that a tap's index is checked against it alone.
-        let rows: [&[f32]; T] = std::array::from_fn(|t| &x[starts[t]..][..reach]);
         let mut acc: [[S::f32s; NB]; T] =
             [std::array::from_fn(|j| self.bias[b * per_block + j]); T];
-        for (&o, w) in offsets.iter().zip(weights.chunks_exact(WIDEST)) {
-            let (w, _) = S::as_simd_f32s(w);
-            for t in 0..T {
-                let xi = simd.splat_f32s(rows[t][o]);
-                for j in 0..NB {
-                    acc[t][j] = simd.mul_add_e_f32s(xi, w[j], acc[t][j]);
+        let mut done = 0;
+        for &(offset, len) in segments {
+            let rows: [&[f32]; T] = std::array::from_fn(|t| &x[starts[t] + offset..][..len]);
+            let w = weights[done * WIDEST..][..len * WIDEST].chunks_exact(WIDEST);
+            for (i, w) in w.enumerate() {
+                let (w, _) = S::as_simd_f32s(w);
+                for t in 0..T {
+                    let xi = simd.splat_f32s(rows[t][i]);
+                    for j in 0..NB {
+                        acc[t][j] = simd.mul_add_e_f32s(xi, w[j], acc[t][j]);
+                    }
                 }
             }
+            done += len;
         }
         for j in 0..NB {
             self.emit_rows::<T, TANH>(acc.map(|row| row[j]), r, b * per_block + j, out);
@@ -720,9 +744,11 @@ mod tests {
                 x[1 + r * stride..][..k].copy_from_slice(&a[r * k..][..k]);
             }
             let starts: Vec<usize> = (0..rows).map(|r| 1 + r * stride).collect();
-            let offsets: Vec<usize> = (0..k).collect();
+            // Split into runs of at most 5, as a kernel's rows would be.
+            let segments: Vec<(usize, usize)> =
+                (0..k).step_by(5).map(|o| (o, 5.min(k - o))).collect();
             let mut gathered = vec![f32::NAN; rows * cout];
-            matmul_gathered(&x, &starts, &offsets, &m, fused, &mut gathered);
+            matmul_gathered(&x, &starts, &segments, &m, fused, &mut gathered);
             assert_eq!(gathered, fast_fused, "case {case}: gathered rows");
             let mut scalar = vec![f32::NAN; rows * cout];
             MatMul {

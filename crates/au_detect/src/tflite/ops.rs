@@ -231,13 +231,17 @@ pub fn conv2d(
     }
     let taps = f.k[0] * f.k[1] * c;
     let mut out = output_buffer(buffer, n * oh * ow * co);
-    // Where each tap of an output pixel sits in the input, from the pixel's first tap: the
-    // filter matrix's rows, in [kh][kw][cin] order.
-    let mut offsets = Vec::with_capacity(taps);
+    // Where the taps of an output pixel sit in the input, from the pixel's first tap, as
+    // runs of consecutive floats (a kernel row without dilation is one run): the filter
+    // matrix's rows, in [kh][kw][cin] order.
+    let mut segments: Vec<(usize, usize)> = Vec::new();
     for ky in 0..f.k[0] {
         for kx in 0..f.k[1] {
-            let pixel = ky * g.dilation[0] * w + kx * g.dilation[1];
-            offsets.extend((0..c).map(|ci| pixel * c + ci));
+            let at = (ky * g.dilation[0] * w + kx * g.dilation[1]) * c;
+            match segments.last_mut() {
+                Some((offset, len)) if *offset + *len == at => *len += c,
+                _ => segments.push((at, c)),
+            }
         }
     }
     // One output row at a time. The pixels whose taps all fall inside the input are one
@@ -263,7 +267,7 @@ pub fn conv2d(
                     gemm::matmul_gathered(
                         x,
                         starts,
-                        &offsets,
+                        &segments,
                         &f.matrix,
                         rows_of(epilogue, (row * ow + lo) * co, (hi - lo) * co),
                         &mut orow[lo * co..hi * co],
