@@ -87,17 +87,21 @@ impl Epilogue<'_> {
 /// `out[r][c] = epilogue(bias[c] + sum_i a[r][i] w[i][c])` for the `rows` rows of `a`
 /// (`[rows, k]`), into `out` (`[rows, cout]`), with the best instruction set of this processor.
 pub fn matmul(a: &[f32], rows: usize, m: &PackedMatrix, epilogue: Epilogue<'_>, out: &mut [f32]) {
-    let op = MatMul {
+    dispatch(MatMul {
         a: Rows::Dense(a),
         rows,
         m,
         epilogue,
         out,
-    };
-    // Eight outputs fill an 8-float vector: whole stores instead of masked ones. (With more
-    // outputs, 24 or 72, the 16-float kernel with one masked vector is as fast or faster.)
+    });
+}
+
+/// Runs a product on the best instruction set. Eight outputs fill an 8-float vector: whole
+/// stores instead of masked ones. (With more outputs, 24 or 72, the 16-float kernel with one
+/// masked vector is as fast or faster.)
+fn dispatch(op: MatMul<'_>) {
     #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
-    if m.cout == 8
+    if op.m.cout == 8
         && let Some(v3) = pulp::x86::V3::try_new()
     {
         return pulp::Simd::vectorize(v3, op);
@@ -117,7 +121,7 @@ pub fn matmul_gathered(
     epilogue: Epilogue<'_>,
     out: &mut [f32],
 ) {
-    let op = MatMul {
+    dispatch(MatMul {
         a: Rows::Gathered {
             x,
             starts,
@@ -127,14 +131,7 @@ pub fn matmul_gathered(
         m,
         epilogue,
         out,
-    };
-    #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
-    if m.cout == 8
-        && let Some(v3) = pulp::x86::V3::try_new()
-    {
-        return pulp::Simd::vectorize(v3, op);
-    }
-    Arch::new().dispatch(op);
+    });
 }
 
 /// Where a product's rows come from.
@@ -307,33 +304,21 @@ impl<S: Simd> Tile<'_, S> {
         out: &mut [f32],
     ) {
         const T: usize = 2 * ROWS;
-        let simd = self.simd;
         let k = self.m.k;
         let w0 = &self.m.w[b * k * WIDEST..][..k * WIDEST];
         let w1 = &self.m.w[(b + 1) * k * WIDEST..][..k * WIDEST];
-        let mut acc0: [S::f32s; T] = [self.bias[b]; T];
-        let mut acc1: [S::f32s; T] = [self.bias[b + 1]; T];
+        let mut acc = [[self.bias[b]; T], [self.bias[b + 1]; T]];
         let mut done = 0;
         for &(offset, len) in segments {
-            // The eight rows' runs walked by zipped iterators: no index checks inside.
             let x: [&[f32]; T] = std::array::from_fn(|t| &x[starts[t] + offset..][..len]);
-            let low = x[0].iter().zip(x[1]).zip(x[2].iter().zip(x[3]));
-            let high = x[4].iter().zip(x[5]).zip(x[6].iter().zip(x[7]));
-            let u = w0[done * WIDEST..][..len * WIDEST].chunks_exact(WIDEST);
-            let v = w1[done * WIDEST..][..len * WIDEST].chunks_exact(WIDEST);
-            for ((((&x0, &x1), (&x2, &x3)), ((&x4, &x5), (&x6, &x7))), (u, v)) in
-                low.zip(high).zip(u.zip(v))
-            {
-                let (u, _) = S::as_simd_f32s(u);
-                let (v, _) = S::as_simd_f32s(v);
-                for (t, xi) in [x0, x1, x2, x3, x4, x5, x6, x7].into_iter().enumerate() {
-                    let xi = simd.splat_f32s(xi);
-                    acc0[t] = simd.mul_add_e_f32s(xi, u[0], acc0[t]);
-                    acc1[t] = simd.mul_add_e_f32s(xi, v[0], acc1[t]);
-                }
-            }
+            let (u, v) = (
+                &w0[done * WIDEST..][..len * WIDEST],
+                &w1[done * WIDEST..][..len * WIDEST],
+            );
+            self.add_eight_rows_two_blocks(x, u, v, &mut acc);
             done += len;
         }
+        let [acc0, acc1] = acc;
         self.emit_rows::<T, TANH>(acc0, r, b, out);
         self.emit_rows::<T, TANH>(acc1, r, b + 1, out);
     }
@@ -531,16 +516,31 @@ impl<S: Simd> Tile<'_, S> {
         r: usize,
         out: &mut [f32],
     ) {
-        let simd = self.simd;
         let k = self.m.k;
         let w0 = &self.m.w[b * k * WIDEST..][..k * WIDEST];
         let w1 = &self.m.w[(b + 1) * k * WIDEST..][..k * WIDEST];
-        let per_block = WIDEST / self.lanes;
-        let mut acc0: [S::f32s; 2 * ROWS] = [self.bias[b * per_block]; 2 * ROWS];
-        let mut acc1: [S::f32s; 2 * ROWS] = [self.bias[(b + 1) * per_block]; 2 * ROWS];
+        let mut acc = [[self.bias[b]; 2 * ROWS], [self.bias[b + 1]; 2 * ROWS]];
+        self.add_eight_rows_two_blocks(x, w0, w1, &mut acc);
+        let [acc0, acc1] = acc;
+        self.emit_rows::<{ 2 * ROWS }, TANH>(acc0, r, b, out);
+        self.emit_rows::<{ 2 * ROWS }, TANH>(acc1, r, b + 1, out);
+    }
+
+    /// Adds to the sums of two output blocks (`acc`, one vector per row each) the products of
+    /// the eight rows `x` with those blocks' weights `u` and `v` (`[x.len()][16]` each); the
+    /// rows are walked by zipped iterators, with no index checks.
+    #[inline(always)]
+    fn add_eight_rows_two_blocks(
+        &self,
+        x: [&[f32]; 2 * ROWS],
+        u: &[f32],
+        v: &[f32],
+        acc: &mut [[S::f32s; 2 * ROWS]; 2],
+    ) {
+        let simd = self.simd;
         let low = x[0].iter().zip(x[1]).zip(x[2].iter().zip(x[3]));
         let high = x[4].iter().zip(x[5]).zip(x[6].iter().zip(x[7]));
-        let weights = w0.chunks_exact(WIDEST).zip(w1.chunks_exact(WIDEST));
+        let weights = u.chunks_exact(WIDEST).zip(v.chunks_exact(WIDEST));
         for ((((&x0, &x1), (&x2, &x3)), ((&x4, &x5), (&x6, &x7))), (u, v)) in
             low.zip(high).zip(weights)
         {
@@ -548,12 +548,10 @@ impl<S: Simd> Tile<'_, S> {
             let (v, _) = S::as_simd_f32s(v);
             for (t, xi) in [x0, x1, x2, x3, x4, x5, x6, x7].into_iter().enumerate() {
                 let xi = simd.splat_f32s(xi);
-                acc0[t] = simd.mul_add_e_f32s(xi, u[0], acc0[t]);
-                acc1[t] = simd.mul_add_e_f32s(xi, v[0], acc1[t]);
+                acc[0][t] = simd.mul_add_e_f32s(xi, u[0], acc[0][t]);
+                acc[1][t] = simd.mul_add_e_f32s(xi, v[0], acc[1][t]);
             }
         }
-        self.emit_rows::<{ 2 * ROWS }, TANH>(acc0, r, b * per_block, out);
-        self.emit_rows::<{ 2 * ROWS }, TANH>(acc1, r, (b + 1) * per_block, out);
     }
 
     /// The epilogue and stores of output vector `v` of the `R` rows from `r`, with one decision
