@@ -1038,8 +1038,9 @@ mod tests {
         }
     }
 
-    /// The convolution (a 1x1 as one product, larger kernels through patches copied by kernel
-    /// rows or tap by tap) against the sum written out.
+    /// The convolution (a 1x1 as one product, larger kernels read from the input at the
+    /// kernel rows' offsets, border pixels through copied patches) against the sum written
+    /// out.
     #[test]
     fn conv2d_matches_the_direct_sum() {
         for (case, &(h, w, c, k, co, stride, dilation, padding)) in [
