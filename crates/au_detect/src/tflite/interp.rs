@@ -343,8 +343,6 @@ impl Interpreter {
         &self.model
     }
 
-    /// A convolution with the nodes folded into it: reads its input and the residual from
-    /// `values` and writes the chain's last output there.
     /// Elements of tensor `t` by the model's shape (0 when a dimension is unknown).
     fn elements(&self, t: usize) -> usize {
         self.model.tensors[t].shape.iter().product()
@@ -355,6 +353,8 @@ impl Interpreter {
         node.outputs.first().map_or(0, |&t| self.elements(t))
     }
 
+    /// A convolution with the nodes folded into it: reads its input and the residual from
+    /// `values` and writes the chain's last output there.
     fn run_folded(
         &self,
         fold: &Folded,
@@ -496,42 +496,10 @@ impl Interpreter {
                     ops::depthwise(x.as_f32()?, &x.shape, f, *w, *a, buffer)?
                 }
                 (Op::MaxPool2d(w, k, a), _) => ops::max_pool(x.as_f32()?, &x.shape, *w, *k, *a)?,
-                (Op::Add(a), _) => {
-                    let y = get(1)?;
-                    let (x, y) = ((x.as_f32()?, &x.shape), (y.as_f32()?, &y.shape));
-                    // Without an activation the loop vectorises; a match per element stops it.
-                    match *a {
-                        Activation::None => ops::binary(x.0, x.1, y.0, y.1, |p, q| p + q)?,
-                        a => ops::binary(x.0, x.1, y.0, y.1, move |p, q| a.apply(p + q))?,
-                    }
-                }
-                (Op::Sub(a), _) => {
-                    let y = get(1)?;
-                    let (x, y) = ((x.as_f32()?, &x.shape), (y.as_f32()?, &y.shape));
-                    // Without an activation the loop vectorises; a match per element stops it.
-                    match *a {
-                        Activation::None => ops::binary(x.0, x.1, y.0, y.1, |p, q| p - q)?,
-                        a => ops::binary(x.0, x.1, y.0, y.1, move |p, q| a.apply(p - q))?,
-                    }
-                }
-                (Op::Mul(a), _) => {
-                    let y = get(1)?;
-                    let (x, y) = ((x.as_f32()?, &x.shape), (y.as_f32()?, &y.shape));
-                    // Without an activation the loop vectorises; a match per element stops it.
-                    match *a {
-                        Activation::None => ops::binary(x.0, x.1, y.0, y.1, |p, q| p * q)?,
-                        a => ops::binary(x.0, x.1, y.0, y.1, move |p, q| a.apply(p * q))?,
-                    }
-                }
-                (Op::Div(a), _) => {
-                    let y = get(1)?;
-                    let (x, y) = ((x.as_f32()?, &x.shape), (y.as_f32()?, &y.shape));
-                    // Without an activation the loop vectorises; a match per element stops it.
-                    match *a {
-                        Activation::None => ops::binary(x.0, x.1, y.0, y.1, |p, q| p / q)?,
-                        a => ops::binary(x.0, x.1, y.0, y.1, move |p, q| a.apply(p / q))?,
-                    }
-                }
+                (Op::Add(a), _) => arithmetic(x, get(1)?, *a, |p, q| p + q)?,
+                (Op::Sub(a), _) => arithmetic(x, get(1)?, *a, |p, q| p - q)?,
+                (Op::Mul(a), _) => arithmetic(x, get(1)?, *a, |p, q| p * q)?,
+                (Op::Div(a), _) => arithmetic(x, get(1)?, *a, |p, q| p / q)?,
                 (Op::SquaredDifference, _) => {
                     let y = get(1)?;
                     ops::binary(x.as_f32()?, &x.shape, y.as_f32()?, &y.shape, |p, q| {
@@ -637,6 +605,21 @@ impl Interpreter {
         }
         self.recycled.put_back(pool);
         outputs
+    }
+}
+
+/// An elementwise ADD, SUB, MUL or DIV of `x` and `y` (broadcast), then `act`. Without an
+/// activation the loop vectorises; a match on the activation per element stops it.
+fn arithmetic(
+    x: &Tensor,
+    y: &Tensor,
+    act: Activation,
+    f: impl Fn(f32, f32) -> f32 + Sync + Copy,
+) -> Result<(Vec<f32>, Vec<usize>), TfliteError> {
+    let (a, b) = (x.as_f32()?, y.as_f32()?);
+    match act {
+        Activation::None => ops::binary(a, &x.shape, b, &y.shape, f),
+        act => ops::binary(a, &x.shape, b, &y.shape, move |p, q| act.apply(f(p, q))),
     }
 }
 
