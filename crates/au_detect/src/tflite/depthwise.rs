@@ -180,7 +180,13 @@ impl WithSimd for ByTaps<'_> {
             }
             p += group;
         }
-        border_pixels(x, runs, f, act, [0..lo, whole..pixels], out);
+        // The interior pixels after the last whole group: vector by vector, the last one
+        // partial.
+        let rest = (hi - whole) * c;
+        for j in 0..rest.div_ceil(lanes) {
+            sums.partial_vector(whole, j, (rest - j * lanes).min(lanes), out);
+        }
+        border_pixels(x, runs, f, act, [0..lo, hi..pixels], out);
         if act == Activation::Tanh {
             out.iter_mut().for_each(|v| *v = v.tanh());
         }
@@ -266,6 +272,20 @@ impl<S: Simd> Groups<'_, S> {
                 activate(simd, self.act, acc[t]),
             );
         }
+    }
+
+    /// The first `len` floats of vector `j` of the group from pixel `p` (the pixels left after
+    /// the last whole group; all of them interior), over every run's tap.
+    #[inline(always)]
+    fn partial_vector(&self, p: usize, j: usize, len: usize, out: &mut [f32]) {
+        let (simd, lanes) = (self.simd, self.lanes);
+        let mut acc = self.pattern[self.bias + j];
+        let at = p * self.c + j * lanes;
+        for (&sh, &fw) in self.shift.iter().zip(self.first_weight) {
+            let src = &self.x[at.wrapping_add(sh)..][..len];
+            acc = simd.mul_add_e_f32s(load(simd, src), self.pattern[fw + j], acc);
+        }
+        store(simd, &mut out[at..][..len], activate(simd, self.act, acc));
     }
 }
 
