@@ -198,9 +198,10 @@ pub struct Interpreter {
     frees: Vec<Vec<usize>>,
     /// The constant tensors, made once; a run borrows them.
     constants: Vec<Option<Tensor>>,
-    /// For each tensor, whether a convolution writes it (its elements then go to [`Pool`]).
+    /// For each tensor, whether a convolution, a max pool or a pad writes it (its elements
+    /// then go to [`Pool`]).
     pooled: Vec<bool>,
-    /// The convolutions' output buffers, kept from one run to the next.
+    /// Those operators' output buffers, kept from one run to the next.
     recycled: Recycled,
 }
 
@@ -321,7 +322,12 @@ impl Interpreter {
         for (node, step) in model.nodes.iter().zip(&steps) {
             match step {
                 Step::Fold(fold) => pooled[fold.output] = true,
-                Step::Run if matches!(node.op, Op::Conv2d(..) | Op::DepthwiseConv2d(..)) => {
+                Step::Run
+                    if matches!(
+                        node.op,
+                        Op::Conv2d(..) | Op::DepthwiseConv2d(..) | Op::MaxPool2d(..) | Op::Pad
+                    ) =>
+                {
                     node.outputs.iter().for_each(|&t| pooled[t] = true)
                 }
                 _ => {}
@@ -495,7 +501,10 @@ impl Interpreter {
                     let buffer = pool.take(self.output_elements(node));
                     ops::depthwise(x.as_f32()?, &x.shape, f, *w, *a, buffer)?
                 }
-                (Op::MaxPool2d(w, k, a), _) => ops::max_pool(x.as_f32()?, &x.shape, *w, *k, *a)?,
+                (Op::MaxPool2d(w, k, a), _) => {
+                    let buffer = pool.take(self.output_elements(node));
+                    ops::max_pool(x.as_f32()?, &x.shape, *w, *k, *a, buffer)?
+                }
                 (Op::Add(a), _) => arithmetic(x, get(1)?, *a, |p, q| p + q)?,
                 (Op::Sub(a), _) => arithmetic(x, get(1)?, *a, |p, q| p - q)?,
                 (Op::Mul(a), _) => arithmetic(x, get(1)?, *a, |p, q| p * q)?,
@@ -518,7 +527,10 @@ impl Interpreter {
                 (Op::Sqrt, _) => unary(f32::sqrt)?,
                 (Op::Rsqrt, _) => unary(|v| 1.0 / v.sqrt())?,
                 (Op::Dequantize, _) => unary(|v| v)?,
-                (Op::Pad, _) => ops::pad(x.as_f32()?, &x.shape, get(1)?.as_i32()?)?,
+                (Op::Pad, _) => {
+                    let buffer = pool.take(self.output_elements(node));
+                    ops::pad(x.as_f32()?, &x.shape, get(1)?.as_i32()?, buffer)?
+                }
                 (Op::Concatenation(axis, a), _) => {
                     let parts: Vec<(&[f32], &[usize])> = (0..node.inputs.len())
                         .map(|k| {
@@ -623,10 +635,10 @@ fn arithmetic(
     }
 }
 
-/// The elements of the convolutions' outputs that a run has dropped, handed to the
-/// convolutions that come after (in this run or the next) as their outputs: those write every
-/// element, so a recycled buffer needs no zeroing and is memory the process already has (a
-/// fresh zeroed vector per output took a tenth of the landmark network's time).
+/// The elements of the outputs of convolutions, max pools and pads that a run has dropped,
+/// handed to those that come after (in this run or the next) as their outputs: they write
+/// every element, so a recycled buffer needs no zeroing and is memory the process already has
+/// (a fresh zeroed vector per output took a tenth of the landmark network's time).
 #[derive(Default)]
 struct Pool {
     free: Vec<Vec<f32>>,

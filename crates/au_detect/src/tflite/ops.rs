@@ -469,12 +469,15 @@ pub fn depthwise(
 }
 
 /// MAX_POOL_2D (padding cells are ignored).
+///
+/// `buffer` becomes the output, as in [`conv2d`].
 pub fn max_pool(
     x: &[f32],
     shape: &[usize],
     win: Window,
     k: [usize; 2],
     act: Activation,
+    buffer: Vec<f32>,
 ) -> Result<(Vec<f32>, Vec<usize>), TfliteError> {
     let [n, h, w, c] = *shape else {
         return Err(TfliteError::Shape(format!("pool input {shape:?}")));
@@ -489,7 +492,8 @@ pub fn max_pool(
         },
     );
     let [oh, ow] = g.out;
-    let mut out = vec![f32::NEG_INFINITY; n * oh * ow * c];
+    let mut out = output_buffer(buffer, n * oh * ow * c);
+    out.fill(f32::NEG_INFINITY);
     // Output rows in parallel. `if s > v` (not `f32::max`, whose NaN rule costs a blend per
     // element) is one vector maximum; a NaN input is passed over, as TFLite's comparison does.
     out.par_chunks_mut(ow * c)
@@ -673,10 +677,13 @@ pub fn binary(
 }
 
 /// PAD with zeros; `pads` is `[rank, 2]` (before, after).
+///
+/// `buffer` becomes the output, as in [`conv2d`].
 pub fn pad(
     x: &[f32],
     shape: &[usize],
     pads: &[i32],
+    buffer: Vec<f32>,
 ) -> Result<(Vec<f32>, Vec<usize>), TfliteError> {
     let r = shape.len();
     if pads.len() != 2 * r || pads.iter().any(|&p| p < 0) {
@@ -687,19 +694,23 @@ pub fn pad(
     let out_shape: Vec<usize> = (0..r)
         .map(|i| shape[i] + pads[2 * i] as usize + pads[2 * i + 1] as usize)
         .collect();
-    let mut out = vec![0.0; out_shape.iter().product()];
+    let mut out = output_buffer(buffer, out_shape.iter().product());
     let inner = shape[r - 1];
     if r > 0 && pads[..2 * (r - 1)].iter().all(|&p| p == 0) {
-        // Only the channels padded (the detector's widened shortcuts): pixel after pixel.
+        // Only the channels padded (the widened shortcuts): pixel after pixel, each element
+        // written once.
         let (before, width) = (pads[2 * (r - 1)] as usize, out_shape[r - 1]);
         for (dst, src) in out
             .chunks_exact_mut(width)
             .zip(x.chunks_exact(inner.max(1)))
         {
+            dst[..before].fill(0.0);
             copy_short(&mut dst[before..before + inner], src);
+            dst[before + inner..].fill(0.0);
         }
         return Ok((out, out_shape));
     }
+    out.fill(0.0);
     let rows = x.len() / inner.max(1);
     let mut idx = vec![0usize; r.saturating_sub(1)];
     for row in 0..rows {
@@ -1116,7 +1127,7 @@ mod tests {
     fn pad_puts_the_input_inside_zeros() {
         let x: Vec<f32> = (0..2 * 3 * 5).map(|i| value(i, 9)).collect();
         for pads in [[0, 0, 0, 0, 2, 3], [1, 0, 0, 2, 0, 1], [0, 0, 0, 0, 0, 0]] {
-            let (got, shape) = pad(&x, &[2, 3, 5], &pads).unwrap();
+            let (got, shape) = pad(&x, &[2, 3, 5], &pads, vec![f32::NAN; 400]).unwrap();
             let want_shape: Vec<usize> = (0..3)
                 .map(|d| [2, 3, 5][d] + (pads[2 * d] + pads[2 * d + 1]) as usize)
                 .collect();
