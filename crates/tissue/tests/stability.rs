@@ -62,20 +62,18 @@ fn random_and_full_activations_are_stable() {
     // The joy expression of `data/expressions/joy.json` with the jaw at 0.2 and 0.25: the
     // mouth corners' muscle-layer prisms turned inside out (volume ratio -1.6) while the
     // volume barrier stopped growing below its floor.
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../data/expressions/joy.json"
+    );
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     for jaw in [0.2, 0.25] {
         let mut joy = Activations::neutral();
-        for (muscle, value) in [
-            ("zygomaticus_major", 1.0),
-            ("levator_anguli_oris", 1.0),
-            ("zygomaticus_minor", 0.6),
-            ("risorius", 1.0),
-            ("buccinator", 0.8),
-            ("orbicularis_oculi_orbital", 1.0),
-            ("levator_labii_superioris", 0.3),
-            ("jaw_rotation", jaw),
-        ] {
-            joy.set(muscle, value).unwrap();
+        for (muscle, value) in file["muscles"].as_object().unwrap() {
+            joy.set(muscle, value.as_f64().unwrap() as f32).unwrap();
         }
+        joy.set("jaw_rotation", jaw).unwrap();
         cases.push((format!("joy with the jaw at {jaw}"), joy));
     }
     let (mut worst_iterations, mut worst_residual, mut worst_pen, mut min_vol, mut folded) =
