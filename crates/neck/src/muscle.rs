@@ -56,6 +56,49 @@ impl ActivationDynamics {
     }
 }
 
+/// `e^x` to within two units in the last place, for the curves below.
+///
+/// Written out rather than the C library's `exp` so that the tension pass's loops over the
+/// muscles vectorise: the library calls, two per muscle and step, were a tenth of a physics
+/// step. `x = k ln 2 + r` with `k` the nearest integer to `x / ln 2` (found by adding
+/// `1.5 * 2^52`, which rounds), `ln 2` split in two so that `k ln 2` is exact (fdlibm's split);
+/// `e^r` for `|r| <= ln 2 / 2` by its Taylor series to `r^13` (the remainder is below
+/// `5e-18`), and `2^k` written straight into the exponent bits. `x` is first clamped to
+/// `[-700, 700]`: `e^-700` is `1e-304`, far below any force here, and nothing here grows to
+/// `e^700`. A NaN stays a NaN.
+#[inline(always)]
+pub fn exp(x: f64) -> f64 {
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    // ln 2 = LN2_HI + LN2_LO, the first with 21 trailing zero bits so that `k LN2_HI` is exact.
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    let x = x.clamp(-700.0, 700.0);
+    let shifted = x * std::f64::consts::LOG2_E + SHIFT;
+    let k = shifted - SHIFT;
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    // Horner from 1/13! down to 1/0!.
+    let mut p: f64 = 1.0 / 6_227_020_800.0;
+    for inv_factorial in [
+        1.0 / 479_001_600.0,
+        1.0 / 39_916_800.0,
+        1.0 / 3_628_800.0,
+        1.0 / 362_880.0,
+        1.0 / 40_320.0,
+        1.0 / 5_040.0,
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        0.5,
+        1.0,
+        1.0,
+    ] {
+        p = p.mul_add(r, inv_factorial);
+    }
+    let k_bits = shifted.to_bits().wrapping_sub(SHIFT.to_bits());
+    p * f64::from_bits(k_bits.wrapping_add(1023) << 52)
+}
+
 /// Maximum fibre shortening velocity in optimal lengths per second.
 pub const MAX_CONTRACTION_VELOCITY: f64 = 10.0;
 
@@ -65,7 +108,7 @@ pub fn active_force_length(l: f64) -> f64 {
     // Multiplications by the reciprocals of the curves' constants rather than divisions: a
     // division costs as much as the rest of a muscle's force.
     const INV_WIDTH: f64 = 1.0 / 0.45;
-    (-(l - 1.0) * (l - 1.0) * INV_WIDTH).exp()
+    exp(-(l - 1.0) * (l - 1.0) * INV_WIDTH)
 }
 
 /// Passive force-length factor.
@@ -77,7 +120,7 @@ pub fn passive_force_length(l: f64) -> f64 {
     if l <= 1.0 {
         0.0
     } else {
-        ((SHAPE * (l - 1.0)).exp() - 1.0) * SCALE
+        (exp(SHAPE * (l - 1.0)) - 1.0) * SCALE
     }
 }
 
@@ -162,12 +205,11 @@ impl MuscleParams {
     }
 }
 
-/// Every muscle's parameters by field, with scratch space: the tension pass of each physics
-/// step, the curves of [`MuscleParams::fibre`] and [`MuscleParams::force`] as short loops over
-/// plain slices, one stage of the curves each, which the compiler turns into vector
-/// instructions and the processor overlaps across muscles (one muscle at a time waits on its
-/// chain of a square root, two divisions and two exponentials). The same operations in the
-/// same order as the scalar functions, so the same figures; a test holds the two equal.
+/// Every muscle's parameters by field: the tension pass of each physics step, the curves of
+/// [`MuscleParams::fibre`] and [`MuscleParams::force`] as one loop over plain slices, which
+/// runs on vector instructions (AVX-512, AVX2 + FMA or SSE2, picked at run time by [`pulp`]).
+/// The same operations in the same order as the scalar functions, so the same figures; a test
+/// holds the two equal.
 #[derive(Debug, Clone)]
 pub struct TensionTable {
     max_force: Vec<f64>,
@@ -175,76 +217,105 @@ pub struct TensionTable {
     shortest_along: Vec<f64>,
     height_squared: Vec<f64>,
     inv_optimal_length: Vec<f64>,
-    /// Scratch, per muscle: fibre length along the tendon (m), then the normalised fibre
-    /// length.
-    along: Vec<f64>,
-    length: Vec<f64>,
-    /// Scratch: normalised fibre velocity, then the force-velocity factor.
-    velocity: Vec<f64>,
-    /// Scratch: cosine of the pennation angle.
-    cos: Vec<f64>,
-    /// Scratch: active and passive force-length factors.
-    active: Vec<f64>,
-    passive: Vec<f64>,
 }
 
 impl TensionTable {
     /// The table of these muscles.
     pub fn new(params: &[MuscleParams]) -> Self {
         let field = |get: fn(&MuscleParams) -> f64| params.iter().map(get).collect::<Vec<_>>();
-        let n = params.len();
         Self {
             max_force: field(|p| p.max_force),
             tendon_slack: field(|p| p.tendon_slack),
             shortest_along: field(|p| 0.05 * p.optimal_length),
             height_squared: field(|p| p.height * p.height),
             inv_optimal_length: field(|p| p.inv_optimal_length),
-            along: vec![0.0; n],
-            length: vec![0.0; n],
-            velocity: vec![0.0; n],
-            cos: vec![0.0; n],
-            active: vec![0.0; n],
-            passive: vec![0.0; n],
         }
     }
 
     /// Tendon forces (N) into `out` at activations `activation`, path lengths `length` (m)
     /// and lengthening speeds `speed` (m/s), one per muscle.
-    pub fn tensions(&mut self, activation: &[f64], length: &[f64], speed: &[f64], out: &mut [f64]) {
+    pub fn tensions(&self, activation: &[f64], length: &[f64], speed: &[f64], out: &mut [f64]) {
+        pulp::Arch::new().dispatch(TensionPass {
+            table: self,
+            activation,
+            length,
+            speed,
+            out,
+        })
+    }
+
+    /// The pass itself: one loop over the muscles with no branch (the curves' cases become
+    /// selects), over slices of equal length, so the compiler turns it into vector code for
+    /// the instruction set [`pulp`] picks.
+    #[inline(always)]
+    fn tensions_inline(&self, activation: &[f64], length: &[f64], speed: &[f64], out: &mut [f64]) {
         let n = self.max_force.len();
         let (activation, length, speed, out) =
             (&activation[..n], &length[..n], &speed[..n], &mut out[..n]);
+        let (max_force, tendon_slack, shortest_along, height_squared, inv_optimal_length) = (
+            &self.max_force[..n],
+            &self.tendon_slack[..n],
+            &self.shortest_along[..n],
+            &self.height_squared[..n],
+            &self.inv_optimal_length[..n],
+        );
         for m in 0..n {
-            self.along[m] = (length[m] - self.tendon_slack[m]).max(self.shortest_along[m]);
-        }
-        for m in 0..n {
-            let along = self.along[m];
-            let lf = (along * along + self.height_squared[m]).sqrt();
+            let along = (length[m] - tendon_slack[m]).max(shortest_along[m]);
+            let lf = (along * along + height_squared[m]).sqrt();
             let cos = along / lf;
-            self.cos[m] = cos;
-            self.length[m] = lf * self.inv_optimal_length[m];
-            self.velocity[m] =
-                speed[m] * cos * self.inv_optimal_length[m] * (1.0 / MAX_CONTRACTION_VELOCITY);
+            let l = lf * inv_optimal_length[m];
+            let v = speed[m] * cos * inv_optimal_length[m] * (1.0 / MAX_CONTRACTION_VELOCITY);
+            let active = activation[m] * active_force_length(l) * force_velocity(v);
+            out[m] = (max_force[m] * (active + passive_force_length(l)) * cos).max(0.0);
         }
-        for v in &mut self.velocity {
-            *v = force_velocity(*v);
-        }
-        for (a, &l) in self.active.iter_mut().zip(&self.length) {
-            *a = active_force_length(l);
-        }
-        for (p, &l) in self.passive.iter_mut().zip(&self.length) {
-            *p = passive_force_length(l);
-        }
-        for m in 0..n {
-            let active = activation[m] * self.active[m] * self.velocity[m];
-            out[m] = (self.max_force[m] * (active + self.passive[m]) * self.cos[m]).max(0.0);
-        }
+    }
+}
+
+struct TensionPass<'a> {
+    table: &'a TensionTable,
+    activation: &'a [f64],
+    length: &'a [f64],
+    speed: &'a [f64],
+    out: &'a mut [f64],
+}
+
+impl pulp::WithSimd for TensionPass<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        self.table
+            .tensions_inline(self.activation, self.length, self.speed, self.out)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The written-out exponential against the C library's over the range the curves use and
+    /// beyond, to its clamp, with NaN and the clamp's ends.
+    #[test]
+    fn exp_matches_the_library_to_two_ulp() {
+        let mut x = -700.0;
+        while x <= 700.0 {
+            let (ours, libm) = (exp(x), x.exp());
+            assert!(
+                (ours - libm).abs() <= 2.0 * f64::EPSILON * libm,
+                "exp({x}) = {ours}, the library's {libm}"
+            );
+            x += 0.012_345_678_9;
+        }
+        for x in [0.0, 1e-300, -1e-17, 0.5 * std::f64::consts::LN_2, 1.0] {
+            assert!(
+                (exp(x) - x.exp()).abs() <= 2.0 * f64::EPSILON * x.exp(),
+                "{x}"
+            );
+        }
+        assert!(exp(f64::NAN).is_nan());
+        assert_eq!(exp(-1e6), exp(-700.0));
+        assert!(exp(-700.0) > 0.0 && exp(700.0).is_finite());
+    }
 
     #[test]
     fn curves_have_their_landmarks() {
@@ -283,7 +354,7 @@ mod tests {
                 }
             })
             .collect();
-        let mut table = TensionTable::new(&params);
+        let table = TensionTable::new(&params);
         let mut out = vec![f64::NAN; params.len()];
         for step in 0..200 {
             let x = step as f64;

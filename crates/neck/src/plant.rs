@@ -6,6 +6,7 @@ use glam::{DMat3, DQuat, DVec3, EulerRot};
 use crate::data::{BASE, NeckData};
 use crate::multibody::{JOINTS, JointState, Kinematics, Multibody};
 use crate::muscle::{ActivationDynamics, Fibre, MuscleParams, TensionTable};
+use crate::paths::{PathPoint, PathTable};
 use crate::spatial::{Force, skew};
 
 /// Physical settings.
@@ -114,103 +115,6 @@ pub struct Plant {
     /// Muscle lengthening speeds (m/s) at the last force evaluation (at the step's predicted
     /// end velocity).
     pub speeds: Vec<f64>,
-}
-
-/// Most points on one muscle path.
-pub const MAX_PATH: usize = 16;
-
-/// The muscle paths flattened for the force pass, with its scratch space.
-///
-/// A segment whose two ends sit on the same body keeps its length, adds nothing to the
-/// lengthening speed, and its pull on the body's two points cancels (equal, opposite and along
-/// the line joining them): its length is added once, at build, and the pass then visits only
-/// the segments that cross from one body to another.
-#[derive(Debug, Clone)]
-struct PathTable {
-    /// Every path point, muscle after muscle: (body index, or `JOINTS` for the torso; the
-    /// point in that body's frame, m).
-    points: Vec<(usize, DVec3)>,
-    /// The points on moving bodies, as indices into `points`.
-    moving: Vec<usize>,
-    /// The segments between two bodies: (muscle, first point, second point).
-    crossings: Vec<(usize, usize, usize)>,
-    /// The crossings' ends on moving bodies, grouped by body: (crossing, point, muscle, +1 for
-    /// a segment's first end, which the tendon pulls forward along it, -1 for its second).
-    ends: Vec<(usize, usize, usize, f64)>,
-    /// Each moving body's range in `ends`.
-    ends_of_body: [(usize, usize); JOINTS],
-    /// Each muscle's length inside single bodies (constant), m.
-    fixed_length: Vec<f64>,
-    /// The muscles' curves, field by field.
-    tensions: TensionTable,
-    /// Scratch: every point's position in the torso frame, m; the torso's are written once,
-    /// at build.
-    position: Vec<DVec3>,
-    /// Scratch: every point's velocity in the torso frame, m/s (zero on the torso).
-    velocity: Vec<DVec3>,
-    /// Scratch: each crossing's unit direction from its first to its second point.
-    unit: Vec<DVec3>,
-    /// Scratch: each muscle's tendon force, N.
-    tension: Vec<f64>,
-}
-
-impl PathTable {
-    fn new(muscles: &[Muscle]) -> Self {
-        let mut points = Vec::new();
-        let mut crossings = Vec::new();
-        let mut fixed_length = Vec::with_capacity(muscles.len());
-        for (m, muscle) in muscles.iter().enumerate() {
-            assert!(
-                muscle.path.len() <= MAX_PATH,
-                "muscle {} has over {MAX_PATH} path points",
-                muscle.name
-            );
-            let first = points.len();
-            points.extend(muscle.path.iter().map(|a| match *a {
-                Anchor::Torso(p) => (JOINTS, p),
-                Anchor::Body(i, p) => (i, p),
-            }));
-            let mut fixed = 0.0;
-            for j in first..points.len() - 1 {
-                let ((b0, p0), (b1, p1)) = (points[j], points[j + 1]);
-                if b0 == b1 {
-                    fixed += (p1 - p0).length();
-                } else {
-                    crossings.push((m, j, j + 1));
-                }
-            }
-            fixed_length.push(fixed);
-        }
-        let mut ends = Vec::new();
-        let mut ends_of_body = [(0, 0); JOINTS];
-        for (body, range) in ends_of_body.iter_mut().enumerate() {
-            let start = ends.len();
-            for (c, &(m, j0, j1)) in crossings.iter().enumerate() {
-                for (j, sign) in [(j0, 1.0), (j1, -1.0)] {
-                    if points[j].0 == body {
-                        ends.push((c, j, m, sign));
-                    }
-                }
-            }
-            *range = (start, ends.len());
-        }
-        let moving = (0..points.len())
-            .filter(|&j| points[j].0 != JOINTS)
-            .collect();
-        Self {
-            position: points.iter().map(|&(_, p)| p).collect(),
-            velocity: vec![DVec3::ZERO; points.len()],
-            unit: vec![DVec3::ZERO; crossings.len()],
-            tension: vec![0.0; muscles.len()],
-            tensions: TensionTable::new(&muscles.iter().map(|m| m.params).collect::<Vec<_>>()),
-            points,
-            moving,
-            crossings,
-            ends,
-            ends_of_body,
-            fixed_length,
-        }
-    }
 }
 
 /// The rotation vector of a unit quaternion (its logarithm), rad.
@@ -330,7 +234,20 @@ impl Plant {
             })
             .collect();
         let n = data.muscles.len();
-        let paths = PathTable::new(&muscles);
+        let points: Vec<Vec<PathPoint>> = muscles
+            .iter()
+            .map(|m| {
+                m.path
+                    .iter()
+                    .map(|a| match *a {
+                        Anchor::Torso(p) => (JOINTS, p),
+                        Anchor::Body(i, p) => (i, p),
+                    })
+                    .collect()
+            })
+            .collect();
+        let tensions = TensionTable::new(&muscles.iter().map(|m| m.params).collect::<Vec<_>>());
+        let paths = PathTable::new(&points, tensions);
         let mut plant = Self {
             body,
             muscles,
@@ -446,60 +363,16 @@ impl Plant {
     }
 
     /// The muscles' pull on each body at kinematics `k` with the current activations: spatial
-    /// forces in the body's frame about its origin. Also writes every muscle's length and
-    /// lengthening speed into [`Plant::lengths`] and [`Plant::speeds`].
-    ///
-    /// Four passes over flat lists, none waiting on a long chain of the one before, so the
-    /// processor overlaps the muscles: the moving path points' positions and velocities in the
-    /// torso frame; the crossing segments' lengths, speeds and directions; the tensions; the
-    /// pull at each crossing's two points, summed per body as a force and a moment about the
-    /// torso origin and turned into body-frame spatial forces once per body.
+    /// forces in the body's frame about its origin (see [`crate::paths`]). Also writes every
+    /// muscle's length and lengthening speed into [`Plant::lengths`] and [`Plant::speeds`].
     pub fn muscle_forces(&mut self, k: &Kinematics) -> [Force; JOINTS] {
-        let t = &mut self.paths;
-        for &j in &t.moving {
-            let (body, p) = t.points[j];
-            let r = k.world_rotation[body] * p;
-            t.position[j] = k.world_origin[body] + r;
-            t.velocity[j] = k.world_linear[body] + k.world_angular[body].cross(r);
-        }
-        self.lengths.copy_from_slice(&t.fixed_length);
-        self.speeds.fill(0.0);
-        for (c, &(m, j0, j1)) in t.crossings.iter().enumerate() {
-            let d = t.position[j1] - t.position[j0];
-            let l = d.length().max(1e-9);
-            let unit = d * (1.0 / l);
-            t.unit[c] = unit;
-            self.lengths[m] += l;
-            self.speeds[m] += unit.dot(t.velocity[j1] - t.velocity[j0]);
-        }
-        let mut force = [DVec3::ZERO; JOINTS];
-        let mut moment = [DVec3::ZERO; JOINTS];
-        if self.params.muscles {
-            t.tensions.tensions(
-                &self.activation,
-                &self.lengths,
-                &self.speeds,
-                &mut t.tension,
-            );
-            // Each body's ends in one run, summed in registers.
-            for (body, &(start, end)) in t.ends_of_body.iter().enumerate() {
-                let (mut f, mut n) = (DVec3::ZERO, DVec3::ZERO);
-                for &(c, j, m, sign) in &t.ends[start..end] {
-                    let pull = t.unit[c] * (t.tension[m] * sign);
-                    f += pull;
-                    n += t.position[j].cross(pull);
-                }
-                force[body] = f;
-                moment[body] = n;
-            }
-        }
-        std::array::from_fn(|i| {
-            let rt = k.world_rotation[i].transpose();
-            Force {
-                n: rt * (moment[i] - k.world_origin[i].cross(force[i])),
-                f: rt * force[i],
-            }
-        })
+        self.paths.forces(
+            k,
+            &self.activation,
+            &mut self.lengths,
+            &mut self.speeds,
+            self.params.muscles,
+        )
     }
 
     /// Joint accelerations at state `s` with the current activations (no change to the
