@@ -109,8 +109,12 @@ pub struct Controller {
     correction: DVec3,
     /// Feed-forward activations at the target.
     pub feedforward: Vec<f64>,
-    /// Setpoint lengths (m) and rates (m/s).
-    setpoint: Vec<(f64, f64)>,
+    /// Setpoint lengths (m).
+    setpoint_length: Vec<f64>,
+    /// Setpoint rates (m/s).
+    setpoint_rate: Vec<f64>,
+    /// Each muscle's `1 / l_opt`, 1/m.
+    inv_optimal_length: Vec<f64>,
     next_voluntary: f64,
     needs_solve: bool,
     /// The last excitations sent to the muscles.
@@ -129,7 +133,13 @@ impl Controller {
             movement_start: 0.0,
             correction: DVec3::ZERO,
             feedforward: vec![0.0; n],
-            setpoint: vec![(0.0, 0.0); n],
+            setpoint_length: vec![0.0; n],
+            setpoint_rate: vec![0.0; n],
+            inv_optimal_length: plant
+                .muscles
+                .iter()
+                .map(|m| m.params.inv_optimal_length)
+                .collect(),
             next_voluntary: 0.0,
             needs_solve: true,
             excitation: vec![0.0; n],
@@ -202,7 +212,8 @@ impl Controller {
         for m in 0..plant.muscles.len() {
             let l0 = plant.muscle_length(&k0, m).0;
             let l1 = plant.muscle_length(&k1, m).0;
-            self.setpoint[m] = (l0, (l1 - l0) / h);
+            self.setpoint_length[m] = l0;
+            self.setpoint_rate[m] = (l1 - l0) / h;
         }
     }
 
@@ -213,22 +224,60 @@ impl Controller {
             self.voluntary(plant);
             self.next_voluntary = plant.time + 1.0 / self.params.voluntary_rate;
         }
-        let p = &self.params;
-        for m in 0..plant.muscles.len() {
-            // The plant's lengths and speeds of its last force evaluation (the current posture).
-            let (l, v) = (plant.lengths[m], plant.speeds[m]);
-            let (l_set, v_set) = self.setpoint[m];
-            let lopt = plant.muscles[m].params.optimal_length;
-            let e = (l - l_set) / lopt;
-            let de = (v - v_set) / lopt;
-            let u = self.feedforward[m] + p.tone + p.kp * e + p.kd * de;
+        pulp::Arch::new().dispatch(Reflex {
+            params: &self.params,
+            length: &plant.lengths,
+            speed: &plant.speeds,
+            setpoint_length: &self.setpoint_length,
+            setpoint_rate: &self.setpoint_rate,
+            inv_optimal_length: &self.inv_optimal_length,
+            feedforward: &self.feedforward,
+            excitation: &mut self.excitation,
+        });
+        &self.excitation
+    }
+}
+
+/// The reflex over every muscle: `u = a_ff + tone + kp e + kd de/dt`, clamped to `[0, 1]`
+/// (0 where it is not finite), with the plant's lengths and speeds of its last force
+/// evaluation (the current posture). One loop over slices of equal length with no branch,
+/// compiled for the instruction set that [`pulp`] finds.
+struct Reflex<'a> {
+    params: &'a ControlParams,
+    length: &'a [f64],
+    speed: &'a [f64],
+    setpoint_length: &'a [f64],
+    setpoint_rate: &'a [f64],
+    inv_optimal_length: &'a [f64],
+    feedforward: &'a [f64],
+    excitation: &'a mut [f64],
+}
+
+impl pulp::WithSimd for Reflex<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let n = self.excitation.len();
+        let (l, v, l_set, v_set, inv, ff) = (
+            &self.length[..n],
+            &self.speed[..n],
+            &self.setpoint_length[..n],
+            &self.setpoint_rate[..n],
+            &self.inv_optimal_length[..n],
+            &self.feedforward[..n],
+        );
+        let p = self.params;
+        for m in 0..n {
+            let e = (l[m] - l_set[m]) * inv[m];
+            let de = (v[m] - v_set[m]) * inv[m];
+            let u = ff[m] + p.tone + p.kp * e + p.kd * de;
             self.excitation[m] = if u.is_finite() {
                 u.clamp(0.0, 1.0)
             } else {
                 0.0
             };
         }
-        &self.excitation
     }
 }
 

@@ -12,7 +12,9 @@
 use glam::{DMat3, DQuat, DVec3};
 
 use crate::data::{BASE, NeckData};
-use crate::spatial::{BlockInertia, Force, Mat6, Motion, Xform};
+use crate::spatial::{
+    BlockInertia, Force, Mat6, Motion, Xform, inverse_symmetric, sub_symmetric_product,
+};
 
 /// Number of bodies and joints.
 pub const JOINTS: usize = 8;
@@ -197,12 +199,12 @@ impl Multibody {
         let mut d_inv = [DMat3::IDENTITY; JOINTS];
         let mut u = [DVec3::ZERO; JOINTS];
         for i in (0..JOINTS).rev() {
-            d_inv[i] = ia[i].a.inverse();
+            d_inv[i] = inverse_symmetric(&ia[i].a);
             u[i] = tau[i] - pa[i].n;
             if i > 0 {
                 // B^T A^-1, the bottom half of U D^-1.
                 let bt_d_inv = ia[i].b.transpose() * d_inv[i];
-                let c_a = ia[i].c - bt_d_inv * ia[i].b;
+                let c_a = sub_symmetric_product(&ia[i].c, &bt_d_inv, &ia[i].b);
                 // p^a = p^A + I^a c + U D^-1 u, with U D^-1 u = [u; B^T A^-1 u].
                 let p_a = Force {
                     n: pa[i].n + u[i],

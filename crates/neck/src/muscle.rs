@@ -41,18 +41,47 @@ impl Default for ActivationDynamics {
 impl ActivationDynamics {
     /// The activation after `dt` seconds of excitation `u` (both in `[0, 1]`), one explicit
     /// step (stable for `dt` well below 5 ms).
-    #[inline]
+    #[inline(always)]
     pub fn step(&self, a: f64, u: f64, dt: f64) -> f64 {
-        let tau = if u > a {
-            self.tau_activation * (0.5 + 1.5 * a)
-        } else {
-            self.tau_deactivation / (0.5 + 1.5 * a)
-        };
-        let next = (a + dt * (u - a) / tau).clamp(0.0, 1.0);
+        // `1 / tau` of either case, written as selects so that a loop over muscles vectorises.
+        let speed_up = 0.5 + 1.5 * a;
+        let activating = 1.0 / (self.tau_activation * speed_up);
+        let relaxing = speed_up * (1.0 / self.tau_deactivation);
+        let rate = if u > a { activating } else { relaxing };
+        let next = (a + dt * (u - a) * rate).clamp(0.0, 1.0);
         // A relaxing muscle's activation decays geometrically toward zero and would, after
         // some minutes of simulated time, reach subnormal numbers, which the processor
         // multiplies a hundred times slower: below 1e-12 it is zero.
         if next < 1e-12 { 0.0 } else { next }
+    }
+
+    /// [`ActivationDynamics::step`] for every muscle: `activation[m]` under `excitation[m]`,
+    /// on vector instructions.
+    pub fn step_all(&self, activation: &mut [f64], excitation: &[f64], dt: f64) {
+        pulp::Arch::new().dispatch(ActivationStep {
+            dynamics: self,
+            activation,
+            excitation,
+            dt,
+        });
+    }
+}
+
+struct ActivationStep<'a> {
+    dynamics: &'a ActivationDynamics,
+    activation: &'a mut [f64],
+    excitation: &'a [f64],
+    dt: f64,
+}
+
+impl pulp::WithSimd for ActivationStep<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        for (a, &u) in self.activation.iter_mut().zip(self.excitation) {
+            *a = self.dynamics.step(*a, u, self.dt);
+        }
     }
 }
 

@@ -409,9 +409,7 @@ impl Plant {
     pub fn step(&mut self, u: &[f64]) {
         let dt = self.params.dt;
         if self.params.muscles {
-            for (a, &u) in self.activation.iter_mut().zip(u) {
-                *a = self.params.activation.step(*a, u, dt);
-            }
+            self.params.activation.step_all(&mut self.activation, u, dt);
         }
         let start = match &self.cached {
             Some((s, a)) if *s == self.state => *a,

@@ -303,14 +303,82 @@ impl BlockInertia {
     }
 
     /// `X^T [0 0; 0 c] X`: a child's inertia with only a linear block (what a ball joint
-    /// passes on to its parent) expressed in the parent.
+    /// passes on to its parent) expressed in the parent, for a symmetric `c`. With `E` and
+    /// `r` the transform's rotation and offset and `C = E^T c E`: the blocks `-[r]x C [r]x`,
+    /// `[r]x C` and `C`, the skew products taken as cross products and the symmetric blocks
+    /// computed once per pair of entries.
     #[inline]
     pub fn linear_to_parent(c: DMat3, x: &Xform) -> BlockInertia {
-        let c = x.e.transpose() * c * x.e;
-        let rx = skew(x.r);
-        let b = rx * c;
-        BlockInertia { a: -(b * rx), b, c }
+        let c = congruence(&x.e, &c);
+        let r = x.r;
+        let b = DMat3::from_cols(r.cross(c.x_axis), r.cross(c.y_axis), r.cross(c.z_axis));
+        // Row i of -(b [r]x) is r x (row i of b); the block is symmetric, so rows are columns.
+        let bt = b.transpose();
+        let a = DMat3::from_cols(r.cross(bt.x_axis), r.cross(bt.y_axis), r.cross(bt.z_axis));
+        BlockInertia { a, b, c }
     }
+}
+
+/// A symmetric matrix from its upper triangle.
+#[inline]
+fn symmetric(xx: f64, xy: f64, xz: f64, yy: f64, yz: f64, zz: f64) -> DMat3 {
+    DMat3::from_cols(
+        DVec3::new(xx, xy, xz),
+        DVec3::new(xy, yy, yz),
+        DVec3::new(xz, yz, zz),
+    )
+}
+
+/// `e^T c e` for a symmetric `c`: `m = c e`, then one dot per entry of the upper triangle.
+#[inline]
+pub fn congruence(e: &DMat3, c: &DMat3) -> DMat3 {
+    let m = *c * *e;
+    let (e0, e1, e2) = (e.x_axis, e.y_axis, e.z_axis);
+    let (m0, m1, m2) = (m.x_axis, m.y_axis, m.z_axis);
+    symmetric(
+        e0.dot(m0),
+        e0.dot(m1),
+        e0.dot(m2),
+        e1.dot(m1),
+        e1.dot(m2),
+        e2.dot(m2),
+    )
+}
+
+/// The inverse of a symmetric 3x3 matrix, by its cofactors (symmetric too).
+#[inline]
+pub fn inverse_symmetric(m: &DMat3) -> DMat3 {
+    let (xx, xy, xz) = (m.x_axis.x, m.y_axis.x, m.z_axis.x);
+    let (yy, yz, zz) = (m.y_axis.y, m.z_axis.y, m.z_axis.z);
+    let c00 = yy * zz - yz * yz;
+    let c01 = xz * yz - xy * zz;
+    let c02 = xy * yz - xz * yy;
+    let inv_det = 1.0 / (xx * c00 + xy * c01 + xz * c02);
+    symmetric(
+        c00 * inv_det,
+        c01 * inv_det,
+        c02 * inv_det,
+        (xx * zz - xz * xz) * inv_det,
+        (xy * xz - xx * yz) * inv_det,
+        (xx * yy - xy * xy) * inv_det,
+    )
+}
+
+/// `c - k b` where the product `k b` is known to be symmetric (as `B^T A^-1 B` is): the
+/// upper triangle, mirrored.
+#[inline]
+pub fn sub_symmetric_product(c: &DMat3, k: &DMat3, b: &DMat3) -> DMat3 {
+    let kt = k.transpose();
+    let (k0, k1, k2) = (kt.x_axis, kt.y_axis, kt.z_axis);
+    let (b0, b1, b2) = (b.x_axis, b.y_axis, b.z_axis);
+    symmetric(
+        c.x_axis.x - k0.dot(b0),
+        c.y_axis.x - k0.dot(b1),
+        c.z_axis.x - k0.dot(b2),
+        c.y_axis.y - k1.dot(b1),
+        c.z_axis.y - k1.dot(b2),
+        c.z_axis.z - k2.dot(b2),
+    )
 }
 
 #[cfg(test)]
@@ -334,6 +402,18 @@ mod tests {
                 assert!((a.0[r][c] - b.0[r][c]).abs() < 1e-14, "{r} {c}");
             }
         }
+    }
+
+    #[test]
+    fn symmetric_helpers_equal_the_plain_products() {
+        let c = DMat3::from_cols_array(&[2.0, 0.3, -0.1, 0.3, 1.5, 0.2, -0.1, 0.2, 1.1]);
+        let e = DMat3::from_euler(glam::EulerRot::YZX, -0.4, 0.25, 0.1);
+        let b = DMat3::from_cols_array(&[0.1, -0.2, 0.3, 0.05, 0.4, -0.1, 0.2, 0.0, 0.7]);
+        let close = |x: DMat3, y: DMat3| (x - y).to_cols_array().iter().all(|d| d.abs() < 1e-14);
+        assert!(close(congruence(&e, &c), e.transpose() * c * e));
+        assert!(close(inverse_symmetric(&c), c.inverse()));
+        let k = b.transpose() * c.inverse();
+        assert!(close(sub_symmetric_product(&c, &k, &b), c - k * b));
     }
 
     #[test]
