@@ -132,7 +132,7 @@ pub fn exp(x: f64) -> f64 {
 pub const MAX_CONTRACTION_VELOCITY: f64 = 10.0;
 
 /// Active force-length factor.
-#[inline]
+#[inline(always)]
 pub fn active_force_length(l: f64) -> f64 {
     // Multiplications by the reciprocals of the curves' constants rather than divisions: a
     // division costs as much as the rest of a muscle's force.
@@ -141,7 +141,7 @@ pub fn active_force_length(l: f64) -> f64 {
 }
 
 /// Passive force-length factor.
-#[inline]
+#[inline(always)]
 pub fn passive_force_length(l: f64) -> f64 {
     const SHAPE: f64 = 4.0 / 0.6;
     // 1 / (e^4 - 1)
@@ -154,7 +154,7 @@ pub fn passive_force_length(l: f64) -> f64 {
 }
 
 /// Force-velocity factor of the normalised fibre velocity (lengthening positive).
-#[inline]
+#[inline(always)]
 pub fn force_velocity(v: f64) -> f64 {
     let v = v.clamp(-1.0, 1.0);
     // One division for either branch.

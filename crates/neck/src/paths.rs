@@ -211,19 +211,28 @@ impl PathTable {
 }
 
 /// Three vectors of lanes: x, y and z.
+///
+/// The vector code below takes no closures (no `array::from_fn`, no `map`): a closure is a
+/// function of its own, compiled without the dispatched instruction set, and the intrinsics
+/// inside it become calls (measured: three times slower with one codegen unit).
 type Lanes3<S> = [<S as pulp::Simd>::f64s; 3];
+
+/// One row of `o + R p`.
+#[inline(always)]
+fn place_row<S: pulp::Simd>(simd: S, origin: f64, r: [f64; 3], p: Lanes3<S>) -> S::f64s {
+    let x = simd.mul_add_e_f64s(simd.splat_f64s(r[0]), p[0], simd.splat_f64s(origin));
+    let x = simd.mul_add_e_f64s(simd.splat_f64s(r[1]), p[1], x);
+    simd.mul_add_e_f64s(simd.splat_f64s(r[2]), p[2], x)
+}
 
 /// `P = o + R p` for a frame's broadcast pose and points `p` by lane.
 #[inline(always)]
 fn place<S: pulp::Simd>(simd: S, f: &Frame, p: Lanes3<S>) -> Lanes3<S> {
-    std::array::from_fn(|row| {
-        let r = f.rotation[row];
-        let mut x = simd.splat_f64s(f.origin[row]);
-        for (col, &pc) in p.iter().enumerate() {
-            x = simd.mul_add_e_f64s(simd.splat_f64s(r[col]), pc, x);
-        }
-        x
-    })
+    [
+        place_row(simd, f.origin[0], f.rotation[0], p),
+        place_row(simd, f.origin[1], f.rotation[1], p),
+        place_row(simd, f.origin[2], f.rotation[2], p),
+    ]
 }
 
 #[inline(always)]
@@ -234,20 +243,41 @@ fn dot_lanes<S: pulp::Simd>(simd: S, a: Lanes3<S>, b: Lanes3<S>) -> S::f64s {
 
 #[inline(always)]
 fn cross_lanes<S: pulp::Simd>(simd: S, a: Lanes3<S>, b: Lanes3<S>) -> Lanes3<S> {
-    let term =
-        |i: usize, j: usize| simd.sub_f64s(simd.mul_f64s(a[i], b[j]), simd.mul_f64s(a[j], b[i]));
-    [term(1, 2), term(2, 0), term(0, 1)]
+    [
+        simd.sub_f64s(simd.mul_f64s(a[1], b[2]), simd.mul_f64s(a[2], b[1])),
+        simd.sub_f64s(simd.mul_f64s(a[2], b[0]), simd.mul_f64s(a[0], b[2])),
+        simd.sub_f64s(simd.mul_f64s(a[0], b[1]), simd.mul_f64s(a[1], b[0])),
+    ]
 }
 
 #[inline(always)]
 fn splat3<S: pulp::Simd>(simd: S, v: [f64; 3]) -> Lanes3<S> {
-    v.map(|x| simd.splat_f64s(x))
+    [
+        simd.splat_f64s(v[0]),
+        simd.splat_f64s(v[1]),
+        simd.splat_f64s(v[2]),
+    ]
 }
 
 /// The lanes of `[f64; LANES]` arrays, by axis, as native vectors.
 #[inline(always)]
 fn lanes3<S: pulp::Simd>(a: &[[f64; LANES]; 3]) -> [&[S::f64s]; 3] {
-    a.each_ref().map(|x| S::as_simd_f64s(x).0)
+    [
+        S::as_simd_f64s(&a[0]).0,
+        S::as_simd_f64s(&a[1]).0,
+        S::as_simd_f64s(&a[2]).0,
+    ]
+}
+
+/// The same, writable.
+#[inline(always)]
+fn lanes3_mut<S: pulp::Simd>(a: &mut [[f64; LANES]; 3]) -> [&mut [S::f64s]; 3] {
+    let [x, y, z] = a;
+    [
+        S::as_mut_simd_f64s(x).0,
+        S::as_mut_simd_f64s(y).0,
+        S::as_mut_simd_f64s(z).0,
+    ]
 }
 
 /// The geometry pass: lengths, speeds, directions and moments, quad by quad.
@@ -266,29 +296,36 @@ impl pulp::WithSimd for Geometry<'_> {
         for (q, lines) in t.quads.iter().zip(&mut t.lines) {
             let (a, b) = (&self.frames[q.bodies.0], &self.frames[q.bodies.1]);
             let (wa, wb) = (splat3(simd, a.angular), splat3(simd, b.angular));
-            let relative = splat3(
-                simd,
-                std::array::from_fn(|i| b.linear_at_origin[i] - a.linear_at_origin[i]),
-            );
+            let relative = [
+                b.linear_at_origin[0] - a.linear_at_origin[0],
+                b.linear_at_origin[1] - a.linear_at_origin[1],
+                b.linear_at_origin[2] - a.linear_at_origin[2],
+            ];
+            let relative = splat3(simd, relative);
             let (first, second) = (lanes3::<S>(&q.first), lanes3::<S>(&q.second));
             let mut length = [0.0; LANES];
             let mut speed = [0.0; LANES];
             {
                 let length = S::as_mut_simd_f64s(&mut length).0;
                 let speed = S::as_mut_simd_f64s(&mut speed).0;
-                let [ux, uy, uz] = &mut lines.unit;
-                let [ux, uy, uz] = [ux, uy, uz].map(|x| S::as_mut_simd_f64s(x).0);
-                let [fx, fy, fz] = &mut lines.first_moment;
-                let [fx, fy, fz] = [fx, fy, fz].map(|x| S::as_mut_simd_f64s(x).0);
-                let [sx, sy, sz] = &mut lines.second_moment;
-                let [sx, sy, sz] = [sx, sy, sz].map(|x| S::as_mut_simd_f64s(x).0);
+                let [ux, uy, uz] = lanes3_mut::<S>(&mut lines.unit);
+                let [fx, fy, fz] = lanes3_mut::<S>(&mut lines.first_moment);
+                let [sx, sy, sz] = lanes3_mut::<S>(&mut lines.second_moment);
                 for c in 0..length.len() {
                     let p0 = place(simd, a, [first[0][c], first[1][c], first[2][c]]);
                     let p1 = place(simd, b, [second[0][c], second[1][c], second[2][c]]);
-                    let d: Lanes3<S> = std::array::from_fn(|i| simd.sub_f64s(p1[i], p0[i]));
+                    let d = [
+                        simd.sub_f64s(p1[0], p0[0]),
+                        simd.sub_f64s(p1[1], p0[1]),
+                        simd.sub_f64s(p1[2], p0[2]),
+                    ];
                     let l = simd.max_f64s(simd.sqrt_f64s(dot_lanes(simd, d, d)), tiny);
                     let inv = simd.div_f64s(one, l);
-                    let u = d.map(|x| simd.mul_f64s(x, inv));
+                    let u = [
+                        simd.mul_f64s(d[0], inv),
+                        simd.mul_f64s(d[1], inv),
+                        simd.mul_f64s(d[2], inv),
+                    ];
                     let (m0, m1) = (cross_lanes(simd, p0, u), cross_lanes(simd, p1, u));
                     length[c] = l;
                     speed[c] = simd.sub_f64s(
@@ -351,7 +388,10 @@ impl pulp::WithSimd for Pull<'_> {
     fn with_simd<S: pulp::Simd>(self, simd: S) {
         let t = self.table;
         for (q, lines) in t.quads.iter().zip(&t.lines) {
-            let tension: [f64; LANES] = std::array::from_fn(|lane| t.tension[q.muscle[lane]]);
+            let mut tension = [0.0; LANES];
+            for (lane, tension) in tension.iter_mut().enumerate() {
+                *tension = t.tension[q.muscle[lane]];
+            }
             let (a, b) = q.bodies;
             add_pull(
                 simd,
