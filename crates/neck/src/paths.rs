@@ -31,21 +31,24 @@ use crate::spatial::Force;
 const LANES: usize = 8;
 
 /// Four path segments that cross from body `bodies.0` to body `bodies.1`, lane by lane.
+// Aligned to a cache line, so that no vector load of a lane array straddles two.
 #[derive(Debug, Clone)]
+#[repr(C, align(64))]
 struct CrossingQuad {
-    /// The bodies of the first and second ends (`JOINTS` for the torso).
-    bodies: (usize, usize),
-    /// Each lane's muscle; the muscle count for a padding lane.
-    muscle: [usize; LANES],
     /// The first ends in the first body's frame, by axis, m.
     first: [[f64; LANES]; 3],
     /// The second ends in the second body's frame, by axis, m.
     second: [[f64; LANES]; 3],
+    /// Each lane's muscle; the muscle count for a padding lane.
+    muscle: [usize; LANES],
+    /// The bodies of the first and second ends (`JOINTS` for the torso).
+    bodies: (usize, usize),
 }
 
 /// What the geometry pass leaves for the pull: each lane's unit direction and the two ends'
 /// moments `P x u` about the torso origin (m), by axis.
 #[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(64))]
 struct QuadLines {
     unit: [[f64; LANES]; 3],
     first_moment: [[f64; LANES]; 3],
@@ -192,11 +195,12 @@ impl PathTable {
         }
         self.tensions
             .tensions(activation, lengths, speeds, &mut self.tension[..n]);
-        let mut sums = [[[0.0; LANES]; 6]; JOINTS + 1];
+        let mut sums = BodySums([[[0.0; LANES]; 6]; JOINTS + 1]);
         pulp::Arch::new().dispatch(Pull {
             table: self,
-            sums: &mut sums,
+            sums: &mut sums.0,
         });
+        let sums = &sums.0;
         std::array::from_fn(|i| {
             let lanes = |c: usize| sums[i][c].iter().sum::<f64>();
             let force = DVec3::new(lanes(0), lanes(1), lanes(2));
@@ -279,6 +283,11 @@ fn lanes3_mut<S: pulp::Simd>(a: &mut [[f64; LANES]; 3]) -> [&mut [S::f64s]; 3] {
         S::as_mut_simd_f64s(z).0,
     ]
 }
+
+/// Each body's force and moment about the torso origin (by axis), lane by lane, cache-line
+/// aligned.
+#[repr(C, align(64))]
+struct BodySums([[[f64; LANES]; 6]; JOINTS + 1]);
 
 /// The geometry pass: lengths, speeds, directions and moments, quad by quad.
 struct Geometry<'a> {
