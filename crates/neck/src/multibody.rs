@@ -187,14 +187,21 @@ impl Multibody {
         }; JOINTS];
         let mut pa = [Force::default(); JOINTS];
         for i in 0..JOINTS {
-            let vj = Motion {
-                w: s.velocity[i],
-                v: DVec3::ZERO,
+            let (v, qd) = (k.velocity[i], s.velocity[i]);
+            // v x [qd; 0]
+            c[i] = Motion {
+                w: v.w.cross(qd),
+                v: v.v.cross(qd),
             };
-            c[i] = k.velocity[i].cross_motion(vj);
-            ia[i] = self.bodies[i].inertia_blocks;
-            let v = k.velocity[i];
-            pa[i] = v.cross_force(ia[i].mul_motion(v)) - f_ext[i];
+            let body = &self.bodies[i];
+            ia[i] = body.inertia_blocks;
+            // The rigid body's momentum I v = [A w + m c x v; m (v - c x w)], then v x* I v.
+            let h_n = body.inertia_blocks.a * v.w + body.com.cross(v.v) * body.mass;
+            let h_f = (v.v - body.com.cross(v.w)) * body.mass;
+            pa[i] = Force {
+                n: v.w.cross(h_n) + v.v.cross(h_f) - f_ext[i].n,
+                f: v.w.cross(h_f) - f_ext[i].f,
+            };
         }
         let mut d_inv = [DMat3::IDENTITY; JOINTS];
         let mut u = [DVec3::ZERO; JOINTS];
@@ -202,13 +209,16 @@ impl Multibody {
             d_inv[i] = inverse_symmetric(&ia[i].a);
             u[i] = tau[i] - pa[i].n;
             if i > 0 {
-                // B^T A^-1, the bottom half of U D^-1.
-                let bt_d_inv = ia[i].b.transpose() * d_inv[i];
-                let c_a = sub_symmetric_product(&ia[i].c, &bt_d_inv, &ia[i].b);
-                // p^a = p^A + I^a c + U D^-1 u, with U D^-1 u = [u; B^T A^-1 u].
+                // A^-1 B: its transpose B^T A^-1 is the bottom half of U D^-1.
+                let d_inv_b = d_inv[i] * ia[i].b;
+                let c_a = sub_symmetric_product(&ia[i].c, &d_inv_b, &ia[i].b);
+                // p^a = p^A + I^a c + U D^-1 u, with U D^-1 u = [u; B^T A^-1 u]; its moment
+                // p^A_n + u is the joint torque itself.
+                let (k0, k1, k2) = (d_inv_b.x_axis, d_inv_b.y_axis, d_inv_b.z_axis);
+                let bt_d_inv_u = DVec3::new(k0.dot(u[i]), k1.dot(u[i]), k2.dot(u[i]));
                 let p_a = Force {
-                    n: pa[i].n + u[i],
-                    f: pa[i].f + c_a * c[i].v + bt_d_inv * u[i],
+                    n: tau[i],
+                    f: pa[i].f + c_a * c[i].v + bt_d_inv_u,
                 };
                 ia[i - 1] = ia[i - 1].add(&BlockInertia::linear_to_parent(c_a, &k.xup[i]));
                 pa[i - 1] = pa[i - 1] + k.xup[i].force_to_parent(p_a);

@@ -41,6 +41,8 @@ struct CrossingQuad {
     second: [[f64; LANES]; 3],
     /// Each lane's muscle; the muscle count for a padding lane.
     muscle: [usize; LANES],
+    /// Lanes that carry a segment (the padding comes last).
+    used: usize,
     /// The bodies of the first and second ends (`JOINTS` for the torso).
     bodies: (usize, usize),
 }
@@ -108,10 +110,7 @@ pub struct PathTable {
     pub tensions: TensionTable,
     /// Scratch: what the geometry leaves for the pull, quad by quad.
     lines: Vec<QuadLines>,
-    /// Scratch: per muscle and one more for the padding lanes, path length (m), lengthening
-    /// speed (m/s) and tendon force (N; the padding's stays 0).
-    length: Vec<f64>,
-    speed: Vec<f64>,
+    /// Scratch: tendon force per muscle and one more for the padding lanes (which stays 0), N.
     tension: Vec<f64>,
 }
 
@@ -141,6 +140,7 @@ impl PathTable {
                 let mut q = CrossingQuad {
                     bodies,
                     muscle: [n; LANES],
+                    used: chunk.len(),
                     first: [[0.0; LANES]; 3],
                     second: [[0.0; LANES]; 3],
                 };
@@ -159,8 +159,6 @@ impl PathTable {
             quads,
             fixed_length,
             tensions,
-            length: vec![0.0; n + 1],
-            speed: vec![0.0; n + 1],
             tension: vec![0.0; n + 1],
         }
     }
@@ -182,14 +180,14 @@ impl PathTable {
         for (i, f) in frames.iter_mut().take(JOINTS).enumerate() {
             *f = Frame::of_body(k, i);
         }
-        self.length[..n].copy_from_slice(&self.fixed_length);
-        self.speed.fill(0.0);
+        lengths.copy_from_slice(&self.fixed_length);
+        speeds.fill(0.0);
         pulp::Arch::new().dispatch(Geometry {
             table: self,
             frames: &frames,
+            lengths,
+            speeds,
         });
-        lengths.copy_from_slice(&self.length[..n]);
-        speeds.copy_from_slice(&self.speed[..n]);
         if !pull {
             return [Force::default(); JOINTS];
         }
@@ -293,6 +291,8 @@ struct BodySums([[[f64; LANES]; 6]; JOINTS + 1]);
 struct Geometry<'a> {
     table: &'a mut PathTable,
     frames: &'a [Frame; JOINTS + 1],
+    lengths: &'a mut [f64],
+    speeds: &'a mut [f64],
 }
 
 impl pulp::WithSimd for Geometry<'_> {
@@ -346,10 +346,10 @@ impl pulp::WithSimd for Geometry<'_> {
                     (sx[c], sy[c], sz[c]) = (m1[0], m1[1], m1[2]);
                 }
             }
-            for lane in 0..LANES {
+            for lane in 0..q.used {
                 let m = q.muscle[lane];
-                t.length[m] += length[lane];
-                t.speed[m] += speed[lane];
+                self.lengths[m] += length[lane];
+                self.speeds[m] += speed[lane];
             }
         }
     }

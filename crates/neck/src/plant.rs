@@ -155,17 +155,18 @@ pub fn rotation_vector_and_coefficient(q: DQuat) -> (DVec3, f64) {
     let q = if q.w < 0.0 { -q } else { q };
     let s = q.xyz().length();
     let t = 2.0 * s.atan2(q.w);
-    let phi = if s < 1e-12 {
-        2.0 * q.xyz()
-    } else {
-        q.xyz() * (t / s)
-    };
-    let c = if t < 1e-4 {
-        1.0 / 12.0 + t * t / 720.0
-    } else {
-        1.0 / (t * t) - q.w / (2.0 * s * t)
-    };
-    (phi, c)
+    if t < 1e-4 {
+        let phi = if s < 1e-12 {
+            2.0 * q.xyz()
+        } else {
+            q.xyz() * (t / s)
+        };
+        return (phi, 1.0 / 12.0 + t * t / 720.0);
+    }
+    // One division for both: with inv = 1 / (s t^2), t / s = t^3 inv and
+    // 1 / t^2 - w / (2 s t) = inv (s - w t / 2).
+    let inv = 1.0 / (s * t * t);
+    (q.xyz() * (t * t * t * inv), inv * (s - 0.5 * q.w * t))
 }
 
 /// `J_r^-1(phi)^T g` for `J_r^-1 = I + [phi]x / 2 + c [phi]x^2`, by cross products

@@ -364,12 +364,11 @@ pub fn inverse_symmetric(m: &DMat3) -> DMat3 {
     )
 }
 
-/// `c - k b` where the product `k b` is known to be symmetric (as `B^T A^-1 B` is): the
-/// upper triangle, mirrored.
+/// `c - k^T b` where the product `k^T b` is known to be symmetric (as `(A^-1 B)^T B` is):
+/// one dot of columns per entry of the upper triangle, mirrored.
 #[inline]
 pub fn sub_symmetric_product(c: &DMat3, k: &DMat3, b: &DMat3) -> DMat3 {
-    let kt = k.transpose();
-    let (k0, k1, k2) = (kt.x_axis, kt.y_axis, kt.z_axis);
+    let (k0, k1, k2) = (k.x_axis, k.y_axis, k.z_axis);
     let (b0, b1, b2) = (b.x_axis, b.y_axis, b.z_axis);
     symmetric(
         c.x_axis.x - k0.dot(b0),
@@ -412,8 +411,11 @@ mod tests {
         let close = |x: DMat3, y: DMat3| (x - y).to_cols_array().iter().all(|d| d.abs() < 1e-14);
         assert!(close(congruence(&e, &c), e.transpose() * c * e));
         assert!(close(inverse_symmetric(&c), c.inverse()));
-        let k = b.transpose() * c.inverse();
-        assert!(close(sub_symmetric_product(&c, &k, &b), c - k * b));
+        let k = c.inverse() * b;
+        assert!(close(
+            sub_symmetric_product(&c, &k, &b),
+            c - k.transpose() * b
+        ));
     }
 
     #[test]
