@@ -180,11 +180,6 @@ impl Multibody {
         gravity: bool,
     ) -> [DVec3; JOINTS] {
         let mut c = [Motion::default(); JOINTS];
-        let mut ia = [BlockInertia {
-            a: DMat3::ZERO,
-            b: DMat3::ZERO,
-            c: DMat3::ZERO,
-        }; JOINTS];
         let mut pa = [Force::default(); JOINTS];
         for i in 0..JOINTS {
             let (v, qd) = (k.velocity[i], s.velocity[i]);
@@ -194,7 +189,6 @@ impl Multibody {
                 v: v.v.cross(qd),
             };
             let body = &self.bodies[i];
-            ia[i] = body.inertia_blocks;
             // The rigid body's momentum I v = [A w + m c x v; m (v - c x w)], then v x* I v.
             let h_n = body.inertia_blocks.a * v.w + body.com.cross(v.v) * body.mass;
             let h_f = (v.v - body.com.cross(v.w)) * body.mass;
@@ -203,40 +197,52 @@ impl Multibody {
                 f: v.w.cross(h_f) - f_ext[i].f,
             };
         }
+        // The chain has one child per body, so what a child passes on is carried in two
+        // variables rather than added into arrays of inertias; the forward pass keeps only the
+        // angular blocks A and B and A^-1.
+        let mut passed = BlockInertia {
+            a: DMat3::ZERO,
+            b: DMat3::ZERO,
+            c: DMat3::ZERO,
+        };
+        let mut passed_bias = Force::default();
+        let mut angular = [(DMat3::ZERO, DMat3::ZERO); JOINTS];
         let mut d_inv = [DMat3::IDENTITY; JOINTS];
         let mut u = [DVec3::ZERO; JOINTS];
         for i in (0..JOINTS).rev() {
-            d_inv[i] = inverse_symmetric(&ia[i].a);
-            u[i] = tau[i] - pa[i].n;
+            let ia = self.bodies[i].inertia_blocks.add(&passed);
+            let p = pa[i] + passed_bias;
+            d_inv[i] = inverse_symmetric(&ia.a);
+            angular[i] = (ia.a, ia.b);
+            u[i] = tau[i] - p.n;
             if i > 0 {
                 // A^-1 B: its transpose B^T A^-1 is the bottom half of U D^-1.
-                let d_inv_b = d_inv[i] * ia[i].b;
-                let c_a = sub_symmetric_product(&ia[i].c, &d_inv_b, &ia[i].b);
+                let d_inv_b = d_inv[i] * ia.b;
+                let c_a = sub_symmetric_product(&ia.c, &d_inv_b, &ia.b);
                 // p^a = p^A + I^a c + U D^-1 u, with U D^-1 u = [u; B^T A^-1 u]; its moment
                 // p^A_n + u is the joint torque itself.
                 let (k0, k1, k2) = (d_inv_b.x_axis, d_inv_b.y_axis, d_inv_b.z_axis);
                 let bt_d_inv_u = DVec3::new(k0.dot(u[i]), k1.dot(u[i]), k2.dot(u[i]));
                 let p_a = Force {
                     n: tau[i],
-                    f: pa[i].f + c_a * c[i].v + bt_d_inv_u,
+                    f: p.f + c_a * c[i].v + bt_d_inv_u,
                 };
-                ia[i - 1] = ia[i - 1].add(&BlockInertia::linear_to_parent(c_a, &k.xup[i]));
-                pa[i - 1] = pa[i - 1] + k.xup[i].force_to_parent(p_a);
+                passed = BlockInertia::linear_to_parent(c_a, &k.xup[i]);
+                passed_bias = k.xup[i].force_to_parent(p_a);
             }
         }
         let base_accel = Motion {
             w: DVec3::ZERO,
             v: if gravity { -self.gravity } else { DVec3::ZERO },
         };
-        let mut a = [Motion::default(); JOINTS];
+        let mut a = base_accel;
         let mut qdd = [DVec3::ZERO; JOINTS];
         for i in 0..JOINTS {
-            let parent = if i == 0 { base_accel } else { a[i - 1] };
-            let a_p = k.xup[i].motion(parent) + c[i];
+            let a_p = k.xup[i].motion(a) + c[i];
             // U^T a' = the first block row of I^A applied to a'.
-            let ut_a = ia[i].a * a_p.w + ia[i].b * a_p.v;
-            qdd[i] = d_inv[i] * (u[i] - ut_a);
-            a[i] = a_p
+            let (ia_a, ia_b) = angular[i];
+            qdd[i] = d_inv[i] * (u[i] - ia_a * a_p.w - ia_b * a_p.v);
+            a = a_p
                 + Motion {
                     w: qdd[i],
                     v: DVec3::ZERO,
