@@ -171,7 +171,7 @@ impl Controller {
         self.goal = spread(plant, want);
         self.correction = DVec3::ZERO;
         self.start =
-            std::array::from_fn(|i| crate::plant::rotation_vector(plant.state.rotation[i]));
+            std::array::from_fn(|i| crate::plant::rotation_vector(plant.state().rotation[i]));
         self.movement_start = plant.time;
         self.target = clamped;
         self.needs_solve = true;

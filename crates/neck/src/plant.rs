@@ -97,8 +97,9 @@ pub struct Plant {
     pub joints: Vec<JointPassive>,
     /// Settings.
     pub params: PlantParams,
-    /// Joint positions and velocities.
-    pub state: JointState,
+    /// Joint positions and velocities ([`Plant::state`]; written only by [`Plant::step`] and
+    /// [`Plant::set_state`], so that the accelerations a step ends with can start the next).
+    state: JointState,
     /// Muscle activations in `[0, 1]`.
     pub activation: Vec<f64>,
     /// Simulated time, s.
@@ -106,8 +107,8 @@ pub struct Plant {
     /// An external force on the skull at its centre of mass (torso frame, N) and the time it
     /// stops acting.
     pub head_push: Option<(DVec3, f64)>,
-    /// The accelerations at the end of the last step, with the state they belong to.
-    cached: Option<(JointState, [DVec3; JOINTS])>,
+    /// The accelerations at the end of the last step, at the present state.
+    cached: Option<[DVec3; JOINTS]>,
     /// The muscle paths as the per-step pass reads them.
     paths: PathTable,
     /// Muscle lengths (m) at the last force evaluation: the current posture after a step.
@@ -264,15 +265,20 @@ impl Plant {
             speeds: vec![0.0; n],
         };
         let state = plant.state.clone();
-        plant.accelerations(&state);
+        plant.set_state(state);
         plant
     }
 
     /// Replaces the joint state (positions and velocities) and brings the muscle lengths and
     /// speeds up to date.
     pub fn set_state(&mut self, s: JointState) {
-        self.accelerations(&s);
+        self.cached = Some(self.accelerations(&s));
         self.state = s;
+    }
+
+    /// Joint positions and velocities.
+    pub fn state(&self) -> &JointState {
+        &self.state
     }
 
     /// The shipped model with default settings.
@@ -406,15 +412,16 @@ impl Plant {
     /// at the new posture (velocity-dependent forces taken at the end velocities predicted from
     /// the start accelerations, which keeps the step second order). One
     /// articulated-body pass per step: the end accelerations are kept for the next step's
-    /// start while nothing else has changed the state.
+    /// start (the state changes only through a step or [`Plant::set_state`], which clears
+    /// them); the activations of the new step enter at its end.
     pub fn step(&mut self, u: &[f64]) {
         let dt = self.params.dt;
         if self.params.muscles {
             self.params.activation.step_all(&mut self.activation, u, dt);
         }
-        let start = match &self.cached {
-            Some((s, a)) if *s == self.state => *a,
-            _ => self.accelerations(&self.state.clone()),
+        let start = match self.cached.take() {
+            Some(a) => a,
+            None => self.accelerations(&self.state.clone()),
         };
         let mut s = self.state.clone();
         for i in 0..JOINTS {
@@ -439,7 +446,7 @@ impl Plant {
             self.head_push = None;
         }
         self.state = s;
-        self.cached = Some((self.state.clone(), end));
+        self.cached = Some(end);
     }
 
     /// The skull's orientation relative to the torso as (yaw, pitch, roll), rad: intrinsic

@@ -71,7 +71,7 @@ impl Neck {
         Sample {
             time: self.plant.time,
             head: self.plant.head_orientation(),
-            joints: std::array::from_fn(|i| rotation_vector(self.plant.state.rotation[i])),
+            joints: std::array::from_fn(|i| rotation_vector(self.plant.state().rotation[i])),
             activations: self.plant.activation.clone(),
         }
     }

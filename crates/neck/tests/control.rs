@@ -134,7 +134,7 @@ fn bad_targets_are_refused_or_clamped() {
     .unwrap();
     assert!(finite);
     // At the edge of the range, every muscle force is finite and a pull.
-    let k = n.plant.body.kinematics(&n.plant.state);
+    let k = n.plant.body.kinematics(n.plant.state());
     let states = n.plant.muscle_states(&k);
     assert!(
         states
