@@ -13,7 +13,7 @@ use glam::{DMat3, DQuat, DVec3};
 
 use crate::data::{BASE, NeckData};
 use crate::spatial::{
-    BlockInertia, Force, Mat6, Motion, Xform, inverse_symmetric, sub_symmetric_product,
+    BlockInertia, Force, Mat6, Motion, Xform, adjugate_symmetric, sub_symmetric_product,
 };
 
 /// Number of bodies and joints.
@@ -212,17 +212,21 @@ impl Multibody {
         for i in (0..JOINTS).rev() {
             let ia = self.bodies[i].inertia_blocks.add(&passed);
             let p = pa[i] + passed_bias;
-            d_inv[i] = inverse_symmetric(&ia.a);
+            // A^-1 = adj(A) / det(A): the products with adj(A) go ahead while the division runs.
+            let (adj, det) = adjugate_symmetric(&ia.a);
+            let inv_det = 1.0 / det;
+            d_inv[i] = adj * inv_det;
             angular[i] = (ia.a, ia.b);
             u[i] = tau[i] - p.n;
             if i > 0 {
-                // A^-1 B: its transpose B^T A^-1 is the bottom half of U D^-1.
-                let d_inv_b = d_inv[i] * ia.b;
-                let c_a = sub_symmetric_product(&ia.c, &d_inv_b, &ia.b);
+                // adj(A) B = det A^-1 B: its transpose over det is B^T A^-1, the bottom half
+                // of U D^-1.
+                let adj_b = adj * ia.b;
+                let c_a = sub_symmetric_product(&ia.c, inv_det, &adj_b, &ia.b);
                 // p^a = p^A + I^a c + U D^-1 u, with U D^-1 u = [u; B^T A^-1 u]; its moment
                 // p^A_n + u is the joint torque itself.
-                let (k0, k1, k2) = (d_inv_b.x_axis, d_inv_b.y_axis, d_inv_b.z_axis);
-                let bt_d_inv_u = DVec3::new(k0.dot(u[i]), k1.dot(u[i]), k2.dot(u[i]));
+                let (k0, k1, k2) = (adj_b.x_axis, adj_b.y_axis, adj_b.z_axis);
+                let bt_d_inv_u = DVec3::new(k0.dot(u[i]), k1.dot(u[i]), k2.dot(u[i])) * inv_det;
                 let p_a = Force {
                     n: tau[i],
                     f: p.f + c_a * c[i].v + bt_d_inv_u,

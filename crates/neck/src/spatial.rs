@@ -345,38 +345,40 @@ pub fn congruence(e: &DMat3, c: &DMat3) -> DMat3 {
     )
 }
 
-/// The inverse of a symmetric 3x3 matrix, by its cofactors (symmetric too).
+/// The adjugate (symmetric too) and determinant of a symmetric 3x3 matrix: its inverse is
+/// `adj / det`. Kept apart so that a caller can multiply by the adjugate while the division
+/// is under way.
 #[inline]
-pub fn inverse_symmetric(m: &DMat3) -> DMat3 {
+pub fn adjugate_symmetric(m: &DMat3) -> (DMat3, f64) {
     let (xx, xy, xz) = (m.x_axis.x, m.y_axis.x, m.z_axis.x);
     let (yy, yz, zz) = (m.y_axis.y, m.z_axis.y, m.z_axis.z);
     let c00 = yy * zz - yz * yz;
     let c01 = xz * yz - xy * zz;
     let c02 = xy * yz - xz * yy;
-    let inv_det = 1.0 / (xx * c00 + xy * c01 + xz * c02);
-    symmetric(
-        c00 * inv_det,
-        c01 * inv_det,
-        c02 * inv_det,
-        (xx * zz - xz * xz) * inv_det,
-        (xy * xz - xx * yz) * inv_det,
-        (xx * yy - xy * xy) * inv_det,
-    )
+    let adj = symmetric(
+        c00,
+        c01,
+        c02,
+        xx * zz - xz * xz,
+        xy * xz - xx * yz,
+        xx * yy - xy * xy,
+    );
+    (adj, xx * c00 + xy * c01 + xz * c02)
 }
 
-/// `c - k^T b` where the product `k^T b` is known to be symmetric (as `(A^-1 B)^T B` is):
+/// `c - s k^T b` where the product `k^T b` is known to be symmetric (as `(adj A B)^T B` is):
 /// one dot of columns per entry of the upper triangle, mirrored.
 #[inline]
-pub fn sub_symmetric_product(c: &DMat3, k: &DMat3, b: &DMat3) -> DMat3 {
+pub fn sub_symmetric_product(c: &DMat3, s: f64, k: &DMat3, b: &DMat3) -> DMat3 {
     let (k0, k1, k2) = (k.x_axis, k.y_axis, k.z_axis);
     let (b0, b1, b2) = (b.x_axis, b.y_axis, b.z_axis);
     symmetric(
-        c.x_axis.x - k0.dot(b0),
-        c.y_axis.x - k0.dot(b1),
-        c.z_axis.x - k0.dot(b2),
-        c.y_axis.y - k1.dot(b1),
-        c.z_axis.y - k1.dot(b2),
-        c.z_axis.z - k2.dot(b2),
+        c.x_axis.x - s * k0.dot(b0),
+        c.y_axis.x - s * k0.dot(b1),
+        c.z_axis.x - s * k0.dot(b2),
+        c.y_axis.y - s * k1.dot(b1),
+        c.z_axis.y - s * k1.dot(b2),
+        c.z_axis.z - s * k2.dot(b2),
     )
 }
 
@@ -410,10 +412,11 @@ mod tests {
         let b = DMat3::from_cols_array(&[0.1, -0.2, 0.3, 0.05, 0.4, -0.1, 0.2, 0.0, 0.7]);
         let close = |x: DMat3, y: DMat3| (x - y).to_cols_array().iter().all(|d| d.abs() < 1e-14);
         assert!(close(congruence(&e, &c), e.transpose() * c * e));
-        assert!(close(inverse_symmetric(&c), c.inverse()));
+        let (adj, det) = adjugate_symmetric(&c);
+        assert!(close(adj * (1.0 / det), c.inverse()));
         let k = c.inverse() * b;
         assert!(close(
-            sub_symmetric_product(&c, &k, &b),
+            sub_symmetric_product(&c, 1.0, &k, &b),
             c - k.transpose() * b
         ));
     }
