@@ -23,6 +23,7 @@ pub mod data;
 pub mod multibody;
 pub mod muscle;
 pub mod osim;
+mod passive;
 pub mod paths;
 pub mod plant;
 pub mod sim;

@@ -289,6 +289,20 @@ impl Plant {
     /// Joint torques of the bushings and soft limits (N m, child frames), the stiffness part
     /// the exact gradient of `1/2 sum k phi^2` over the rotation vector `phi`.
     pub fn passive_torques(&self, s: &JointState) -> [DVec3; JOINTS] {
+        crate::passive::passive_torques(
+            &self.joints,
+            crate::passive::Scales {
+                stiffness: self.params.stiffness_scale,
+                damping: self.params.damping_scale,
+                limit_stiffness: self.params.limit_stiffness,
+            },
+            s,
+        )
+    }
+
+    /// [`Plant::passive_torques`] joint by joint with the C library's `atan2`: the reference
+    /// that a test holds the vector form to.
+    pub fn passive_torques_scalar(&self, s: &JointState) -> [DVec3; JOINTS] {
         std::array::from_fn(|i| {
             let j = &self.joints[i];
             let (phi, c) = rotation_vector_and_coefficient(s.rotation[i]);
@@ -514,6 +528,37 @@ mod tests {
                 (fast - plain).length() < 4e-16,
                 "seed {seed}: {fast} against {plain}"
             );
+        }
+    }
+
+    /// The joints' passive torques on vector lanes against the scalar form, over postures from
+    /// rest to beyond the limits (both arctangent ranges and the small-angle series), with
+    /// quaternions of either sign.
+    #[test]
+    fn vector_passive_torques_match_the_scalar_form() {
+        let plant = Plant::default_model();
+        for seed in 0..200 {
+            let mut s = moving_state(seed);
+            let scale = [0.0, 1e-6, 1e-3, 0.3, 1.0, 3.0, 10.0, 25.0][seed as usize % 8];
+            for i in 0..JOINTS {
+                let v = rotation_vector(s.rotation[i]) * scale;
+                let q = DQuat::from_scaled_axis(v);
+                s.rotation[i] = if (seed + i as u32).is_multiple_of(3) {
+                    -q
+                } else {
+                    q
+                };
+            }
+            let (fast, reference) = (plant.passive_torques(&s), plant.passive_torques_scalar(&s));
+            for i in 0..JOINTS {
+                let tolerance = 1e-12 * reference[i].length().max(1.0);
+                assert!(
+                    (fast[i] - reference[i]).length() < tolerance,
+                    "seed {seed}, joint {i}: {} against {}",
+                    fast[i],
+                    reference[i]
+                );
+            }
         }
     }
 
