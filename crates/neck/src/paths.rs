@@ -176,10 +176,13 @@ impl PathTable {
         pull: bool,
     ) -> [Force; JOINTS] {
         let n = self.fixed_length.len();
-        let mut frames = [Frame::TORSO; JOINTS + 1];
-        for (i, f) in frames.iter_mut().take(JOINTS).enumerate() {
-            *f = Frame::of_body(k, i);
-        }
+        let frames: [Frame; JOINTS + 1] = std::array::from_fn(|i| {
+            if i < JOINTS {
+                Frame::of_body(k, i)
+            } else {
+                Frame::TORSO
+            }
+        });
         lengths.copy_from_slice(&self.fixed_length);
         speeds.fill(0.0);
         pulp::Arch::new().dispatch(Geometry {

@@ -178,6 +178,15 @@ pub fn jacobian_inverse_transpose_times(phi: DVec3, c: f64, g: DVec3) -> DVec3 {
     g - pg * 0.5 + phi.cross(pg) * c
 }
 
+/// A product of unit quaternions brought back to unit length: one Newton step for
+/// `1 / |q|`, `q (3 - |q|^2) / 2`, which is exact to rounding while `|q|^2 - 1` is of the
+/// order of rounding, as it is after a product of unit quaternions, and spares a square root
+/// and a division per joint and step. [`Plant::set_state`] normalises what it is given.
+#[inline]
+pub fn renormalized(q: DQuat) -> DQuat {
+    q * (1.5 - 0.5 * q.length_squared())
+}
+
 /// The unit quaternion `exp(v / 2)` of a rotation vector `v` (rad): `(sin(h) v / |v|, cos h)`
 /// with `h = |v| / 2`. A physics step turns a joint by far less than 0.01 rad, where the
 /// series to `h^6` are exact to rounding (the next terms are below `1e-20`) and spare a
@@ -269,9 +278,12 @@ impl Plant {
         plant
     }
 
-    /// Replaces the joint state (positions and velocities) and brings the muscle lengths and
-    /// speeds up to date.
-    pub fn set_state(&mut self, s: JointState) {
+    /// Replaces the joint state (positions and velocities; the rotations are normalised) and
+    /// brings the muscle lengths and speeds up to date.
+    pub fn set_state(&mut self, mut s: JointState) {
+        for r in &mut s.rotation {
+            *r = r.normalize();
+        }
         self.cached = Some(self.accelerations(&s));
         self.state = s;
     }
@@ -441,7 +453,7 @@ impl Plant {
         for i in 0..JOINTS {
             s.velocity[i] += start[i] * (0.5 * dt);
             let dq = quat_from_rotation_vector(s.velocity[i] * dt);
-            s.rotation[i] = (s.rotation[i] * dq).normalize();
+            s.rotation[i] = renormalized(s.rotation[i] * dq);
         }
         self.time += dt;
         // Velocity-dependent forces (gyroscopic, damping, muscle force-velocity) are taken at
@@ -529,6 +541,19 @@ mod tests {
                 "seed {seed}: {fast} against {plain}"
             );
         }
+    }
+
+    /// A long chain of small turns, renormalised by the Newton step after each product, stays
+    /// a unit quaternion to rounding.
+    #[test]
+    fn newton_renormalisation_keeps_unit_length() {
+        let mut q = DQuat::IDENTITY;
+        for k in 0..100_000 {
+            let x = k as f64;
+            let v = DVec3::new(x.sin(), (0.3 * x).cos(), (1.7 * x).sin()) * 2e-3;
+            q = renormalized(q * quat_from_rotation_vector(v));
+        }
+        assert!((q.length() - 1.0).abs() < 1e-15, "|q| = {}", q.length());
     }
 
     /// The joints' passive torques on vector lanes against the scalar form, over postures from
