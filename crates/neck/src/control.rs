@@ -355,36 +355,214 @@ fn feedforward(plant: &Plant, goal: &[DVec3; JOINTS], effort: f64, tone: f64) ->
     }
     // Columns of A: torque per unit activation.
     let a_mat: Vec<f64> = (0..dof * n).map(|i| arm[i] * capacity[i % n]).collect();
-    // Normal equations Q a = b, Q = A^T A + effort I, solved by projected Gauss-Seidel.
-    let mut q = vec![0.0; n * n];
-    let mut b = vec![0.0; n];
-    for i in 0..n {
-        for d in 0..dof {
-            b[i] += a_mat[d * n + i] * tau[d];
-        }
-        for j in i..n {
-            let v: f64 = (0..dof).map(|d| a_mat[d * n + i] * a_mat[d * n + j]).sum();
-            q[i * n + j] = v;
-            q[j * n + i] = v;
-        }
-        q[i * n + i] += effort;
-    }
+    bounded_least_squares(&a_mat, &tau, effort)
+}
+
+/// `argmin |A a - tau|^2 + effort |a|^2` over `0 <= a <= 1`, for `A` of `tau.len()` rows and
+/// `a.len() / tau.len()` columns (row-major) and `effort > 0`.
+///
+/// A primal active-set method (Nocedal and Wright, "Numerical Optimization", 2006, section
+/// 16.5): from `a = 0`, with every variable held at its bound, each round solves for the free
+/// variables with the others held; if that point leaves the box the round steps toward it
+/// until the first variable meets a bound and holds that one, otherwise it moves there and
+/// frees the held variable whose multiplier most wants it inside. The objective falls every
+/// round and the method ends at the optimum after finitely many. The free variables' solve
+/// uses the rows' side, `a_F = A_F^T (A_F A_F^T + effort I)^-1 r` with `r` what the held
+/// variables leave of `tau`: a system of one equation per row (24 joint torques) whatever the
+/// number of free muscles, and far better conditioned than the normal equations of the
+/// muscles' side. Projected Gauss-Seidel on the normal equations, used before, had not
+/// converged after 2000 sweeps (18 ms); this takes about a millisecond. Should a round's
+/// factorisation fail or the rounds run out (neither seen), the last point, always inside the
+/// box, is returned.
+pub fn bounded_least_squares(a_mat: &[f64], tau: &[f64], effort: f64) -> Vec<f64> {
+    let rows = tau.len();
+    let n = a_mat.len() / rows;
+    let column = |j: usize| (0..rows).map(move |r| a_mat[r * n + j]);
+    // Gradient of 1/2 the objective: A^T (A a - tau) + effort a.
+    let gradient = |a: &[f64]| -> Vec<f64> {
+        let residual: Vec<f64> = (0..rows)
+            .map(|r| {
+                let row = &a_mat[r * n..(r + 1) * n];
+                row.iter().zip(a).map(|(x, y)| x * y).sum::<f64>() - tau[r]
+            })
+            .collect();
+        (0..n)
+            .map(|j| column(j).zip(&residual).map(|(x, y)| x * y).sum::<f64>() + effort * a[j])
+            .collect()
+    };
+    let scale = (0..n)
+        .map(|j| column(j).zip(tau).map(|(x, y)| x * y).sum::<f64>().abs())
+        .fold(effort, f64::max);
+    let tolerance = 1e-12 * scale;
     let mut a = vec![0.0; n];
-    for _ in 0..2000 {
-        let mut change = 0f64;
-        for i in 0..n {
-            let r: f64 = b[i]
-                - (0..n)
-                    .filter(|&j| j != i)
-                    .map(|j| q[i * n + j] * a[j])
-                    .sum::<f64>();
-            let new = (r / q[i * n + i]).clamp(0.0, 1.0);
-            change = change.max((new - a[i]).abs());
-            a[i] = new;
+    let mut held = vec![true; n];
+    for _ in 0..20 * n {
+        let free: Vec<usize> = (0..n).filter(|&j| !held[j]).collect();
+        // The held variables' share of A a, and what is left of tau for the free ones.
+        let mut rest = tau.to_vec();
+        for j in (0..n).filter(|&j| held[j] && a[j] != 0.0) {
+            for (r, x) in column(j).enumerate() {
+                rest[r] -= x * a[j];
+            }
         }
-        if change < 1e-9 {
-            break;
+        let mut target = a.clone();
+        if !free.is_empty() {
+            let Some(solution) = solve_free(a_mat, n, &free, &rest, effort) else {
+                return a;
+            };
+            for (&j, x) in free.iter().zip(solution) {
+                target[j] = x;
+            }
+        }
+        // Step toward the target until the first free variable meets a bound.
+        let mut step = 1.0;
+        let mut blocking = None;
+        for &j in &free {
+            let (from, to) = (a[j], target[j]);
+            let limit = if to < 0.0 {
+                from / (from - to)
+            } else if to > 1.0 {
+                (1.0 - from) / (to - from)
+            } else {
+                continue;
+            };
+            if limit < step {
+                step = limit;
+                blocking = Some(j);
+            }
+        }
+        for &j in &free {
+            a[j] += step * (target[j] - a[j]);
+        }
+        if let Some(j) = blocking {
+            a[j] = if target[j] < 0.0 { 0.0 } else { 1.0 };
+            held[j] = true;
+            continue;
+        }
+        // At the free optimum: free the held variable whose multiplier is most negative.
+        let g = gradient(&a);
+        let wants_in = (0..n)
+            .filter(|&j| held[j])
+            .map(|j| (j, if a[j] == 0.0 { g[j] } else { -g[j] }))
+            .filter(|&(_, multiplier)| multiplier < -tolerance)
+            .min_by(|x, y| x.1.total_cmp(&y.1));
+        match wants_in {
+            Some((j, _)) => held[j] = false,
+            None => return a,
         }
     }
     a
+}
+
+/// `argmin |A_F x - r|^2 + effort |x|^2` over the columns `free` of `A` (`n` columns,
+/// row-major), by whichever side's system is smaller and so has full rank: the columns'
+/// `(A_F^T A_F + effort I) x = A_F^T r`, or the rows' `x = A_F^T (A_F A_F^T + effort I)^-1 r`.
+/// `None` if the factorisation fails.
+fn solve_free(a_mat: &[f64], n: usize, free: &[usize], r: &[f64], effort: f64) -> Option<Vec<f64>> {
+    let rows = r.len();
+    let m = free.len();
+    let entry = |row: usize, j: usize| a_mat[row * n + j];
+    if m <= rows {
+        let mut q = vec![0.0; m * m];
+        let mut rhs = vec![0.0; m];
+        for (x, &i) in free.iter().enumerate() {
+            rhs[x] = (0..rows).map(|row| entry(row, i) * r[row]).sum();
+            for (y, &j) in free.iter().enumerate().skip(x) {
+                let v: f64 = (0..rows).map(|row| entry(row, i) * entry(row, j)).sum();
+                q[x * m + y] = v;
+                q[y * m + x] = v;
+            }
+            q[x * m + x] += effort;
+        }
+        crate::multibody::solve_spd(&q, &rhs)
+    } else {
+        let mut q = vec![0.0; rows * rows];
+        for x in 0..rows {
+            for y in x..rows {
+                let v: f64 = free.iter().map(|&j| entry(x, j) * entry(y, j)).sum();
+                q[x * rows + y] = v;
+                q[y * rows + x] = v;
+            }
+            q[x * rows + x] += effort;
+        }
+        let y = crate::multibody::solve_spd(&q, r)?;
+        Some(
+            free.iter()
+                .map(|&j| (0..rows).map(|row| entry(row, j) * y[row]).sum())
+                .collect(),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A wide `rows x n` matrix, as the feed-forward problem's is (24 joint torques, 72
+    /// muscles), and torques to meet; the same every run.
+    fn wide_problem(seed: u64, rows: usize, n: usize) -> (Vec<f64>, Vec<f64>) {
+        let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        let a: Vec<f64> = (0..rows * n).map(|_| next() * 5.0).collect();
+        let tau: Vec<f64> = (0..rows).map(|_| next() * 20.0).collect();
+        (a, tau)
+    }
+
+    /// The bounded least-squares solve meets the optimality conditions: inside the box the
+    /// gradient vanishes, at 0 it points up, at 1 down.
+    #[test]
+    fn bounded_least_squares_meets_the_optimality_conditions() {
+        let effort = 1e-4;
+        for seed in 0..20 {
+            let (rows, n) = (24, 72);
+            let (a_mat, tau) = wide_problem(seed, rows, n);
+            let a = bounded_least_squares(&a_mat, &tau, effort);
+            let residual: Vec<f64> = (0..rows)
+                .map(|r| (0..n).map(|j| a_mat[r * n + j] * a[j]).sum::<f64>() - tau[r])
+                .collect();
+            let mut free = 0;
+            for j in 0..n {
+                let g = (0..rows)
+                    .map(|r| a_mat[r * n + j] * residual[r])
+                    .sum::<f64>()
+                    + effort * a[j];
+                assert!(
+                    (0.0..=1.0).contains(&a[j]),
+                    "seed {seed}: a[{j}] = {}",
+                    a[j]
+                );
+                let tol = 1e-8;
+                if a[j] == 0.0 {
+                    assert!(g >= -tol, "seed {seed}: a[{j}] = 0 with gradient {g}");
+                } else if a[j] == 1.0 {
+                    assert!(g <= tol, "seed {seed}: a[{j}] = 1 with gradient {g}");
+                } else {
+                    free += 1;
+                    assert!(
+                        g.abs() <= tol,
+                        "seed {seed}: a[{j}] = {} with gradient {g}",
+                        a[j]
+                    );
+                }
+            }
+            assert!(free > 0, "seed {seed}: some variables end inside the box");
+        }
+    }
+
+    /// One row, two columns: `min (x + y - 3)^2 + e (x^2 + y^2)` has `x = y = 1` at the
+    /// upper bounds; `min (x - y - 0.5)^2 + e |.|^2` has y = 0 and x just under 0.5.
+    #[test]
+    fn bounded_least_squares_small_cases() {
+        let e = 1e-6;
+        let a = bounded_least_squares(&[1.0, 1.0], &[3.0], e);
+        assert_eq!(a, vec![1.0, 1.0]);
+        let a = bounded_least_squares(&[1.0, -1.0], &[0.5], e);
+        assert_eq!(a[1], 0.0);
+        assert!((a[0] - 0.5 / (1.0 + e)).abs() < 1e-12, "{a:?}");
+    }
 }
