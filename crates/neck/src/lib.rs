@@ -11,7 +11,10 @@
 //!   composite-rigid-body mass matrix as a second method.
 //! - [`spatial`]: the 6D vector algebra underneath.
 //! - [`muscle`]: the Hill-type muscle-tendon unit and its curves.
-//! - [`plant`]: the physical neck (bodies, passive joints, muscles) stepped at 4 kHz.
+//! - [`paths`]: the muscle paths' lengths, speeds and pull on the bodies, every step, on
+//!   vector lanes.
+//! - [`plant`]: the physical neck (bodies, passive joints, muscles) stepped at 4 kHz; its
+//!   joints' passive torques on vector lanes in a private module, `passive`.
 //! - [`control`]: the voluntary (25 Hz) and reflex (4 kHz) controllers.
 //! - [`sim`]: the two together ([`sim::Neck`]), with samples for traces.
 

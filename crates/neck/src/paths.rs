@@ -6,12 +6,14 @@
 //! the line joining them): its length is added once, at build, and the pass visits only the
 //! segments that cross from one body to another (98 of the model's 186 path points' segments).
 //!
-//! Those crossings are grouped by their pair of bodies (20 pairs in the model) and packed four
-//! to a [`CrossingQuad`], lane by lane, the last quad of a pair padded with segments of zero
-//! length that belong to no muscle. Within a quad both bodies are the same in every lane, so
-//! the pass runs on four-wide vectors with the bodies' frames broadcast: no gathers, no
-//! per-point body lookups. The pass is compiled for the instruction set that [`pulp`] finds at
-//! run time (AVX-512 or AVX2 with FMA; SSE2 otherwise).
+//! Those crossings are grouped by their pair of bodies (20 pairs in the model) and packed
+//! eight to a block, lane by lane (22 blocks); the last block of a pair is padded with lanes
+//! that belong to no muscle and whose sums are skipped. Within a block both bodies are the
+//! same in every lane, so the pass runs on vectors with the bodies' frames broadcast: no
+//! gathers, no per-point body lookups. It is compiled for the instruction set that [`pulp`]
+//! finds at run time: one AVX-512 vector per block, two AVX2 vectors, or scalar code. 512-bit
+//! vectors beat AVX2 on the benchmark machine (a whole step 2.92 against 3.31 us, measured
+//! with a temporary per-step timer).
 //!
 //! With `u` the segment's unit direction from its first end `P0` (on body `a`) to its second
 //! `P1` (on body `b`), both in the torso frame, and each body's velocity as the pair
@@ -30,11 +32,11 @@ use crate::spatial::Force;
 /// Lanes per block: one AVX-512 vector, two AVX2 vectors.
 const LANES: usize = 8;
 
-/// Four path segments that cross from body `bodies.0` to body `bodies.1`, lane by lane.
+/// Eight path segments that cross from body `bodies.0` to body `bodies.1`, lane by lane.
 // Aligned to a cache line, so that no vector load of a lane array straddles two.
 #[derive(Debug, Clone)]
 #[repr(C, align(64))]
-struct CrossingQuad {
+struct CrossingBlock {
     /// The first ends in the first body's frame, by axis, m.
     first: [[f64; LANES]; 3],
     /// The second ends in the second body's frame, by axis, m.
@@ -51,7 +53,7 @@ struct CrossingQuad {
 /// moments `P x u` about the torso origin (m), by axis.
 #[derive(Debug, Clone, Copy, Default)]
 #[repr(C, align(64))]
-struct QuadLines {
+struct BlockLines {
     unit: [[f64; LANES]; 3],
     first_moment: [[f64; LANES]; 3],
     second_moment: [[f64; LANES]; 3],
@@ -103,13 +105,13 @@ type Crossing = (usize, DVec3, DVec3);
 /// The muscle paths flattened for the force pass, with its scratch space.
 #[derive(Debug, Clone)]
 pub struct PathTable {
-    quads: Vec<CrossingQuad>,
+    blocks: Vec<CrossingBlock>,
     /// Each muscle's length inside single bodies (constant), m.
     fixed_length: Vec<f64>,
     /// The muscles' curves.
     pub tensions: TensionTable,
-    /// Scratch: what the geometry leaves for the pull, quad by quad.
-    lines: Vec<QuadLines>,
+    /// Scratch: what the geometry leaves for the pull, block by block.
+    lines: Vec<BlockLines>,
     /// Scratch: tendon force per muscle and one more for the padding lanes (which stays 0), N.
     tension: Vec<f64>,
 }
@@ -134,10 +136,10 @@ impl PathTable {
                 }
             }
         }
-        let mut quads = Vec::new();
+        let mut blocks = Vec::new();
         for (bodies, list) in pairs {
             for chunk in list.chunks(LANES) {
-                let mut q = CrossingQuad {
+                let mut q = CrossingBlock {
                     bodies,
                     muscle: [n; LANES],
                     used: chunk.len(),
@@ -151,12 +153,12 @@ impl PathTable {
                         q.second[axis][lane] = p1[axis];
                     }
                 }
-                quads.push(q);
+                blocks.push(q);
             }
         }
         Self {
-            lines: vec![QuadLines::default(); quads.len()],
-            quads,
+            lines: vec![BlockLines::default(); blocks.len()],
+            blocks,
             fixed_length,
             tensions,
             tension: vec![0.0; n + 1],
@@ -290,7 +292,7 @@ fn lanes3_mut<S: pulp::Simd>(a: &mut [[f64; LANES]; 3]) -> [&mut [S::f64s]; 3] {
 #[repr(C, align(64))]
 struct BodySums([[[f64; LANES]; 6]; JOINTS + 1]);
 
-/// The geometry pass: lengths, speeds, directions and moments, quad by quad.
+/// The geometry pass: lengths, speeds, directions and moments, block by block.
 struct Geometry<'a> {
     table: &'a mut PathTable,
     frames: &'a [Frame; JOINTS + 1],
@@ -305,7 +307,7 @@ impl pulp::WithSimd for Geometry<'_> {
     fn with_simd<S: pulp::Simd>(self, simd: S) {
         let t = self.table;
         let (tiny, one) = (simd.splat_f64s(1e-9), simd.splat_f64s(1.0));
-        for (q, lines) in t.quads.iter().zip(&mut t.lines) {
+        for (q, lines) in t.blocks.iter().zip(&mut t.lines) {
             let (a, b) = (&self.frames[q.bodies.0], &self.frames[q.bodies.1]);
             let (wa, wb) = (splat3(simd, a.angular), splat3(simd, b.angular));
             let relative = [
@@ -358,7 +360,7 @@ impl pulp::WithSimd for Geometry<'_> {
     }
 }
 
-/// The pull pass: each quad's tensions along its lines, summed lane by lane into each body's
+/// The pull pass: each block's tensions along its lines, summed lane by lane into each body's
 /// force and moment about the torso origin (the first end is pulled toward the second, the
 /// second toward the first).
 struct Pull<'a> {
@@ -399,7 +401,7 @@ impl pulp::WithSimd for Pull<'_> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, simd: S) {
         let t = self.table;
-        for (q, lines) in t.quads.iter().zip(&t.lines) {
+        for (q, lines) in t.blocks.iter().zip(&t.lines) {
             let mut tension = [0.0; LANES];
             for (lane, tension) in tension.iter_mut().enumerate() {
                 *tension = t.tension[q.muscle[lane]];
