@@ -31,6 +31,7 @@ pub mod paths;
 pub mod plant;
 pub mod sim;
 pub mod spatial;
+mod vector;
 
 /// An error of the neck crate.
 #[derive(Debug, thiserror::Error)]

@@ -20,6 +20,7 @@ use glam::DVec3;
 
 use crate::multibody::{JOINTS, JointState};
 use crate::plant::JointPassive;
+use crate::vector::{Vec3s, cross};
 
 /// `P` from the highest power of `y^2` down (see the module docs).
 const ATAN_COEFFICIENTS: [f64; 13] = [
@@ -105,20 +106,9 @@ struct Torques<'a> {
     torque: &'a mut Lanes3,
 }
 
-type V3<S> = [<S as pulp::Simd>::f64s; 3];
-
-#[inline(always)]
-fn cross<S: pulp::Simd>(simd: S, a: V3<S>, b: V3<S>) -> V3<S> {
-    [
-        simd.sub_f64s(simd.mul_f64s(a[1], b[2]), simd.mul_f64s(a[2], b[1])),
-        simd.sub_f64s(simd.mul_f64s(a[2], b[0]), simd.mul_f64s(a[0], b[2])),
-        simd.sub_f64s(simd.mul_f64s(a[0], b[1]), simd.mul_f64s(a[1], b[0])),
-    ]
-}
-
 /// Chunk `c` of three axes of lanes as native vectors.
 #[inline(always)]
-fn load3<S: pulp::Simd>(a: &Lanes3, c: usize) -> V3<S> {
+fn load3<S: pulp::Simd>(a: &Lanes3, c: usize) -> Vec3s<S> {
     [
         S::as_simd_f64s(&a[0].0).0[c],
         S::as_simd_f64s(&a[1].0).0[c],

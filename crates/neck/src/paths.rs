@@ -28,6 +28,7 @@ use glam::{DMat3, DVec3};
 use crate::multibody::{JOINTS, Kinematics};
 use crate::muscle::TensionTable;
 use crate::spatial::Force;
+use crate::vector::{Vec3s, cross, dot, splat};
 
 /// Lanes per block: one AVX-512 vector, two AVX2 vectors.
 const LANES: usize = 8;
@@ -217,16 +218,9 @@ impl PathTable {
     }
 }
 
-/// Three vectors of lanes: x, y and z.
-///
-/// The vector code below takes no closures (no `array::from_fn`, no `map`): a closure is a
-/// function of its own, compiled without the dispatched instruction set, and the intrinsics
-/// inside it become calls (measured: three times slower with one codegen unit).
-type Lanes3<S> = [<S as pulp::Simd>::f64s; 3];
-
 /// One row of `o + R p`.
 #[inline(always)]
-fn place_row<S: pulp::Simd>(simd: S, origin: f64, r: [f64; 3], p: Lanes3<S>) -> S::f64s {
+fn place_row<S: pulp::Simd>(simd: S, origin: f64, r: [f64; 3], p: Vec3s<S>) -> S::f64s {
     let x = simd.mul_add_e_f64s(simd.splat_f64s(r[0]), p[0], simd.splat_f64s(origin));
     let x = simd.mul_add_e_f64s(simd.splat_f64s(r[1]), p[1], x);
     simd.mul_add_e_f64s(simd.splat_f64s(r[2]), p[2], x)
@@ -234,35 +228,11 @@ fn place_row<S: pulp::Simd>(simd: S, origin: f64, r: [f64; 3], p: Lanes3<S>) -> 
 
 /// `P = o + R p` for a frame's broadcast pose and points `p` by lane.
 #[inline(always)]
-fn place<S: pulp::Simd>(simd: S, f: &Frame, p: Lanes3<S>) -> Lanes3<S> {
+fn place<S: pulp::Simd>(simd: S, f: &Frame, p: Vec3s<S>) -> Vec3s<S> {
     [
         place_row(simd, f.origin[0], f.rotation[0], p),
         place_row(simd, f.origin[1], f.rotation[1], p),
         place_row(simd, f.origin[2], f.rotation[2], p),
-    ]
-}
-
-#[inline(always)]
-fn dot_lanes<S: pulp::Simd>(simd: S, a: Lanes3<S>, b: Lanes3<S>) -> S::f64s {
-    let ab = simd.mul_f64s(a[0], b[0]);
-    simd.mul_add_e_f64s(a[2], b[2], simd.mul_add_e_f64s(a[1], b[1], ab))
-}
-
-#[inline(always)]
-fn cross_lanes<S: pulp::Simd>(simd: S, a: Lanes3<S>, b: Lanes3<S>) -> Lanes3<S> {
-    [
-        simd.sub_f64s(simd.mul_f64s(a[1], b[2]), simd.mul_f64s(a[2], b[1])),
-        simd.sub_f64s(simd.mul_f64s(a[2], b[0]), simd.mul_f64s(a[0], b[2])),
-        simd.sub_f64s(simd.mul_f64s(a[0], b[1]), simd.mul_f64s(a[1], b[0])),
-    ]
-}
-
-#[inline(always)]
-fn splat3<S: pulp::Simd>(simd: S, v: [f64; 3]) -> Lanes3<S> {
-    [
-        simd.splat_f64s(v[0]),
-        simd.splat_f64s(v[1]),
-        simd.splat_f64s(v[2]),
     ]
 }
 
@@ -309,13 +279,13 @@ impl pulp::WithSimd for Geometry<'_> {
         let (tiny, one) = (simd.splat_f64s(1e-9), simd.splat_f64s(1.0));
         for (q, lines) in t.blocks.iter().zip(&mut t.lines) {
             let (a, b) = (&self.frames[q.bodies.0], &self.frames[q.bodies.1]);
-            let (wa, wb) = (splat3(simd, a.angular), splat3(simd, b.angular));
+            let (wa, wb) = (splat(simd, a.angular), splat(simd, b.angular));
             let relative = [
                 b.linear_at_origin[0] - a.linear_at_origin[0],
                 b.linear_at_origin[1] - a.linear_at_origin[1],
                 b.linear_at_origin[2] - a.linear_at_origin[2],
             ];
-            let relative = splat3(simd, relative);
+            let relative = splat(simd, relative);
             let (first, second) = (lanes3::<S>(&q.first), lanes3::<S>(&q.second));
             let mut length = [0.0; LANES];
             let mut speed = [0.0; LANES];
@@ -333,18 +303,18 @@ impl pulp::WithSimd for Geometry<'_> {
                         simd.sub_f64s(p1[1], p0[1]),
                         simd.sub_f64s(p1[2], p0[2]),
                     ];
-                    let l = simd.max_f64s(simd.sqrt_f64s(dot_lanes(simd, d, d)), tiny);
+                    let l = simd.max_f64s(simd.sqrt_f64s(dot(simd, d, d)), tiny);
                     let inv = simd.div_f64s(one, l);
                     let u = [
                         simd.mul_f64s(d[0], inv),
                         simd.mul_f64s(d[1], inv),
                         simd.mul_f64s(d[2], inv),
                     ];
-                    let (m0, m1) = (cross_lanes(simd, p0, u), cross_lanes(simd, p1, u));
+                    let (m0, m1) = (cross(simd, p0, u), cross(simd, p1, u));
                     length[c] = l;
                     speed[c] = simd.sub_f64s(
-                        simd.add_f64s(dot_lanes(simd, u, relative), dot_lanes(simd, wb, m1)),
-                        dot_lanes(simd, wa, m0),
+                        simd.add_f64s(dot(simd, u, relative), dot(simd, wb, m1)),
+                        dot(simd, wa, m0),
                     );
                     (ux[c], uy[c], uz[c]) = (u[0], u[1], u[2]);
                     (fx[c], fy[c], fz[c]) = (m0[0], m0[1], m0[2]);
