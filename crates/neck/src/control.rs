@@ -116,6 +116,8 @@ pub struct Controller {
     /// Each muscle's `1 / l_opt`, 1/m.
     inv_optimal_length: Vec<f64>,
     next_voluntary: f64,
+    /// Voluntary ticks so far.
+    voluntary_ticks: u64,
     needs_solve: bool,
     /// The last excitations sent to the muscles.
     pub excitation: Vec<f64>,
@@ -141,9 +143,15 @@ impl Controller {
                 .map(|m| m.params.inv_optimal_length)
                 .collect(),
             next_voluntary: 0.0,
+            voluntary_ticks: 0,
             needs_solve: true,
             excitation: vec![0.0; n],
         }
+    }
+
+    /// How many times the voluntary controller has run.
+    pub fn voluntary_ticks(&self) -> u64 {
+        self.voluntary_ticks
     }
 
     /// The current target.
@@ -223,6 +231,7 @@ impl Controller {
         if plant.time + 1e-12 >= self.next_voluntary {
             self.voluntary(plant);
             self.next_voluntary = plant.time + 1.0 / self.params.voluntary_rate;
+            self.voluntary_ticks += 1;
         }
         pulp::Arch::new().dispatch(Reflex {
             params: &self.params,

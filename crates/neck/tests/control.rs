@@ -1,5 +1,5 @@
 //! Control: the head held upright, step targets reached, an impulse recovered, tone stiffening
-//! the neck; activations bounded; bad targets refused or clamped.
+//! the neck; the controllers' rates; activations bounded; bad targets refused or clamped.
 
 use glam::DVec3;
 use myoface_neck::control::{ControlParams, HeadTarget, head_range};
@@ -143,4 +143,34 @@ fn bad_targets_are_refused_or_clamped() {
     );
     let strongest = states.iter().map(|m| m.force).fold(0.0, f64::max);
     println!("strongest muscle force at the range's edge: {strongest:.1} N");
+}
+
+/// The rates of design section 6: physics and reflex every 0.25 ms step (4 kHz), the
+/// voluntary controller every 40 ms (25 Hz), during a turn.
+#[test]
+fn voluntary_at_25_hz_reflex_and_physics_at_4_khz() {
+    let mut n = neck(ControlParams::default());
+    assert_eq!(n.plant.params.dt, 0.00025);
+    n.set_target(HeadTarget::degrees(30.0, 0.0, 0.0)).unwrap();
+    let (t0, ticks0) = (n.plant.time, n.controller.voluntary_ticks());
+    let mut last = n.controller.excitation.clone();
+    let mut changed_steps = 0;
+    for _ in 0..4000 {
+        n.step();
+        if n.controller.excitation != last {
+            changed_steps += 1;
+        }
+        last.clone_from(&n.controller.excitation);
+    }
+    assert!((n.plant.time - t0 - 1.0).abs() < 1e-9, "4000 steps are 1 s");
+    assert_eq!(
+        n.controller.voluntary_ticks() - ticks0,
+        25,
+        "voluntary ticks in 1 s"
+    );
+    // The reflex answers every step: the excitations change at (nearly) every one of them.
+    assert!(
+        changed_steps >= 3990,
+        "excitations changed at {changed_steps} of 4000 steps"
+    );
 }
