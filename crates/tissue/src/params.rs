@@ -77,7 +77,9 @@ pub struct TissueParams {
     /// Against a solve to 1e-5, a joy expression from rest at the default is off by at most
     /// 1.1 mm at the skin (mouth corners 61 and 291: 0.48 mm) and 2.3 mm at the fascia; lower
     /// the tolerance where that matters, at the cost of more iterations (2,150 instead of 300
-    /// for 1e-5).
+    /// for 1e-5). Nor is the equilibrium unique there: the compressed tissue at the mouth
+    /// corners has more than one. A solve accelerated by Anderson mixing (tried, not kept)
+    /// settled to a residual of 3e-6 mm 1.06 mm from where the plain solve to 2e-5 ends.
     pub residual_tolerance_mm: f32,
     /// Iteration budget of one equilibrium solve. Default 6000.
     pub max_iterations: u32,
