@@ -20,7 +20,7 @@ use glam::DVec3;
 
 use crate::multibody::{JOINTS, JointState};
 use crate::plant::JointPassive;
-use crate::vector::{Vec3s, cross};
+use crate::vector::{Isa, Vec3s, cross, dispatch};
 
 /// `P` from the highest power of `y^2` down (see the module docs).
 const ATAN_COEFFICIENTS: [f64; 13] = [
@@ -66,8 +66,9 @@ pub(crate) struct Scales {
     pub limit_stiffness: f64,
 }
 
-/// Every joint's passive torque (N m, child frame) at state `s`.
+/// Every joint's passive torque (N m, child frame) at state `s`, on the instruction set `isa`.
 pub(crate) fn passive_torques(
+    isa: Isa,
     joints: &[JointPassive],
     scales: Scales,
     s: &JointState,
@@ -82,16 +83,19 @@ pub(crate) fn passive_torques(
         q
     };
     let mut torque = [Lanes::default(); 3];
-    pulp::Arch::new().dispatch(Torques {
-        quaternion: &quaternion,
-        velocity: &by_axis(|j| s.velocity[j]),
-        stiffness: &by_axis(|j| joints[j].stiffness * scales.stiffness),
-        damping: &by_axis(|j| joints[j].damping * scales.damping),
-        lo: &by_axis(|j| joints[j].lo),
-        hi: &by_axis(|j| joints[j].hi),
-        limit_stiffness: scales.limit_stiffness,
-        torque: &mut torque,
-    });
+    dispatch(
+        isa,
+        Torques {
+            quaternion: &quaternion,
+            velocity: &by_axis(|j| s.velocity[j]),
+            stiffness: &by_axis(|j| joints[j].stiffness * scales.stiffness),
+            damping: &by_axis(|j| joints[j].damping * scales.damping),
+            lo: &by_axis(|j| joints[j].lo),
+            hi: &by_axis(|j| joints[j].hi),
+            limit_stiffness: scales.limit_stiffness,
+            torque: &mut torque,
+        },
+    );
     std::array::from_fn(|j| DVec3::new(torque[0].0[j], torque[1].0[j], torque[2].0[j]))
 }
 

@@ -28,7 +28,7 @@ use glam::{DMat3, DVec3};
 use crate::multibody::{JOINTS, Kinematics};
 use crate::muscle::TensionTable;
 use crate::spatial::Force;
-use crate::vector::{Vec3s, cross, dot, splat};
+use crate::vector::{Isa, Vec3s, cross, dispatch, dot, splat};
 
 /// Lanes per block: one AVX-512 vector, two AVX2 vectors.
 const LANES: usize = 8;
@@ -178,6 +178,19 @@ impl PathTable {
         speeds: &mut [f64],
         pull: bool,
     ) -> [Force; JOINTS] {
+        self.forces_on(Isa::Best, k, activation, lengths, speeds, pull)
+    }
+
+    /// [`PathTable::forces`] on the instruction set `isa`.
+    pub(crate) fn forces_on(
+        &mut self,
+        isa: Isa,
+        k: &Kinematics,
+        activation: &[f64],
+        lengths: &mut [f64],
+        speeds: &mut [f64],
+        pull: bool,
+    ) -> [Force; JOINTS] {
         let n = self.fixed_length.len();
         let frames: [Frame; JOINTS + 1] = std::array::from_fn(|i| {
             if i < JOINTS {
@@ -188,22 +201,28 @@ impl PathTable {
         });
         lengths.copy_from_slice(&self.fixed_length);
         speeds.fill(0.0);
-        pulp::Arch::new().dispatch(Geometry {
-            table: self,
-            frames: &frames,
-            lengths,
-            speeds,
-        });
+        dispatch(
+            isa,
+            Geometry {
+                table: self,
+                frames: &frames,
+                lengths,
+                speeds,
+            },
+        );
         if !pull {
             return [Force::default(); JOINTS];
         }
         self.tensions
             .tensions(activation, lengths, speeds, &mut self.tension[..n]);
         let mut sums = BodySums([[[0.0; LANES]; 6]; JOINTS + 1]);
-        pulp::Arch::new().dispatch(Pull {
-            table: self,
-            sums: &mut sums.0,
-        });
+        dispatch(
+            isa,
+            Pull {
+                table: self,
+                sums: &mut sums.0,
+            },
+        );
         let sums = &sums.0;
         std::array::from_fn(|i| {
             let lanes = |c: usize| sums[i][c].iter().sum::<f64>();

@@ -8,6 +8,7 @@ use crate::multibody::{JOINTS, JointState, Kinematics, Multibody};
 use crate::muscle::{ActivationDynamics, Fibre, MuscleParams, TensionTable};
 use crate::paths::{PathPoint, PathTable};
 use crate::spatial::{Force, skew};
+use crate::vector::Isa;
 
 /// Physical settings.
 #[derive(Debug, Clone, PartialEq)]
@@ -301,7 +302,13 @@ impl Plant {
     /// Joint torques of the bushings and soft limits (N m, child frames), the stiffness part
     /// the exact gradient of `1/2 sum k phi^2` over the rotation vector `phi`.
     pub fn passive_torques(&self, s: &JointState) -> [DVec3; JOINTS] {
+        self.passive_torques_on(Isa::Best, s)
+    }
+
+    /// [`Plant::passive_torques`] on the instruction set `isa`.
+    fn passive_torques_on(&self, isa: Isa, s: &JointState) -> [DVec3; JOINTS] {
         crate::passive::passive_torques(
+            isa,
             &self.joints,
             crate::passive::Scales {
                 stiffness: self.params.stiffness_scale,
@@ -583,6 +590,51 @@ mod tests {
                     fast[i],
                     reference[i]
                 );
+            }
+        }
+    }
+
+    /// The vector passes give the same figures on every instruction set they may run on
+    /// (AVX-512 where this machine has it, AVX2, scalar code), to rounding: the lanes are
+    /// split differently and fused multiply-adds round once.
+    #[test]
+    fn vector_passes_agree_across_instruction_sets() {
+        let mut plant = Plant::default_model();
+        let n = plant.muscles.len();
+        plant.activation = (0..n).map(|m| (m as f64 * 0.61).fract()).collect();
+        for seed in 0..5 {
+            let s = moving_state(seed);
+            let k = plant.body.kinematics(&s);
+            let mut results = Vec::new();
+            for isa in [Isa::Best, Isa::Avx2, Isa::Scalar] {
+                let (mut lengths, mut speeds) = (vec![0.0; n], vec![0.0; n]);
+                let activation = plant.activation.clone();
+                let f =
+                    plant
+                        .paths
+                        .forces_on(isa, &k, &activation, &mut lengths, &mut speeds, true);
+                results.push((f, lengths, speeds, plant.passive_torques_on(isa, &s)));
+            }
+            let (f0, l0, v0, t0) = &results[0];
+            for (f, l, v, t) in &results[1..] {
+                for m in 0..n {
+                    assert!((l[m] - l0[m]).abs() < 1e-13, "seed {seed}: length {m}");
+                    assert!((v[m] - v0[m]).abs() < 1e-12, "seed {seed}: speed {m}");
+                }
+                for i in 0..JOINTS {
+                    let close =
+                        |a: DVec3, b: DVec3| (a - b).length() <= 1e-10 * b.length().max(1.0);
+                    assert!(
+                        close(f[i].f, f0[i].f) && close(f[i].n, f0[i].n),
+                        "seed {seed}: body {i}"
+                    );
+                    assert!(
+                        close(t[i], t0[i]),
+                        "seed {seed}: joint {i}: {} against {}",
+                        t[i],
+                        t0[i]
+                    );
+                }
             }
         }
     }

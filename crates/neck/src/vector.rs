@@ -34,3 +34,33 @@ pub(crate) fn splat<S: pulp::Simd>(simd: S, v: [f64; 3]) -> Vec3s<S> {
         simd.splat_f64s(v[2]),
     ]
 }
+
+/// Which instruction set a vector pass runs on: the best the processor has (what [`pulp`]
+/// picks), or, for the tests that hold the others to it, AVX2 or plain scalar code.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Isa {
+    /// What [`pulp::Arch`] finds: AVX-512, AVX2 with FMA, or scalar code.
+    Best,
+    /// AVX2 with FMA where the processor has it, scalar code otherwise.
+    #[cfg_attr(not(test), allow(dead_code))]
+    Avx2,
+    /// Scalar code (vectors of one lane).
+    #[cfg_attr(not(test), allow(dead_code))]
+    Scalar,
+}
+
+/// Runs `op` on the instruction set `isa`.
+#[inline]
+pub(crate) fn dispatch<Op: pulp::WithSimd>(isa: Isa, op: Op) -> Op::Output {
+    match isa {
+        Isa::Best => pulp::Arch::new().dispatch(op),
+        Isa::Scalar => pulp::Simd::vectorize(pulp::Scalar::new(), op),
+        Isa::Avx2 => {
+            #[cfg(target_arch = "x86_64")]
+            if let Some(v3) = pulp::x86::V3::try_new() {
+                return pulp::Simd::vectorize(v3, op);
+            }
+            pulp::Simd::vectorize(pulp::Scalar::new(), op)
+        }
+    }
+}
