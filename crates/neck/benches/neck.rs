@@ -51,8 +51,10 @@ fn main() {
     group.finish();
 
     // Summary: simulated seconds per wall second, 2 s of a 40 degree turn from a fresh model,
-    // the best of five runs (this machine's timings vary by a third from run to run).
-    let best_of_five = |run: &dyn Fn() -> f64| (0..5).map(|_| run()).fold(0.0, f64::max);
+    // and the physics alone, 25 runs each taken in turns. This machine's timings move by up to
+    // 1.4 times within seconds (other tenants), so the best run is the code's figure; the
+    // median is printed beside it.
+    const RUNS: usize = 25;
     let rtf = |f: &mut dyn FnMut()| {
         let steps = 8000;
         let t = Instant::now();
@@ -61,27 +63,31 @@ fn main() {
         }
         (steps as f64 * 0.00025) / t.elapsed().as_secs_f64()
     };
-    let with_control = best_of_five(&|| {
+    let (mut control_runs, mut physics_runs) = (Vec::new(), Vec::new());
+    for _ in 0..RUNS {
         let mut n = Neck::default_model();
         n.set_target(HeadTarget::degrees(40.0, 0.0, 0.0)).unwrap();
         n.step(); // the target's feed-forward solve, once per target, outside the timing
-        rtf(&mut || n.step())
-    });
-    let physics = best_of_five(&|| {
+        control_runs.push(rtf(&mut || n.step()));
         let mut p = Neck::default_model().plant;
         let u = p.activation.clone();
-        rtf(&mut || p.step(&u))
-    });
-    println!();
-    println!("neck real-time factor on one core (4 kHz), best of five 2 s runs:");
+        physics_runs.push(rtf(&mut || p.step(&u)));
+    }
+    let best_and_median = |runs: &mut Vec<f64>| {
+        runs.sort_by(f64::total_cmp);
+        (runs[runs.len() - 1], runs[runs.len() / 2])
+    };
+    let (with_control, control_median) = best_and_median(&mut control_runs);
+    let (physics, physics_median) = best_and_median(&mut physics_runs);
+    println!("neck real-time factor on one core (4 kHz), best of {RUNS} 2 s runs (median):");
     println!(
-        "  physics + reflex   {with_control:8.1} x real time   goal >= 100 x: {}",
+        "  physics + reflex   {with_control:8.1} x real time ({control_median:.1})   goal >= 100 x: {}",
         if with_control >= 100.0 {
             "met"
         } else {
             "NOT met"
         }
     );
-    println!("  physics alone      {physics:8.1} x real time   (reference)");
+    println!("  physics alone      {physics:8.1} x real time ({physics_median:.1})   (reference)");
     c.final_summary();
 }
