@@ -30,6 +30,7 @@ use crate::NeckError;
 use crate::multibody::{JOINTS, JointState};
 use crate::plant::Plant;
 use crate::spatial::Force;
+use crate::vector::{Isa, dispatch};
 
 /// Controller settings.
 #[derive(Debug, Clone, PartialEq)]
@@ -113,8 +114,6 @@ pub struct Controller {
     setpoint_length: Vec<f64>,
     /// Setpoint rates (m/s).
     setpoint_rate: Vec<f64>,
-    /// Each muscle's `1 / l_opt`, 1/m.
-    inv_optimal_length: Vec<f64>,
     next_voluntary: f64,
     /// Voluntary ticks so far.
     voluntary_ticks: u64,
@@ -137,11 +136,6 @@ impl Controller {
             feedforward: vec![0.0; n],
             setpoint_length: vec![0.0; n],
             setpoint_rate: vec![0.0; n],
-            inv_optimal_length: plant
-                .muscles
-                .iter()
-                .map(|m| m.params.inv_optimal_length)
-                .collect(),
             next_voluntary: 0.0,
             voluntary_ticks: 0,
             needs_solve: true,
@@ -233,16 +227,19 @@ impl Controller {
             self.next_voluntary = plant.time + 1.0 / self.params.voluntary_rate;
             self.voluntary_ticks += 1;
         }
-        pulp::Arch::new().dispatch(Reflex {
-            params: &self.params,
-            length: &plant.lengths,
-            speed: &plant.speeds,
-            setpoint_length: &self.setpoint_length,
-            setpoint_rate: &self.setpoint_rate,
-            inv_optimal_length: &self.inv_optimal_length,
-            feedforward: &self.feedforward,
-            excitation: &mut self.excitation,
-        });
+        dispatch(
+            Isa::Best,
+            Reflex {
+                params: &self.params,
+                length: &plant.lengths,
+                speed: &plant.speeds,
+                setpoint_length: &self.setpoint_length,
+                setpoint_rate: &self.setpoint_rate,
+                inv_optimal_length: plant.inv_optimal_lengths(),
+                feedforward: &self.feedforward,
+                excitation: &mut self.excitation,
+            },
+        );
         &self.excitation
     }
 }
@@ -375,14 +372,14 @@ fn feedforward(plant: &Plant, goal: &[DVec3; JOINTS], effort: f64, tone: f64) ->
 /// variables with the others held; if that point leaves the box the round steps toward it
 /// until the first variable meets a bound and holds that one, otherwise it moves there and
 /// frees the held variable whose multiplier most wants it inside. The objective falls every
-/// round and the method ends at the optimum after finitely many. The free variables' solve
-/// uses the rows' side, `a_F = A_F^T (A_F A_F^T + effort I)^-1 r` with `r` what the held
-/// variables leave of `tau`: a system of one equation per row (24 joint torques) whatever the
-/// number of free muscles, and far better conditioned than the normal equations of the
-/// muscles' side. Projected Gauss-Seidel on the normal equations, used before, had not
-/// converged after 2000 sweeps (18 ms); this takes about a millisecond. Should a round's
-/// factorisation fail or the rounds run out (neither seen), the last point, always inside the
-/// box, is returned.
+/// round and the method ends at the optimum after finitely many. The free variables are
+/// solved for by `solve_free`, on whichever side of `A_F` is smaller: with no more free
+/// muscles than rows (24 joint torques) their own normal equations, otherwise the rows'
+/// system `A_F A_F^T + effort I`, either of full rank and so far better conditioned than the
+/// normal equations of all 72 muscles. Projected Gauss-Seidel on those, used before, had not
+/// converged after 2000 sweeps, and a new target took 10.5 ms; it now takes 0.9 ms (both with
+/// the moment arms' finite differences). Should a round's factorisation fail or the rounds
+/// run out (neither seen), the last point, always inside the box, is returned.
 pub fn bounded_least_squares(a_mat: &[f64], tau: &[f64], effort: f64) -> Vec<f64> {
     let rows = tau.len();
     let n = a_mat.len() / rows;
@@ -510,15 +507,10 @@ mod tests {
     /// A wide `rows x n` matrix, as the feed-forward problem's is (24 joint torques, 72
     /// muscles), and torques to meet; the same every run.
     fn wide_problem(seed: u64, rows: usize, n: usize) -> (Vec<f64>, Vec<f64>) {
-        let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
-        let mut next = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        };
-        let a: Vec<f64> = (0..rows * n).map(|_| next() * 5.0).collect();
-        let tau: Vec<f64> = (0..rows).map(|_| next() * 20.0).collect();
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let a: Vec<f64> = (0..rows * n).map(|_| rng.random_range(-5.0..5.0)).collect();
+        let tau: Vec<f64> = (0..rows).map(|_| rng.random_range(-20.0..20.0)).collect();
         (a, tau)
     }
 

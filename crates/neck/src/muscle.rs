@@ -19,6 +19,7 @@
 //! - Tendon force: `F = F_max (a f_L f_V + f_PE) cos(alpha)`, never negative.
 
 use crate::data::MuscleData;
+use crate::vector::{Isa, dispatch};
 
 /// Activation time constants.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,12 +59,15 @@ impl ActivationDynamics {
     /// [`ActivationDynamics::step`] for every muscle: `activation[m]` under `excitation[m]`,
     /// on vector instructions.
     pub fn step_all(&self, activation: &mut [f64], excitation: &[f64], dt: f64) {
-        pulp::Arch::new().dispatch(ActivationStep {
-            dynamics: self,
-            activation,
-            excitation,
-            dt,
-        });
+        dispatch(
+            Isa::Best,
+            ActivationStep {
+                dynamics: self,
+                activation,
+                excitation,
+                dt,
+            },
+        );
     }
 }
 
@@ -261,16 +265,24 @@ impl TensionTable {
         }
     }
 
+    /// Each muscle's `1 / l_opt`, 1/m.
+    pub fn inv_optimal_lengths(&self) -> &[f64] {
+        &self.inv_optimal_length
+    }
+
     /// Tendon forces (N) into `out` at activations `activation`, path lengths `length` (m)
     /// and lengthening speeds `speed` (m/s), one per muscle.
     pub fn tensions(&self, activation: &[f64], length: &[f64], speed: &[f64], out: &mut [f64]) {
-        pulp::Arch::new().dispatch(TensionPass {
-            table: self,
-            activation,
-            length,
-            speed,
-            out,
-        })
+        dispatch(
+            Isa::Best,
+            TensionPass {
+                table: self,
+                activation,
+                length,
+                speed,
+                out,
+            },
+        )
     }
 
     /// The pass itself: one loop over the muscles with no branch (the curves' cases become

@@ -169,20 +169,8 @@ impl PathTable {
     /// Every muscle's path length (m) and lengthening speed (m/s) into `lengths` and `speeds`
     /// at kinematics `k`; then, if `pull`, the tendon forces at activations `activation` and
     /// their pull on each body: spatial forces in the body's frame about its origin (zero if
-    /// not `pull`).
-    pub fn forces(
-        &mut self,
-        k: &Kinematics,
-        activation: &[f64],
-        lengths: &mut [f64],
-        speeds: &mut [f64],
-        pull: bool,
-    ) -> [Force; JOINTS] {
-        self.forces_on(Isa::Best, k, activation, lengths, speeds, pull)
-    }
-
-    /// [`PathTable::forces`] on the instruction set `isa`.
-    pub(crate) fn forces_on(
+    /// not `pull`). On the instruction set `isa` ([`Isa::Best`] in the physics step).
+    pub(crate) fn forces(
         &mut self,
         isa: Isa,
         k: &Kinematics,

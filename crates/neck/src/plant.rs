@@ -294,6 +294,11 @@ impl Plant {
         &self.state
     }
 
+    /// Each muscle's `1 / l_opt`, 1/m, as one slice.
+    pub fn inv_optimal_lengths(&self) -> &[f64] {
+        self.paths.tensions.inv_optimal_lengths()
+    }
+
     /// The shipped model with default settings.
     pub fn default_model() -> Self {
         Self::new(&NeckData::default_model(), PlantParams::default())
@@ -317,20 +322,6 @@ impl Plant {
             },
             s,
         )
-    }
-
-    /// [`Plant::passive_torques`] joint by joint with the C library's `atan2`: the reference
-    /// that a test holds the vector form to.
-    pub fn passive_torques_scalar(&self, s: &JointState) -> [DVec3; JOINTS] {
-        std::array::from_fn(|i| {
-            let j = &self.joints[i];
-            let (phi, c) = rotation_vector_and_coefficient(s.rotation[i]);
-            let mut grad = j.stiffness * self.params.stiffness_scale * phi;
-            let beyond = phi - phi.clamp(j.lo, j.hi);
-            grad += beyond * self.params.limit_stiffness;
-            -jacobian_inverse_transpose_times(phi, c, grad)
-                - j.damping * self.params.damping_scale * s.velocity[i]
-        })
     }
 
     /// Elastic energy of the bushings and limits, J.
@@ -407,6 +398,7 @@ impl Plant {
     /// muscle's length and lengthening speed into [`Plant::lengths`] and [`Plant::speeds`].
     pub fn muscle_forces(&mut self, k: &Kinematics) -> [Force; JOINTS] {
         self.paths.forces(
+            Isa::Best,
             k,
             &self.activation,
             &mut self.lengths,
@@ -563,6 +555,20 @@ mod tests {
         assert!((q.length() - 1.0).abs() < 1e-15, "|q| = {}", q.length());
     }
 
+    /// [`Plant::passive_torques`] joint by joint with the C library's `atan2`: the reference
+    /// that the vector form is held to.
+    fn passive_torques_scalar(plant: &Plant, s: &JointState) -> [DVec3; JOINTS] {
+        std::array::from_fn(|i| {
+            let j = &plant.joints[i];
+            let (phi, c) = rotation_vector_and_coefficient(s.rotation[i]);
+            let mut grad = j.stiffness * plant.params.stiffness_scale * phi;
+            let beyond = phi - phi.clamp(j.lo, j.hi);
+            grad += beyond * plant.params.limit_stiffness;
+            -jacobian_inverse_transpose_times(phi, c, grad)
+                - j.damping * plant.params.damping_scale * s.velocity[i]
+        })
+    }
+
     /// The joints' passive torques on vector lanes against the scalar form, over postures from
     /// rest to beyond the limits (both arctangent ranges and the small-angle series), with
     /// quaternions of either sign.
@@ -581,7 +587,10 @@ mod tests {
                     q
                 };
             }
-            let (fast, reference) = (plant.passive_torques(&s), plant.passive_torques_scalar(&s));
+            let (fast, reference) = (
+                plant.passive_torques(&s),
+                passive_torques_scalar(&plant, &s),
+            );
             for i in 0..JOINTS {
                 let tolerance = 1e-12 * reference[i].length().max(1.0);
                 assert!(
@@ -609,10 +618,9 @@ mod tests {
             for isa in [Isa::Best, Isa::Avx2, Isa::Scalar] {
                 let (mut lengths, mut speeds) = (vec![0.0; n], vec![0.0; n]);
                 let activation = plant.activation.clone();
-                let f =
-                    plant
-                        .paths
-                        .forces_on(isa, &k, &activation, &mut lengths, &mut speeds, true);
+                let f = plant
+                    .paths
+                    .forces(isa, &k, &activation, &mut lengths, &mut speeds, true);
                 results.push((f, lengths, speeds, plant.passive_torques_on(isa, &s)));
             }
             let (f0, l0, v0, t0) = &results[0];
