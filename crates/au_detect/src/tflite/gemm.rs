@@ -233,6 +233,26 @@ struct Tile<'a, S: Simd> {
 }
 
 impl<S: Simd> Tile<'_, S> {
+    /// Output block `b`'s packed weights: `k` rows of 16.
+    #[inline(always)]
+    fn block_weights(&self, b: usize) -> &[f32] {
+        let k = self.m.k;
+        &self.m.w[b * k * WIDEST..][..k * WIDEST]
+    }
+
+    /// The index of output block `b`'s first vector (blocks are 16 outputs, `lanes` a vector).
+    #[inline(always)]
+    fn first_vector(&self, b: usize) -> usize {
+        b * (WIDEST / self.lanes)
+    }
+
+    /// Output block `b`'s bias vectors, the sums' starting values.
+    #[inline(always)]
+    fn block_bias<const NB: usize>(&self, b: usize) -> [S::f32s; NB] {
+        let first = self.first_vector(b);
+        std::array::from_fn(|j| self.bias[first + j])
+    }
+
     /// The whole product, `NB` vectors making a block of 16 outputs.
     #[inline(always)]
     fn run<const NB: usize, const TANH: bool>(&self, a: Rows<'_>, rows: usize, out: &mut [f32]) {
@@ -307,9 +327,7 @@ impl<S: Simd> Tile<'_, S> {
         out: &mut [f32],
     ) {
         const T: usize = 2 * ROWS;
-        let k = self.m.k;
-        let w0 = &self.m.w[b * k * WIDEST..][..k * WIDEST];
-        let w1 = &self.m.w[(b + 1) * k * WIDEST..][..k * WIDEST];
+        let (w0, w1) = (self.block_weights(b), self.block_weights(b + 1));
         let mut acc = [[self.bias[b]; T], [self.bias[b + 1]; T]];
         let mut done = 0;
         for &(offset, len) in segments {
@@ -338,11 +356,8 @@ impl<S: Simd> Tile<'_, S> {
         out: &mut [f32],
     ) {
         let simd = self.simd;
-        let k = self.m.k;
-        let weights = &self.m.w[b * k * WIDEST..][..k * WIDEST];
-        let per_block = WIDEST / self.lanes;
-        let mut acc: [[S::f32s; NB]; T] =
-            [std::array::from_fn(|j| self.bias[b * per_block + j]); T];
+        let weights = self.block_weights(b);
+        let mut acc: [[S::f32s; NB]; T] = [self.block_bias(b); T];
         let mut done = 0;
         for &(offset, len) in segments {
             let rows: [&[f32]; T] = std::array::from_fn(|t| &x[starts[t] + offset..][..len]);
@@ -359,7 +374,7 @@ impl<S: Simd> Tile<'_, S> {
             done += len;
         }
         for j in 0..NB {
-            self.emit_rows::<T, TANH>(acc.map(|row| row[j]), r, b * per_block + j, out);
+            self.emit_rows::<T, TANH>(acc.map(|row| row[j]), r, self.first_vector(b) + j, out);
         }
     }
 
@@ -436,10 +451,8 @@ impl<S: Simd> Tile<'_, S> {
         out: &mut [f32],
     ) {
         let simd = self.simd;
-        let k = self.m.k;
-        let weights = &self.m.w[b * k * WIDEST..][..k * WIDEST];
-        let per_block = WIDEST / self.lanes;
-        let mut acc: [S::f32s; NB] = std::array::from_fn(|j| self.bias[b * per_block + j]);
+        let weights = self.block_weights(b);
+        let mut acc: [S::f32s; NB] = self.block_bias(b);
         for (&xi, w) in x.iter().zip(weights.chunks_exact(WIDEST)) {
             let (w, _) = S::as_simd_f32s(w);
             let xi = simd.splat_f32s(xi);
@@ -448,7 +461,7 @@ impl<S: Simd> Tile<'_, S> {
             }
         }
         for (j, &value) in acc.iter().enumerate() {
-            self.emit_rows::<1, TANH>([value], r, b * per_block + j, out);
+            self.emit_rows::<1, TANH>([value], r, self.first_vector(b) + j, out);
         }
     }
 
@@ -463,11 +476,8 @@ impl<S: Simd> Tile<'_, S> {
         out: &mut [f32],
     ) {
         let simd = self.simd;
-        let k = self.m.k;
-        let weights = &self.m.w[b * k * WIDEST..][..k * WIDEST];
-        let per_block = WIDEST / self.lanes;
-        let mut acc: [[S::f32s; NB]; ROWS] =
-            [std::array::from_fn(|j| self.bias[b * per_block + j]); ROWS];
+        let weights = self.block_weights(b);
+        let mut acc: [[S::f32s; NB]; ROWS] = [self.block_bias(b); ROWS];
         let inputs = x[0].iter().zip(x[1]).zip(x[2].iter().zip(x[3]));
         for (((&x0, &x1), (&x2, &x3)), w) in inputs.zip(weights.chunks_exact(WIDEST)) {
             let (w, _) = S::as_simd_f32s(w);
@@ -479,7 +489,7 @@ impl<S: Simd> Tile<'_, S> {
             }
         }
         for j in 0..NB {
-            self.emit_rows::<ROWS, TANH>(acc.map(|row| row[j]), r, b * per_block + j, out);
+            self.emit_rows::<ROWS, TANH>(acc.map(|row| row[j]), r, self.first_vector(b) + j, out);
         }
     }
 
@@ -493,10 +503,9 @@ impl<S: Simd> Tile<'_, S> {
         out: &mut [f32],
     ) {
         let simd = self.simd;
-        let k = self.m.k;
-        let weights = &self.m.w[b * k * WIDEST..][..k * WIDEST];
-        let per_block = WIDEST / self.lanes;
-        let mut acc: [S::f32s; 2 * ROWS] = [self.bias[b * per_block]; 2 * ROWS];
+        let weights = self.block_weights(b);
+        let [bias] = self.block_bias::<1>(b);
+        let mut acc: [S::f32s; 2 * ROWS] = [bias; 2 * ROWS];
         let low = x[0].iter().zip(x[1]).zip(x[2].iter().zip(x[3]));
         let high = x[4].iter().zip(x[5]).zip(x[6].iter().zip(x[7]));
         for ((((&x0, &x1), (&x2, &x3)), ((&x4, &x5), (&x6, &x7))), w) in
@@ -507,7 +516,7 @@ impl<S: Simd> Tile<'_, S> {
                 acc[t] = simd.mul_add_e_f32s(simd.splat_f32s(xi), w[0], acc[t]);
             }
         }
-        self.emit_rows::<{ 2 * ROWS }, TANH>(acc, r, b * per_block, out);
+        self.emit_rows::<{ 2 * ROWS }, TANH>(acc, r, self.first_vector(b), out);
     }
 
     /// Output blocks `b` and `b + 1` (one vector each) of rows `r..r + 8`.
@@ -519,9 +528,7 @@ impl<S: Simd> Tile<'_, S> {
         r: usize,
         out: &mut [f32],
     ) {
-        let k = self.m.k;
-        let w0 = &self.m.w[b * k * WIDEST..][..k * WIDEST];
-        let w1 = &self.m.w[(b + 1) * k * WIDEST..][..k * WIDEST];
+        let (w0, w1) = (self.block_weights(b), self.block_weights(b + 1));
         let mut acc = [[self.bias[b]; 2 * ROWS], [self.bias[b + 1]; 2 * ROWS]];
         self.add_eight_rows_two_blocks(x, w0, w1, &mut acc);
         let [acc0, acc1] = acc;
