@@ -419,9 +419,11 @@ fn own_detector_finds_one_face_near_the_models_vertices_in_fresh_renders() {
 /// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector.
 /// Not met yet: the landmarks lie 3.2 to 8.5% of the IOD from the vertices, and joy's smile at
 /// 30 degrees, fear's mouthStretch from the front, and disgust's noseSneer / mouthUpperUp stay
-/// near neutral because the muscles move the skin too little; stronger muscles invert
-/// muscle-layer elements at the mouth in the stability test (see the issue's note). MediaPipe itself reads a turned face unevenly: the mirror image of joy at yaw +30
-/// reads mouthSmile 0.13 / 0.23, the render itself 0.05 / 0.02.
+/// near neutral. No muscle pair alone, nor disgust with three times the muscle forces, raises
+/// mouthUpperUp, noseSneer or mouthStretch by more than 0.01 from the front, and stronger
+/// muscles invert muscle-layer elements at the mouth in the stability test (see the issue's
+/// notes). MediaPipe also reads a turned face unevenly: the mirror image of joy at yaw +30 reads
+/// mouthSmile 0.13 / 0.23, the render itself 0.05 / 0.02.
 #[test]
 #[ignore = "issue 3 criteria not met yet: landmark error above 3% of the IOD; joy, disgust and fear blendshapes too weak"]
 fn detector_criteria_of_issue_3_in_full() {
