@@ -18,7 +18,10 @@ use std::sync::OnceLock;
 
 use image::RgbaImage;
 use myoface::au_detect::frame::Frame;
-use myoface::au_detect::landmarker::{BLENDSHAPE_NAMES, FaceLandmarker, LandmarkerOptions};
+use myoface::au_detect::landmarker::{
+    BLENDSHAPE_LANDMARKS, BLENDSHAPE_NAMES, FaceLandmarker, LandmarkerOptions,
+};
+use myoface::au_detect::tflite::{Interpreter, Model, Tensor};
 use myoface::render::normals::{VertexTriangles, cpu_normals};
 use myoface::render::{HeadPose, RenderOptions, Renderer};
 use myoface::tissue::assets::ModelBundle;
@@ -166,6 +169,7 @@ fn snapshots_of_neutral_and_the_six_expressions() {
 
 /// What a detector said about one render.
 struct Reading {
+    /// Landmarks 0..468 in pixels; empty where the reading is of the vertices themselves.
     landmarks_px: Vec<[f32; 2]>,
     blendshapes: HashMap<String, f32>,
 }
@@ -276,14 +280,18 @@ fn detector_checks(
                 faces.len(),
                 render_set::file_name(&s.name, yaw)
             );
-            let (model_px, iod) = projected(&r, s, yaw);
-            let e = mean_error_over_iod(&faces[0], &model_px, iod);
-            println!(
-                "{who}: {} yaw {yaw:+}: mean landmark error {:.2}% of the inter-ocular distance",
-                s.name,
-                e * 100.0
-            );
-            landmark_errors.push((format!("{} yaw {yaw:+}", s.name), e));
+            // A reading with no landmarks of its own is not compared with the vertices.
+            if !faces[0].landmarks_px.is_empty() {
+                let (model_px, iod) = projected(&r, s, yaw);
+                let e = mean_error_over_iod(&faces[0], &model_px, iod);
+                println!(
+                    "{who}: {} yaw {yaw:+}: mean landmark error {:.2}% of the inter-ocular \
+                     distance",
+                    s.name,
+                    e * 100.0
+                );
+                landmark_errors.push((format!("{} yaw {yaw:+}", s.name), e));
+            }
             let b = faces.into_iter().next().unwrap().blendshapes;
             match &neutral {
                 None => neutral = Some(b),
@@ -368,6 +376,72 @@ fn own_readings() -> impl FnMut(&Solved, f32) -> Vec<Reading> {
     }
 }
 
+/// The iris landmarks 468 to 477 of the model's own eyeballs, projected: for the eye near
+/// landmark 33 and then the one near 263, the centre of the iris and the four points of its rim
+/// that MediaPipe gives (image right, up, left and down; the head frame's +x, +y, -x, -y).
+fn projected_irises(r: &Renderer, model: &FaceModel, yaw: f32) -> Vec<[f32; 2]> {
+    let mesh = |name: &str| {
+        model
+            .rigid
+            .meshes
+            .iter()
+            .find(|m| m.name == name)
+            .unwrap_or_else(|| panic!("the model has no {name}"))
+    };
+    let mut out = Vec::new();
+    for side in ["right", "left"] {
+        // The pupil cap ends in the iris's pole; the iris cap's outermost ring is its rim.
+        let pole = mesh(&format!("eye_{side}_pupil"))
+            .positions
+            .iter()
+            .copied()
+            .max_by(|a, b| a[2].total_cmp(&b[2]))
+            .unwrap();
+        let rim = mesh(&format!("eye_{side}_iris"))
+            .positions
+            .iter()
+            .map(|p| ((p[0] - pole[0]).powi(2) + (p[1] - pole[1]).powi(2)).sqrt())
+            .fold(0.0f32, f32::max);
+        for (dx, dy) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0)] {
+            let p = [pole[0] + dx * rim, pole[1] + dy * rim, pole[2]];
+            out.push(r.project(render_set::head(yaw), p));
+        }
+    }
+    out
+}
+
+/// The blendshape network of the project's detector on the model's own geometry: its vertices
+/// 0..468 and its irises projected into the render, with no image in between. It says whether
+/// the face takes the shape of the expression, apart from whether a detector sees that shape
+/// in the pixels.
+fn geometry_readings() -> impl FnMut(&Solved, f32) -> Vec<Reading> {
+    let f = fixture();
+    let bundle = ModelBundle::open_default().unwrap();
+    let network = Interpreter::new(
+        Model::from_bytes(&bundle.member("face_blendshapes.tflite").unwrap()).unwrap(),
+    )
+    .unwrap();
+    let r = render_set::renderer(&f.gpu, &f.model);
+    move |s: &Solved, yaw: f32| {
+        let (mut points, _) = projected(&r, s, yaw);
+        points.extend(projected_irises(&r, &f.model, yaw));
+        let input: Vec<f32> = BLENDSHAPE_LANDMARKS
+            .iter()
+            .flat_map(|&i| points[i])
+            .collect();
+        let out = network.run(&[Tensor::f32(vec![1, 146, 2], input)]).unwrap();
+        let scores = out[0].as_f32().unwrap();
+        vec![Reading {
+            landmarks_px: Vec::new(),
+            blendshapes: BLENDSHAPE_NAMES
+                .iter()
+                .zip(scores)
+                .map(|(k, v)| (k.to_string(), *v))
+                .collect(),
+        }]
+    }
+}
+
 /// The landmark error that the renders are held to today, a fraction of the inter-ocular
 /// distance. Issue 3 asks for 0.03; the renders measure 0.032 to 0.081 (printed by these tests),
 /// so the full criterion is the ignored test below.
@@ -416,6 +490,25 @@ fn own_detector_finds_one_face_near_the_models_vertices_in_fresh_renders() {
     assert!(regressed.is_empty(), "{regressed:?}");
 }
 
+/// The expression whose blendshape criteria the model's own geometry does not meet today: fear,
+/// whose mouthStretch does not rise (with the jaw open, the mouth corners move inward).
+fn not_met_by_the_geometry_today(line: &str) -> bool {
+    line.starts_with("fear")
+}
+
+/// The face takes the expressions' shapes: the blendshape network on the model's own projected
+/// vertices meets issue 3's blendshape criteria wherever it did before (joy at every yaw
+/// included, which the detectors do not read from the renders at 30 degrees).
+#[test]
+fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
+    let (_, blends) = detector_checks("geometry", geometry_readings());
+    let regressed: Vec<&String> = blends
+        .iter()
+        .filter(|l| !not_met_by_the_geometry_today(l))
+        .collect();
+    assert!(regressed.is_empty(), "{regressed:?}");
+}
+
 /// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector.
 /// Not met yet: the landmarks lie 3.2 to 8.5% of the IOD from the vertices, and joy's smile at
 /// 30 degrees, fear's mouthStretch from the front, and disgust's noseSneer / mouthUpperUp stay
@@ -423,7 +516,10 @@ fn own_detector_finds_one_face_near_the_models_vertices_in_fresh_renders() {
 /// mouthUpperUp, noseSneer or mouthStretch by more than 0.01 from the front, and stronger
 /// muscles invert muscle-layer elements at the mouth in the stability test (see the issue's
 /// notes). MediaPipe also reads a turned face unevenly: the mirror image of joy at yaw +30 reads
-/// mouthSmile 0.13 / 0.23, the render itself 0.05 / 0.02.
+/// mouthSmile 0.13 / 0.23, the render itself 0.05 / 0.02. The blendshape network on the model's
+/// own vertices reads joy (0.48 to 0.56 at every yaw) and disgust (mouthUpperUp +0.09 to +0.32):
+/// there the detectors' landmarks do not follow the face; fear's mouthStretch is absent from the
+/// geometry as well.
 #[test]
 #[ignore = "issue 3 criteria not met yet: landmark error above 3% of the IOD; joy, disgust and fear blendshapes too weak"]
 fn detector_criteria_of_issue_3_in_full() {
