@@ -42,7 +42,11 @@ impl LiteRt {
     /// Starts the server on `models`; `None` (and why, on stderr) when Python or LiteRT is
     /// missing.
     fn start(threads: usize, models: &[std::path::PathBuf]) -> Option<Self> {
-        let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/litert_reference.py");
+        let script = std::path::Path::new(
+            &std::env::var("CARGO_MANIFEST_DIR")
+                .unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into()),
+        )
+        .join("benches/litert_reference.py");
         let mut child = Command::new("python3")
             .arg(script)
             .arg(threads.to_string())

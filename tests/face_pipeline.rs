@@ -23,7 +23,13 @@ use serde_json::Value;
 fn shared() -> Option<PathBuf> {
     let dir = std::env::var_os("MYOFACE_SHARED")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared"));
+        .unwrap_or_else(|| {
+            PathBuf::from(
+                std::env::var("CARGO_MANIFEST_DIR")
+                    .unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into()),
+            )
+            .join("../shared")
+        });
     if dir.join("faces").is_dir() && dir.join("golden").is_dir() {
         Some(dir)
     } else {

@@ -44,6 +44,14 @@ fn fixture() -> &'static Fixture {
     })
 }
 
+/// The root crate's folder, read when the test runs (cargo sets it): a target folder that two
+/// checkouts share holds a build of the other one, whose compile-time path is not this one.
+fn crate_dir() -> PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")))
+}
+
 fn out_dir() -> PathBuf {
     let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join("render-faces");
     std::fs::create_dir_all(&d).unwrap();
@@ -126,7 +134,7 @@ fn snapshots_of_neutral_and_the_six_expressions() {
         ..RenderOptions::default()
     };
     let mut r = Renderer::new(&f.gpu, &f.model, &options).unwrap();
-    let refs = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/snapshots");
+    let refs = crate_dir().join("tests/snapshots");
     let update = std::env::var_os("MYOFACE_UPDATE_SNAPSHOTS").is_some();
     let mut failures = Vec::new();
     for s in &f.solved {
@@ -306,7 +314,7 @@ fn detector_checks(
 }
 
 fn mediapipe_readings(s: &Solved, yaw: f32) -> Vec<Reading> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+    let path = crate_dir()
         .join("tests/fixtures/render_mediapipe")
         .join(format!("{}.json", render_set::file_name(&s.name, yaw)));
     let text = std::fs::read_to_string(&path)

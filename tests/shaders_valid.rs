@@ -3,7 +3,10 @@
 
 #[test]
 fn every_shader_validates() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    let dir = std::path::Path::new(
+        &std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into()),
+    )
+    .join("shaders");
     let mut count = 0;
     for entry in std::fs::read_dir(&dir).expect("shaders/ exists") {
         let path = entry.unwrap().path();

@@ -13,7 +13,13 @@ use myoface::tissue::assets::ModelBundle;
 fn golden_dir() -> Option<PathBuf> {
     let shared = std::env::var_os("MYOFACE_SHARED")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared"));
+        .unwrap_or_else(|| {
+            PathBuf::from(
+                std::env::var("CARGO_MANIFEST_DIR")
+                    .unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into()),
+            )
+            .join("../shared")
+        });
     let dir = shared.join("golden/tensors");
     if dir.is_dir() {
         Some(dir)

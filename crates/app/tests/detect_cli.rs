@@ -11,7 +11,13 @@ use myoface::au_detect::openface::read_csv;
 fn faces_dir() -> Option<PathBuf> {
     let shared = std::env::var_os("MYOFACE_SHARED")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"));
+        .unwrap_or_else(|| {
+            PathBuf::from(
+                std::env::var("CARGO_MANIFEST_DIR")
+                    .unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into()),
+            )
+            .join("../../../shared")
+        });
     let d = shared.join("faces");
     if d.is_dir() {
         Some(d)

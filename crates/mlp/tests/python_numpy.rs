@@ -12,7 +12,10 @@ use std::process::Command;
 use myoface_mlp::{AU_COUNT, Network, OUTPUT_COUNT};
 
 fn script() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("python/myoface_mlp.py")
+    Path::new(
+        &std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into()),
+    )
+    .join("python/myoface_mlp.py")
 }
 
 fn python(args: &[&Path]) {

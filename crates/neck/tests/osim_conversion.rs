@@ -9,7 +9,13 @@ use myoface_neck::data::NeckData;
 fn osim() -> Option<String> {
     let shared = std::env::var_os("MYOFACE_SHARED")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"));
+        .unwrap_or_else(|| {
+            PathBuf::from(
+                std::env::var("CARGO_MANIFEST_DIR")
+                    .unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into()),
+            )
+            .join("../../../shared")
+        });
     let path = shared.join("neck/Mortensen2014_rigidTorso.osim");
     match std::fs::read_to_string(&path) {
         Ok(t) => Some(t),

@@ -62,12 +62,8 @@ fn random_and_full_activations_are_stable() {
     // The joy expression of `data/expressions/joy.json` with the jaw at 0.2 and 0.25: the
     // mouth corners' muscle-layer prisms turned inside out (volume ratio -1.6) while the
     // volume barrier stopped growing below its floor.
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../data/expressions/joy.json"
-    );
     let file: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        serde_json::from_str(include_str!("../../../data/expressions/joy.json")).unwrap();
     for jaw in [0.2, 0.25] {
         let mut joy = Activations::neutral();
         for (muscle, value) in file["muscles"].as_object().unwrap() {
