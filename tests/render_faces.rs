@@ -451,7 +451,7 @@ fn geometry_readings() -> impl FnMut(&Solved, f32) -> Vec<Reading> {
 }
 
 /// The landmark error that the renders are held to today, a fraction of the inter-ocular
-/// distance. Issue 3 asks for 0.03; the renders measure 0.032 to 0.081 (printed by these tests),
+/// distance. Issue 3 asks for 0.03; the renders measure 0.034 to 0.083 (printed by these tests),
 /// so the full criterion is the ignored test below.
 const LANDMARK_GUARD: f32 = 0.10;
 
@@ -474,6 +474,7 @@ fn landmark_excess(errors: &[(String, f32)], limit: f32) -> Vec<String> {
 fn met_today(line: &str) -> bool {
     line.starts_with("sadness")
         || line.starts_with("surprise")
+        || line.starts_with("joy yaw -30")
         || line.starts_with("joy yaw +0")
         || line.starts_with("fear yaw -30")
         || line.starts_with("fear yaw +30")
@@ -518,16 +519,17 @@ fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
 }
 
 /// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector.
-/// Not met yet: the landmarks lie 3.2 to 8.5% of the IOD from the vertices, and joy's smile at
-/// 30 degrees, fear's mouthStretch from the front, and disgust's noseSneer / mouthUpperUp stay
+/// Not met yet: the landmarks lie 3.4 to 8.3% of the IOD from the vertices, and joy's smile at
+/// yaw +30, fear's mouthStretch from the front, and disgust's noseSneer / mouthUpperUp stay
 /// near neutral. No muscle pair alone, nor disgust with three times the muscle forces, raises
 /// mouthUpperUp, noseSneer or mouthStretch by more than 0.01 from the front, and stronger
 /// muscles invert muscle-layer elements at the mouth in the stability test (see the issue's
-/// notes). MediaPipe also reads a turned face unevenly: the mirror image of joy at yaw +30 reads
-/// mouthSmile 0.13 / 0.23, the render itself 0.05 / 0.02. The blendshape network on the model's
-/// own vertices reads joy (0.48 to 0.56 at every yaw) and disgust (mouthUpperUp +0.09 to +0.32):
-/// there the detectors' landmarks do not follow the face; fear's mouthStretch is absent from the
-/// geometry as well.
+/// notes). MediaPipe also reads a turned face unevenly: with the lighter lips of before the
+/// mouth-corner creases, the mirror image of joy at yaw +30 read mouthSmile 0.13 / 0.23, the
+/// render itself 0.05 / 0.02 (today 0.22 / 0.11; at -30, 0.49 / 0.62). The blendshape network
+/// on the model's own vertices reads joy (0.48 to 0.56 at every yaw) and disgust (mouthUpperUp
+/// +0.09 to +0.32): there the detectors' landmarks do not follow the face; fear's mouthStretch
+/// is absent from the geometry as well.
 #[test]
 #[ignore = "issue 3 criteria not met yet: landmark error above 3% of the IOD; joy, disgust and fear blendshapes too weak"]
 fn detector_criteria_of_issue_3_in_full() {

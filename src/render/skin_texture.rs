@@ -1,13 +1,15 @@
 //! The procedural skin texture, painted in the canonical mesh's UV space: skin tone with
-//! low-frequency blotches and fine pores, flushed cheeks and nose, lip vermilion, eyebrows and
-//! lid margins. The features are placed by the UVs of MediaPipe landmark contours, so they sit
+//! low-frequency blotches and fine pores, flushed cheeks and nose, lip vermilion, the shadowed
+//! creases of the mouth corners, eyebrows and lid margins. The features are placed by the UVs of MediaPipe landmark contours, so they sit
 //! where the detector expects them on any subdivision of the mesh.
 
 use glam::Vec2;
 
 /// Linear RGB albedo of the base skin tone; the rigid head shell and neck use the same.
 pub const SKIN_ALBEDO: [f32; 3] = [0.80, 0.57, 0.47];
-const LIP_ALBEDO: [f32; 3] = [0.52, 0.20, 0.20];
+/// A muted rose (sRGB about 140, 89, 89). A lighter lip (0.52, 0.20, 0.20) left the detectors
+/// reading joy's smile at yaw -30 as 0.17 and 0.29 (this and the corner creases: 0.49, 0.62).
+const LIP_ALBEDO: [f32; 3] = [0.26, 0.10, 0.10];
 const BROW_ALBEDO: [f32; 3] = [0.09, 0.06, 0.045];
 const LASH_ALBEDO: [f32; 3] = [0.04, 0.03, 0.03];
 const FLUSH_ALBEDO: [f32; 3] = [0.80, 0.45, 0.40];
@@ -20,6 +22,13 @@ const OUTER_LIP: [u32; 20] = [
 const RIGHT_BROW: [u32; 10] = [70, 63, 105, 66, 107, 55, 65, 52, 53, 46];
 /// Left eyebrow outline, a closed loop.
 const LEFT_BROW: [u32; 10] = [300, 293, 334, 296, 336, 285, 295, 282, 283, 276];
+/// The mouth corners (commissures), where the lips fold into the cheek: the skin there is in
+/// shadow, a dark crease that moves with the corner as the face deforms.
+const MOUTH_CORNERS: [u32; 2] = [61, 291];
+/// Radius of a mouth corner's crease in UV units: its albedo is
+/// multiplied by `1 - exp(-d^2 / r^2)`: black at the corner, 63% at `r` (about 5 mm: the mouth
+/// corners, 49 mm apart, lie 0.236 apart in UV).
+const CORNER_CREASE_RADIUS: f32 = 0.025;
 /// Cheek centres (right, left) and the nose tip, where the skin is flushed.
 const FLUSH: [(u32, f32, f32); 3] = [(50, 0.07, 0.30), (280, 0.07, 0.30), (4, 0.035, 0.25)];
 
@@ -154,6 +163,7 @@ pub fn paint(uvs: &[[f32; 2]], size: u32) -> Vec<u8> {
         .iter()
         .map(|&(i, r, s)| (Vec2::from(uvs[i as usize]), r, s))
         .collect();
+    let corners = MOUTH_CORNERS.map(|i| Vec2::from(uvs[i as usize]));
     let mut out = Vec::with_capacity((size * size * 4) as usize);
     for y in 0..size {
         for x in 0..size {
@@ -175,6 +185,11 @@ pub fn paint(uvs: &[[f32; 2]], size: u32) -> Vec<u8> {
                 let lines = 0.9 + 0.1 * value_noise(Vec2::new(p.x * 400.0, p.y * 40.0), 3);
                 let w = smoothstep(0.004, -0.004, d);
                 c = mix(c, LIP_ALBEDO.map(|v| v * lines), w);
+            }
+            for corner in corners {
+                let r2 =
+                    (p - corner).length_squared() / (CORNER_CREASE_RADIUS * CORNER_CREASE_RADIUS);
+                c = c.map(|v| v * (1.0 - (-r2).exp()));
             }
             for brow in &brows {
                 if brow.near(p, 0.02) {
