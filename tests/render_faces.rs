@@ -507,7 +507,7 @@ fn not_met_by_the_geometry_today(line: &str) -> bool {
 
 /// The face takes the expressions' shapes: the blendshape network on the model's own projected
 /// vertices meets issue 3's blendshape criteria wherever it did before (joy at every yaw
-/// included, which the detectors do not read from the renders at 30 degrees).
+/// included, which the detectors do not read from the render at yaw +30).
 #[test]
 fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
     let (_, blends) = detector_checks("geometry", geometry_readings());

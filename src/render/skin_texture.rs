@@ -1,7 +1,8 @@
 //! The procedural skin texture, painted in the canonical mesh's UV space: skin tone with
 //! low-frequency blotches and fine pores, flushed cheeks and nose, lip vermilion, the shadowed
-//! creases of the mouth corners, eyebrows and lid margins. The features are placed by the UVs of MediaPipe landmark contours, so they sit
-//! where the detector expects them on any subdivision of the mesh.
+//! creases of the mouth corners, eyebrows and lid margins. The features are placed by the UVs
+//! of MediaPipe landmark contours, so they sit where the detector expects them on any
+//! subdivision of the mesh.
 
 use glam::Vec2;
 
@@ -25,9 +26,10 @@ const LEFT_BROW: [u32; 10] = [300, 293, 334, 296, 336, 285, 295, 282, 283, 276];
 /// The mouth corners (commissures), where the lips fold into the cheek: the skin there is in
 /// shadow, a dark crease that moves with the corner as the face deforms.
 const MOUTH_CORNERS: [u32; 2] = [61, 291];
-/// Radius of a mouth corner's crease in UV units: its albedo is
-/// multiplied by `1 - exp(-d^2 / r^2)`: black at the corner, 63% at `r` (about 5 mm: the mouth
-/// corners, 49 mm apart, lie 0.236 apart in UV).
+/// Radius of a mouth corner's crease in UV units. The albedo is multiplied by
+/// `1 - exp(-d^2 / r^2)`: black at the corner, 63% at `r`, about 5 mm away (the mouth corners,
+/// 49 mm apart, lie 0.236 apart in UV). At rest the creases make the detectors read a trace of
+/// a smile from the front (mouthSmile 0.08 and 0.10, without them 0.01 and 0.02).
 const CORNER_CREASE_RADIUS: f32 = 0.025;
 /// Cheek centres (right, left) and the nose tip, where the skin is flushed.
 const FLUSH: [(u32, f32, f32); 3] = [(50, 0.07, 0.30), (280, 0.07, 0.30), (4, 0.035, 0.25)];
