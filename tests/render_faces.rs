@@ -524,9 +524,9 @@ fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
 /// near neutral. No muscle pair alone, nor disgust with three times the muscle forces, raises
 /// mouthUpperUp, noseSneer or mouthStretch by more than 0.01 from the front, and stronger
 /// muscles invert muscle-layer elements at the mouth in the stability test (see the issue's
-/// notes). MediaPipe also reads a turned face unevenly: with the lighter lips of before the
-/// mouth-corner creases, the mirror image of joy at yaw +30 read mouthSmile 0.13 / 0.23, the
-/// render itself 0.05 / 0.02 (today 0.22 / 0.11; at -30, 0.49 / 0.62). The blendshape network
+/// notes). MediaPipe also reads a turned face unevenly: before the mouth-corner creases, the
+/// mirror image of joy at yaw +30 read mouthSmile 0.13 / 0.23, the render itself 0.05 / 0.02
+/// (today 0.40 / 0.26; at -30, 0.46 / 0.58). The blendshape network
 /// on the model's own vertices reads joy (0.48 to 0.56 at every yaw) and disgust (mouthUpperUp
 /// +0.09 to +0.32): there the detectors' landmarks do not follow the face; fear's mouthStretch
 /// is absent from the geometry as well.

@@ -8,9 +8,7 @@ use glam::Vec2;
 
 /// Linear RGB albedo of the base skin tone; the rigid head shell and neck use the same.
 pub const SKIN_ALBEDO: [f32; 3] = [0.80, 0.57, 0.47];
-/// A muted rose (sRGB about 140, 89, 89). A lighter lip (0.52, 0.20, 0.20) left the detectors
-/// reading joy's smile at yaw -30 as 0.17 and 0.29 (this and the corner creases: 0.49, 0.62).
-const LIP_ALBEDO: [f32; 3] = [0.26, 0.10, 0.10];
+const LIP_ALBEDO: [f32; 3] = [0.52, 0.20, 0.20];
 const BROW_ALBEDO: [f32; 3] = [0.09, 0.06, 0.045];
 const LASH_ALBEDO: [f32; 3] = [0.04, 0.03, 0.03];
 const FLUSH_ALBEDO: [f32; 3] = [0.80, 0.45, 0.40];
@@ -24,7 +22,9 @@ const RIGHT_BROW: [u32; 10] = [70, 63, 105, 66, 107, 55, 65, 52, 53, 46];
 /// Left eyebrow outline, a closed loop.
 const LEFT_BROW: [u32; 10] = [300, 293, 334, 296, 336, 285, 295, 282, 283, 276];
 /// The mouth corners (commissures), where the lips fold into the cheek: the skin there is in
-/// shadow, a dark crease that moves with the corner as the face deforms.
+/// shadow, a dark crease that moves with the corner as the face deforms. Without the creases
+/// the detectors read joy's smile at yaw -30 as 0.16 and 0.27 (goal 0.4). Darker lips read
+/// better at -30 too, but worse at +30.
 const MOUTH_CORNERS: [u32; 2] = [61, 291];
 /// Radius of a mouth corner's crease in UV units. The albedo is multiplied by
 /// `1 - exp(-d^2 / r^2)`: black at the corner, 63% at `r`, about 5 mm away (the mouth corners,
