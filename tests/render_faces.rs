@@ -528,7 +528,7 @@ fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
 /// mirror image of joy at yaw +30 read mouthSmile 0.13 / 0.23, the render itself 0.05 / 0.02
 /// (today 0.40 / 0.26; at -30, 0.46 / 0.58). The blendshape network
 /// on the model's own vertices reads joy (0.48 to 0.56 at every yaw) and disgust (mouthUpperUp
-/// +0.09 to +0.32): there the detectors' landmarks do not follow the face; fear's mouthStretch
+/// +0.08 to +0.32): there the detectors' landmarks do not follow the face; fear's mouthStretch
 /// is absent from the geometry as well.
 #[test]
 #[ignore = "issue 3 criteria not met yet: landmark error above 3% of the IOD; joy, disgust and fear blendshapes too weak"]
