@@ -11,7 +11,7 @@ use std::time::Duration;
 
 use criterion::{Criterion, Throughput};
 use myoface::expressions::Expression;
-use myoface::render::normals::{NormalPass, VertexTriangles, cpu_normals};
+use myoface::render::normals::{NormalPass, VertexTriangles, cpu_normals, crease_reference};
 use myoface::render::{HeadPose, RenderOptions, Renderer};
 use myoface::tissue::gpu::GpuSim;
 use myoface::tissue::{Simulator, solve_equilibrium};
@@ -61,9 +61,11 @@ fn main() {
     let mut g = c.benchmark_group("skin normals");
     g.throughput(Throughput::Elements(model.vertex_count() as u64));
     let tris = &model.surface.triangles;
-    let mut pass = NormalPass::new(&gpu.device, model.vertex_count(), tris).unwrap();
+    let rest = model.rest_state();
+    let mut pass = NormalPass::new(&gpu.device, model.vertex_count(), tris, &rest).unwrap();
     let state = sim.state().unwrap();
     let adjacency = VertexTriangles::new(model.vertex_count(), tris);
+    let rest_length = crease_reference(&rest, tris, &adjacency);
     let time = |f: &mut dyn FnMut()| {
         f();
         let t = std::time::Instant::now();
@@ -79,7 +81,7 @@ fn main() {
         gpu.wait().unwrap();
     };
     let mut cpu_twin = || {
-        std::hint::black_box(cpu_normals(&state, tris, &adjacency));
+        std::hint::black_box(cpu_normals(&state, tris, &adjacency, &rest_length));
     };
     let (tg, tc) = (time(&mut gpu_normals), time(&mut cpu_twin));
     g.bench_function("GPU kernel (vertices)", |b| b.iter(&mut gpu_normals));

@@ -24,6 +24,8 @@ struct Frame {
     // x: diffuse wrap (0 Lambert .. 1), y: skin specular strength, z: skin shininess,
     // w: subsurface tint strength.
     skin: vec4<f32>,
+    // x: crease darkening per share of rest area lost, y: most darkening.
+    crease: vec4<f32>,
 }
 
 @group(0) @binding(0) var<uniform> frame: Frame;
@@ -37,6 +39,8 @@ struct VsOut {
     @location(2) uv: vec2<f32>,
     // Rigid parts: linear RGB and specular strength.
     @location(3) color: vec4<f32>,
+    // Skin: the share of its rest area that the skin keeps here (normal.w of the normal pass).
+    @location(4) kept: f32,
 }
 
 @vertex
@@ -52,6 +56,7 @@ fn vs_skin(
     out.normal = (frame.head * vec4<f32>(normal.xyz, 0.0)).xyz;
     out.uv = uv;
     out.color = vec4<f32>(0.0);
+    out.kept = normal.w;
     return out;
 }
 
@@ -73,6 +78,7 @@ fn vs_rigid(
     out.normal = (model * vec4<f32>(normal.xyz, 0.0)).xyz;
     out.uv = vec2<f32>(0.0);
     out.color = color;
+    out.kept = 1.0;
     return out;
 }
 
@@ -107,7 +113,8 @@ fn facing(normal: vec3<f32>, front: bool) -> vec3<f32> {
 @fragment
 fn fs_skin(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
     let n = facing(in.normal, front);
-    let albedo = textureSample(skin_texture, skin_sampler, in.uv).rgb;
+    let crease = clamp((1.0 - in.kept) * frame.crease.x, 0.0, frame.crease.y);
+    let albedo = textureSample(skin_texture, skin_sampler, in.uv).rgb * (1.0 - crease);
     let c = shade(albedo, n, in.world, frame.skin.y, frame.skin.z, frame.skin.x, frame.skin.w);
     return vec4<f32>(c, 1.0);
 }

@@ -1,6 +1,8 @@
 // Vertex normals of the deformed skin, read straight from the tissue state buffer so that the
 // renderer needs no read-back. One invocation per skin vertex gathers the (area-weighted) face
 // normals of its triangles from a CSR list; the CPU twin is `myoface::render::normals::cpu_normals`.
+// The normal's w is the length of that sum against its length at rest: about how much of its
+// area the skin around the vertex keeps (below 1 where it is compressed and folds).
 
 struct Params {
     vertex_count: u32,
@@ -18,6 +20,8 @@ struct Params {
 @group(0) @binding(3) var<storage, read> vertex_start: array<u32>;
 @group(0) @binding(4) var<storage, read> vertex_triangles: array<u32>;
 @group(0) @binding(5) var<storage, read_write> normals: array<vec4<f32>>;
+// The length of each vertex's sum at rest.
+@group(0) @binding(6) var<storage, read> rest_length: array<f32>;
 
 @compute @workgroup_size(64)
 fn skin_normals(@builtin(global_invocation_id) id: vec3<u32>) {
@@ -38,5 +42,9 @@ fn skin_normals(@builtin(global_invocation_id) id: vec3<u32>) {
     if len > 1e-12 {
         n = sum / len;
     }
-    normals[v] = vec4<f32>(n, 0.0);
+    var kept = 1.0;
+    if rest_length[v] > 1e-12 {
+        kept = len / rest_length[v];
+    }
+    normals[v] = vec4<f32>(n, kept);
 }

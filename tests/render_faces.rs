@@ -22,7 +22,7 @@ use myoface::au_detect::landmarker::{
     BLENDSHAPE_LANDMARKS, BLENDSHAPE_NAMES, FaceLandmarker, LandmarkerOptions,
 };
 use myoface::au_detect::tflite::{Interpreter, Model, Tensor};
-use myoface::render::normals::{VertexTriangles, cpu_normals};
+use myoface::render::normals::{VertexTriangles, cpu_normals, crease_reference};
 use myoface::render::{HeadPose, RenderOptions, Renderer};
 use myoface::tissue::assets::ModelBundle;
 use myoface::{FaceModel, GpuContext, TissueParams};
@@ -63,15 +63,26 @@ fn gpu_normals_match_the_cpu_twin() {
     let f = fixture();
     let mut r = Renderer::new(&f.gpu, &f.model, &RenderOptions::default()).unwrap();
     let adjacency = VertexTriangles::new(f.model.vertex_count(), &f.model.surface.triangles);
+    let rest_length = crease_reference(
+        &f.model.rest_state(),
+        &f.model.surface.triangles,
+        &adjacency,
+    );
     for s in &f.solved {
         r.render_state(&s.state, s.jaw, HeadPose::default())
             .unwrap();
         let gpu = r.read_normals().unwrap();
-        let cpu = cpu_normals(&s.state, &f.model.surface.triangles, &adjacency);
+        let cpu = cpu_normals(
+            &s.state,
+            &f.model.surface.triangles,
+            &adjacency,
+            &rest_length,
+        );
+        // The normal, and in w the share of rest area kept that the creases are shaded by.
         let worst = gpu
             .iter()
             .zip(&cpu)
-            .map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0f32, f32::max))
+            .map(|(a, b)| (0..4).map(|k| (a[k] - b[k]).abs()).fold(0.0f32, f32::max))
             .fold(0.0f32, f32::max);
         assert!(
             worst < 1e-4,
@@ -519,14 +530,15 @@ fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
 }
 
 /// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector.
-/// Not met yet: the landmarks lie 3.4 to 8.3% of the IOD from the vertices, and joy's smile at
-/// yaw +30, fear's mouthStretch from the front, and disgust's noseSneer / mouthUpperUp stay
-/// near neutral. No muscle pair alone, nor disgust with three times the muscle forces, raises
+/// Not met yet: the landmarks lie 3.4 to 8.3% of the IOD from the vertices; joy's smile at
+/// yaw +30 is at the threshold (mouthSmileRight 0.40007 from MediaPipe, just under 0.4 from the
+/// project's detector); fear's mouthStretch from the front and disgust's noseSneer /
+/// mouthUpperUp stay near neutral. No muscle pair alone, nor disgust with three times the muscle forces, raises
 /// mouthUpperUp, noseSneer or mouthStretch by more than 0.01 from the front, and stronger
 /// muscles invert muscle-layer elements at the mouth in the stability test (see the issue's
 /// notes). MediaPipe also reads a turned face unevenly: before the mouth-corner creases, the
 /// mirror image of joy at yaw +30 read mouthSmile 0.13 / 0.23, the render itself 0.05 / 0.02
-/// (today 0.40 / 0.26; at -30, 0.46 / 0.58). The blendshape network
+/// (today 0.56 / 0.40; at -30, 0.58 / 0.68). The blendshape network
 /// on the model's own vertices reads joy (0.48 to 0.56 at every yaw) and disgust (mouthUpperUp
 /// +0.08 to +0.32): there the detectors' landmarks do not follow the face; fear's mouthStretch
 /// is absent from the geometry as well.

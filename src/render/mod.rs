@@ -190,6 +190,16 @@ pub struct SkinShading {
     pub shininess: f32,
     /// Red subsurface tint in the wrapped band, 0 to 1. Default 0.6.
     pub subsurface: f32,
+    /// Creases: where the skin around a vertex has lost a share `s` of its rest area, it folds,
+    /// and its colour is darkened by `crease_gain * s`, at most `crease_max` (the fold's
+    /// cavity, which the smooth surface itself does not show: the mesh is too coarse for the
+    /// fold's own shading). Default 4. The resting face has none. With them the detectors read
+    /// joy's smile at yaw +30 as about 0.56 and 0.40, without them 0.40 and 0.26 (the
+    /// project's detector on CPU-solved renders; anger's browDown falls from about +0.2 to
+    /// +0.06 at yaw -30, as the squeezed lids darken too).
+    pub crease_gain: f32,
+    /// Most darkening of a crease, 0 to 1. Default 0.5.
+    pub crease_max: f32,
 }
 
 impl Default for SkinShading {
@@ -199,6 +209,8 @@ impl Default for SkinShading {
             specular: 0.18,
             shininess: 24.0,
             subsurface: 0.6,
+            crease_gain: 4.0,
+            crease_max: 0.5,
         }
     }
 }
@@ -274,6 +286,17 @@ impl RenderOptions {
         if c.target.iter().any(|v| !v.is_finite()) {
             return bad("camera target is not finite".into());
         }
+        let k = &self.skin;
+        if !(k.crease_gain.is_finite()
+            && k.crease_gain >= 0.0
+            && (0.0..=1.0).contains(&k.crease_max))
+        {
+            return bad(format!(
+                "crease gain {} / most darkening {}: expected a gain of at least 0 and at most \
+                 1 of darkening",
+                k.crease_gain, k.crease_max
+            ));
+        }
         if self.background.iter().any(|v| !(0.0..=1.0).contains(v)) {
             return bad(format!(
                 "background {:?}: each channel must be in [0, 1]",
@@ -304,6 +327,7 @@ struct FrameUniform {
     ambient_sky: [f32; 4],
     ambient_ground: [f32; 4],
     skin: [f32; 4],
+    crease: [f32; 4],
 }
 
 /// One vertex of the rigid parts: position (w: 0 head, 1 neck), normal, colour (w: specular).
@@ -406,7 +430,8 @@ impl Renderer {
             source: wgpu::ShaderSource::Wgsl(RENDER_MESH_WGSL.into()),
         });
         let vc = model.vertex_count();
-        let normals = normals::NormalPass::new(device, vc, &model.surface.triangles)?;
+        let normals =
+            normals::NormalPass::new(device, vc, &model.surface.triangles, &model.rest_state())?;
         let uvs = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("skin uvs"),
             contents: bytemuck::cast_slice(&model.surface.uvs),
@@ -775,6 +800,7 @@ impl Renderer {
                 o.skin.shininess,
                 o.skin.subsurface,
             ],
+            crease: [o.skin.crease_gain, o.skin.crease_max, 0.0, 0.0],
         }
     }
 

@@ -1,6 +1,8 @@
 //! Skin vertex normals of a deformed state, on the GPU (`shaders/skin_normals.wgsl`) and in its
 //! CPU twin [`cpu_normals`]: each vertex sums the area-weighted normals of its triangles, in
-//! the order of a CSR list, and normalises.
+//! the order of a CSR list, and normalises. The normal's w is the sum's length against its
+//! length at rest ([`crease_reference`]): about the share of its rest area that the skin around
+//! the vertex keeps, which the renderer shades as creases.
 
 use wgpu::util::DeviceExt;
 
@@ -49,12 +51,12 @@ impl VertexTriangles {
     }
 }
 
-/// The CPU twin of the kernel: unit normals of the first `start.len() - 1` positions.
-pub fn cpu_normals(
+/// Each vertex's sum of the (area-weighted) normals of its triangles, in the list's order.
+fn normal_sums(
     positions: &[[f32; 4]],
     triangles: &[[u32; 3]],
     adjacency: &VertexTriangles,
-) -> Vec<[f32; 4]> {
+) -> Vec<glam::Vec3> {
     let p = |i: u32| glam::Vec3::from_slice(&positions[i as usize][..3]);
     (0..adjacency.start.len() - 1)
         .map(|v| {
@@ -64,13 +66,71 @@ pub fn cpu_normals(
                 let a = p(a);
                 sum += (p(b) - a).cross(p(c) - a);
             }
+            sum
+        })
+        .collect()
+}
+
+/// The length of each vertex's normal sum: twice its triangles' area where they lie flat.
+pub fn normal_sum_lengths(
+    positions: &[[f32; 4]],
+    triangles: &[[u32; 3]],
+    adjacency: &VertexTriangles,
+) -> Vec<f32> {
+    normal_sums(positions, triangles, adjacency)
+        .iter()
+        .map(|s| s.length())
+        .collect()
+}
+
+/// The reference the kernel measures creases against: [`normal_sum_lengths`] at the rest
+/// positions, and 0 (no crease) on the vertices of an open edge (the face's outer edge, the lid
+/// and lip margins), whose rings are open and whose area follows the openings, not folds.
+pub fn crease_reference(
+    rest: &[[f32; 4]],
+    triangles: &[[u32; 3]],
+    adjacency: &VertexTriangles,
+) -> Vec<f32> {
+    let mut edges: std::collections::HashMap<(u32, u32), u32> = std::collections::HashMap::new();
+    for t in triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            *edges.entry((a.min(b), a.max(b))).or_default() += 1;
+        }
+    }
+    let mut lengths = normal_sum_lengths(rest, triangles, adjacency);
+    for (&(a, b), &uses) in &edges {
+        if uses == 1 {
+            for v in [a, b] {
+                if let Some(l) = lengths.get_mut(v as usize) {
+                    *l = 0.0;
+                }
+            }
+        }
+    }
+    lengths
+}
+
+/// The CPU twin of the kernel: unit normals of the first `start.len() - 1` positions, with w
+/// the normal sum's length over `rest_length` (1 where the rest length is zero).
+pub fn cpu_normals(
+    positions: &[[f32; 4]],
+    triangles: &[[u32; 3]],
+    adjacency: &VertexTriangles,
+    rest_length: &[f32],
+) -> Vec<[f32; 4]> {
+    normal_sums(positions, triangles, adjacency)
+        .iter()
+        .zip(rest_length)
+        .map(|(&sum, &rest)| {
             let len = sum.length();
             let n = if len > 1e-12 {
                 sum / len
             } else {
                 glam::Vec3::Z
             };
-            [n.x, n.y, n.z, 0.0]
+            let kept = if rest > 1e-12 { len / rest } else { 1.0 };
+            [n.x, n.y, n.z, kept]
         })
         .collect()
 }
@@ -82,6 +142,7 @@ pub struct NormalPass {
     triangles: wgpu::Buffer,
     start: wgpu::Buffer,
     list: wgpu::Buffer,
+    rest_length: wgpu::Buffer,
     /// One `vec4<f32>` normal per skin vertex; also a vertex buffer of the renderer.
     pub normals: wgpu::Buffer,
     vertex_count: u32,
@@ -94,8 +155,20 @@ pub struct NormalPass {
 const CACHED_GROUPS: usize = 4;
 
 impl NormalPass {
-    /// Uploads the skin topology.
-    pub fn new(device: &wgpu::Device, vertex_count: usize, triangles: &[[u32; 3]]) -> Result<Self> {
+    /// Uploads the skin topology and the crease reference ([`crease_reference`]) of `rest`
+    /// (the skin's rest positions, at least `vertex_count` of them).
+    pub fn new(
+        device: &wgpu::Device,
+        vertex_count: usize,
+        triangles: &[[u32; 3]],
+        rest: &[[f32; 4]],
+    ) -> Result<Self> {
+        if rest.len() < vertex_count {
+            return Err(Error::InvalidInput(format!(
+                "{} rest positions for {vertex_count} skin vertices",
+                rest.len()
+            )));
+        }
         if triangles
             .iter()
             .flatten()
@@ -106,6 +179,7 @@ impl NormalPass {
             ));
         }
         let adjacency = VertexTriangles::new(vertex_count, triangles);
+        let rest_length = crease_reference(rest, triangles, &adjacency);
         let storage = |label: &str, bytes: &[u8]| {
             device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some(label),
@@ -141,6 +215,10 @@ impl NormalPass {
             list: storage(
                 "vertex triangles",
                 bytemuck::cast_slice(&adjacency.triangles),
+            ),
+            rest_length: storage(
+                "normal sum lengths at rest",
+                bytemuck::cast_slice(&rest_length),
             ),
             normals: device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("skin normals"),
@@ -193,6 +271,7 @@ impl NormalPass {
                 (3, &self.start),
                 (4, &self.list),
                 (5, &self.normals),
+                (6, &self.rest_length),
             ]
             .map(|(binding, buffer)| wgpu::BindGroupEntry {
                 binding,
@@ -223,9 +302,17 @@ mod tests {
             [0.0, 1.0, 0.0, 0.0],
         ];
         let tris = [[0, 1, 2], [0, 2, 3]];
-        let n = cpu_normals(&p, &tris, &VertexTriangles::new(4, &tris));
+        let adj = VertexTriangles::new(4, &tris);
+        let rest = normal_sum_lengths(&p, &tris, &adj);
+        let n = cpu_normals(&p, &tris, &adj, &rest);
         for v in n {
             approx::assert_abs_diff_eq!(v[2], 1.0, epsilon = 1e-6);
+            approx::assert_abs_diff_eq!(v[3], 1.0, epsilon = 1e-6);
+        }
+        // Squeezed to half its width, the square keeps half its area.
+        let squeezed: Vec<[f32; 4]> = p.iter().map(|q| [q[0] * 0.5, q[1], q[2], 0.0]).collect();
+        for v in cpu_normals(&squeezed, &tris, &adj, &rest) {
+            approx::assert_abs_diff_eq!(v[3], 0.5, epsilon = 1e-6);
         }
     }
 }
