@@ -485,8 +485,7 @@ fn landmark_excess(errors: &[(String, f32)], limit: f32) -> Vec<String> {
 fn met_today(line: &str) -> bool {
     line.starts_with("sadness")
         || line.starts_with("surprise")
-        || line.starts_with("joy yaw -30")
-        || line.starts_with("joy yaw +0")
+        || line.starts_with("joy")
         || line.starts_with("fear yaw -30")
         || line.starts_with("fear yaw +30")
         || line.starts_with("anger")
@@ -517,8 +516,8 @@ fn not_met_by_the_geometry_today(line: &str) -> bool {
 }
 
 /// The face takes the expressions' shapes: the blendshape network on the model's own projected
-/// vertices meets issue 3's blendshape criteria wherever it did before (joy at every yaw
-/// included, which the detectors do not read from the render at yaw +30).
+/// vertices meets issue 3's blendshape criteria wherever it did before (disgust included, which
+/// the detectors do not read from the renders).
 #[test]
 fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
     let (_, blends) = detector_checks("geometry", geometry_readings());
@@ -530,20 +529,15 @@ fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
 }
 
 /// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector.
-/// Not met yet: the landmarks lie 3.4 to 8.3% of the IOD from the vertices; joy's smile at
-/// yaw +30 is at the threshold (mouthSmileRight 0.40007 from MediaPipe, just under 0.4 from the
-/// project's detector); fear's mouthStretch from the front and disgust's noseSneer /
-/// mouthUpperUp stay near neutral. No muscle pair alone, nor disgust with three times the muscle forces, raises
+/// Not met yet: the landmarks lie 3.4 to 8.3% of the IOD from the vertices; fear's
+/// mouthStretch from the front and disgust's noseSneer / mouthUpperUp stay near neutral. No muscle pair alone, nor disgust with three times the muscle forces, raises
 /// mouthUpperUp, noseSneer or mouthStretch by more than 0.01 from the front, and stronger
 /// muscles invert muscle-layer elements at the mouth in the stability test (see the issue's
-/// notes). MediaPipe also reads a turned face unevenly: before the mouth-corner creases, the
-/// mirror image of joy at yaw +30 read mouthSmile 0.13 / 0.23, the render itself 0.05 / 0.02
-/// (today 0.56 / 0.40; at -30, 0.58 / 0.68). The blendshape network
-/// on the model's own vertices reads joy (0.48 to 0.56 at every yaw) and disgust (mouthUpperUp
+/// notes). The blendshape network on the model's own vertices reads disgust (mouthUpperUp
 /// +0.08 to +0.32): there the detectors' landmarks do not follow the face; fear's mouthStretch
 /// is absent from the geometry as well.
 #[test]
-#[ignore = "issue 3 criteria not met yet: landmark error above 3% of the IOD; joy, disgust and fear blendshapes too weak"]
+#[ignore = "issue 3 criteria not met yet: landmark error above 3% of the IOD; disgust and fear blendshapes too weak"]
 fn detector_criteria_of_issue_3_in_full() {
     for (who, (landmarks, blends)) in [
         (

@@ -193,10 +193,10 @@ pub struct SkinShading {
     /// Creases: where the skin around a vertex has lost a share `s` of its rest area, it folds,
     /// and its colour is darkened by `crease_gain * s`, at most `crease_max` (the fold's
     /// cavity, which the smooth surface itself does not show: the mesh is too coarse for the
-    /// fold's own shading). Default 4. The resting face has none. With them the detectors read
-    /// joy's smile at yaw +30 as about 0.56 and 0.40, without them 0.40 and 0.26 (the
-    /// project's detector on CPU-solved renders; anger's browDown falls from about +0.2 to
-    /// +0.06 at yaw -30, as the squeezed lids darken too).
+    /// fold's own shading). Default 4. The resting face has none. With them MediaPipe read
+    /// joy's smile at yaw +30 as 0.56 and 0.40, without them 0.40 and 0.26 (before joy's
+    /// zygomaticus minor went from 0.6 to 1); anger's browDown fell from +0.21 to +0.06 at yaw
+    /// -30, as the squeezed lids darken too.
     pub crease_gain: f32,
     /// Most darkening of a crease, 0 to 1. Default 0.5.
     pub crease_max: f32,
