@@ -91,20 +91,11 @@ pub fn crease_reference(
     triangles: &[[u32; 3]],
     adjacency: &VertexTriangles,
 ) -> Vec<f32> {
-    let mut edges: std::collections::HashMap<(u32, u32), u32> = std::collections::HashMap::new();
-    for t in triangles {
-        for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            *edges.entry((a.min(b), a.max(b))).or_default() += 1;
-        }
-    }
     let mut lengths = normal_sum_lengths(rest, triangles, adjacency);
-    for (&(a, b), &uses) in &edges {
-        if uses == 1 {
-            for v in [a, b] {
-                if let Some(l) = lengths.get_mut(v as usize) {
-                    *l = 0.0;
-                }
+    for (a, b) in myoface_tissue::surface::boundary_edges(triangles) {
+        for v in [a, b] {
+            if let Some(l) = lengths.get_mut(v as usize) {
+                *l = 0.0;
             }
         }
     }

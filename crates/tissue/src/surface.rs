@@ -17,6 +17,27 @@ pub struct Surface {
     pub triangles: Vec<[u32; 3]>,
 }
 
+/// Edges of `triangles` used by exactly one of them, as (a, b) in the triangle's winding.
+pub fn boundary_edges(triangles: &[[u32; 3]]) -> Vec<(u32, u32)> {
+    let mut count: HashMap<(u32, u32), u32> = HashMap::new();
+    for t in triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            *count.entry((a.min(b), a.max(b))).or_default() += 1;
+        }
+    }
+    let mut out = Vec::new();
+    for t in triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            if count[&(a.min(b), a.max(b))] == 1 {
+                out.push((a, b));
+            }
+        }
+    }
+    out
+}
+
 impl Surface {
     /// The canonical mesh with the three openings cut: every triangle whose corners all lie on one
     /// opening's contour and that joins its upper and lower halves is removed.
@@ -47,23 +68,7 @@ impl Surface {
 
     /// Edges used by exactly one triangle, as (a, b) in the triangle's winding.
     pub fn boundary_edges(&self) -> Vec<(u32, u32)> {
-        let mut count: HashMap<(u32, u32), u32> = HashMap::new();
-        for t in &self.triangles {
-            for k in 0..3 {
-                let (a, b) = (t[k], t[(k + 1) % 3]);
-                *count.entry((a.min(b), a.max(b))).or_default() += 1;
-            }
-        }
-        let mut out = Vec::new();
-        for t in &self.triangles {
-            for k in 0..3 {
-                let (a, b) = (t[k], t[(k + 1) % 3]);
-                if count[&(a.min(b), a.max(b))] == 1 {
-                    out.push((a, b));
-                }
-            }
-        }
-        out
+        boundary_edges(&self.triangles)
     }
 
     /// Boundary loops, each in order.
