@@ -577,6 +577,12 @@ fn bad_states_options_and_poses_are_errors_that_name_the_problem() {
     let mut c = d;
     c.camera.fov_y_deg = f32::NAN;
     assert!(bad(c).unwrap().contains("field of view"));
+    let mut c = d;
+    c.skin.crease_max = 1.5;
+    assert!(bad(c).unwrap().contains("crease"));
+    let mut c = d;
+    c.skin.crease_gain = f32::NAN;
+    assert!(bad(c).unwrap().contains("crease"));
     let mut r = Renderer::new(
         &f.gpu,
         &f.model,
