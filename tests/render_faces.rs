@@ -395,10 +395,11 @@ fn own_readings() -> impl FnMut(&Solved, f32) -> Vec<Reading> {
     }
 }
 
-/// The iris landmarks 468 to 477 of the model's own eyeballs, projected: for the eye near
-/// landmark 33 and then the one near 263, the centre of the iris and the four points of its rim
-/// that MediaPipe gives (image right, up, left and down; the head frame's +x, +y, -x, -y).
-fn projected_irises(r: &Renderer, model: &FaceModel, yaw: f32) -> Vec<[f32; 2]> {
+/// The iris landmarks 468 to 477 of the model's own eyeballs, in the head frame (mm): for the
+/// eye near landmark 33 and then the one near 263, the centre of the iris and the four points
+/// of its rim that MediaPipe gives (image right, up, left and down; the head frame's +x, +y,
+/// -x, -y). The eyes move with the skull, so these do not depend on the expression.
+fn iris_landmarks(model: &FaceModel) -> Vec<[f32; 3]> {
     let mesh = |name: &str| {
         model
             .rigid
@@ -422,8 +423,7 @@ fn projected_irises(r: &Renderer, model: &FaceModel, yaw: f32) -> Vec<[f32; 2]> 
             .map(|p| ((p[0] - pole[0]).powi(2) + (p[1] - pole[1]).powi(2)).sqrt())
             .fold(0.0f32, f32::max);
         for (dx, dy) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0)] {
-            let p = [pole[0] + dx * rim, pole[1] + dy * rim, pole[2]];
-            out.push(r.project(render_set::head(yaw), p));
+            out.push([pole[0] + dx * rim, pole[1] + dy * rim, pole[2]]);
         }
     }
     out
@@ -441,9 +441,10 @@ fn geometry_readings() -> impl FnMut(&Solved, f32) -> Vec<Reading> {
     )
     .unwrap();
     let r = render_set::renderer(&f.gpu, &f.model);
+    let irises = iris_landmarks(&f.model);
     move |s: &Solved, yaw: f32| {
         let (mut points, _) = projected(&r, s, yaw);
-        points.extend(projected_irises(&r, &f.model, yaw));
+        points.extend(irises.iter().map(|&p| r.project(render_set::head(yaw), p)));
         let input: Vec<f32> = BLENDSHAPE_LANDMARKS
             .iter()
             .flat_map(|&i| points[i])
