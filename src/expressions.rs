@@ -23,7 +23,12 @@ pub enum Expression {
     Sadness,
     /// AU 1 + 2 + 5 + 26.
     Surprise,
-    /// AU 1 + 2 + 4 + 5 + 7 + 20 + 26.
+    /// AU 1 + 2 + 4 + 5 + 7 + 20 + 26. Besides the muscles of those units, the weight set pulls
+    /// depressor labii inferioris (the lower lip follows the dropping jaw) and buccinator (AU
+    /// 14), whose sideways pull on the mouth corners adds to risorius and platysma: with the jaw
+    /// at 0.8 the detectors read mouthStretch from the front only with it (+0.07 against
+    /// neutral, +0.05 without it; the earlier set, with the jaw at 0.6 and depressor anguli oris
+    /// at 0.4, read +0.03).
     Fear,
     /// AU 4 + 5 + 7 + 23.
     Anger,

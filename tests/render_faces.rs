@@ -463,7 +463,7 @@ fn geometry_readings() -> impl FnMut(&Solved, f32) -> Vec<Reading> {
 }
 
 /// The landmark error that the renders are held to today, a fraction of the inter-ocular
-/// distance. Issue 3 asks for 0.03; the renders measure 0.034 to 0.083 (printed by these tests),
+/// distance. Issue 3 asks for 0.03; the renders measure 0.034 to 0.088 (printed by these tests),
 /// so the full criterion is the ignored test below.
 const LANDMARK_GUARD: f32 = 0.10;
 
@@ -487,8 +487,7 @@ fn met_today(line: &str) -> bool {
     line.starts_with("sadness")
         || line.starts_with("surprise")
         || line.starts_with("joy")
-        || line.starts_with("fear yaw -30")
-        || line.starts_with("fear yaw +30")
+        || line.starts_with("fear")
         || line.starts_with("anger")
 }
 
@@ -511,7 +510,8 @@ fn own_detector_finds_one_face_near_the_models_vertices_in_fresh_renders() {
 }
 
 /// The expression whose blendshape criteria the model's own geometry does not meet today: fear,
-/// whose mouthStretch does not rise (with the jaw open, the mouth corners move inward).
+/// whose mouthStretch does not rise (with the jaw open, the mouth corners move inward). The
+/// detectors read it from the renders all the same, from the look of the wide open mouth.
 fn not_met_by_the_geometry_today(line: &str) -> bool {
     line.starts_with("fear")
 }
@@ -530,15 +530,14 @@ fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
 }
 
 /// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector.
-/// Not met yet: the landmarks lie 3.4 to 8.3% of the IOD from the vertices; fear's
-/// mouthStretch from the front and disgust's noseSneer / mouthUpperUp stay near neutral. No muscle pair alone, nor disgust with three times the muscle forces, raises
-/// mouthUpperUp, noseSneer or mouthStretch by more than 0.01 from the front, and stronger
-/// muscles invert muscle-layer elements at the mouth in the stability test (see the issue's
-/// notes). The blendshape network on the model's own vertices reads disgust (mouthUpperUp
-/// +0.08 to +0.32): there the detectors' landmarks do not follow the face; fear's mouthStretch
-/// is absent from the geometry as well.
+/// Not met yet: the landmarks lie 3.4 to 8.8% of the IOD from the vertices, and disgust's
+/// noseSneer / mouthUpperUp stay near neutral. No muscle pair alone, nor disgust with three
+/// times the muscle forces, raises mouthUpperUp or noseSneer by more than 0.01 from the front,
+/// and stronger muscles invert muscle-layer elements at the mouth in the stability test (see
+/// the issue's notes). The blendshape network on the model's own vertices reads disgust
+/// (mouthUpperUp +0.08 to +0.32): there the detectors' landmarks do not follow the face.
 #[test]
-#[ignore = "issue 3 criteria not met yet: landmark error above 3% of the IOD; disgust and fear blendshapes too weak"]
+#[ignore = "issue 3 criteria not met yet: landmark error above 3% of the IOD; disgust blendshapes too weak"]
 fn detector_criteria_of_issue_3_in_full() {
     for (who, (landmarks, blends)) in [
         (
