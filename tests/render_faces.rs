@@ -536,6 +536,9 @@ fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
 /// and stronger muscles invert muscle-layer elements at the mouth in the stability test (see
 /// the issue's notes). The blendshape network on the model's own vertices reads disgust
 /// (mouthUpperUp +0.08 to +0.32): there the detectors' landmarks do not follow the face.
+/// MediaPipe reads neither blendshape on the one real disgust photo of `../shared/golden`
+/// either (`45-m7-di-ph.jpg`: noseSneer 0.000 / 0.000, mouthUpperUp 0.000 / 0.001), while broad
+/// smiles that bare the upper teeth read mouthUpperUp at 0.64 to 0.77.
 #[test]
 #[ignore = "issue 3 criteria not met yet: landmark error above 3% of the IOD; disgust blendshapes too weak"]
 fn detector_criteria_of_issue_3_in_full() {
