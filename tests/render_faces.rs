@@ -482,13 +482,10 @@ fn landmark_excess(errors: &[(String, f32)], limit: f32) -> Vec<String> {
         .collect()
 }
 
-/// The expressions (and yaws) whose blendshape criteria the renders meet today.
+/// Whether a failure line is of an expression whose blendshape criteria the renders meet today
+/// at every yaw: all but disgust.
 fn met_today(line: &str) -> bool {
-    line.starts_with("sadness")
-        || line.starts_with("surprise")
-        || line.starts_with("joy")
-        || line.starts_with("fear")
-        || line.starts_with("anger")
+    !line.starts_with("disgust")
 }
 
 #[test]
