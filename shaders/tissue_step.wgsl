@@ -72,8 +72,13 @@ const BLOCK_FLOOR: f32 = 0.1;
 @group(0) @binding(7) var<storage, read> prisms: array<Prism>;
 @group(0) @binding(8) var<storage, read> muscle_refs: array<vec2<u32>>;
 @group(0) @binding(9) var<storage, read> muscles: array<Muscle>;
-@group(0) @binding(10) var<storage, read_write> residual_bits: atomic<u32>;
-// Per prism and corner: its share of the corner node's force (xyz) and stiffness (w).
+// The largest node residual of the last step (its bits: for positive floats the order of the
+// bits is the order of the numbers), and the tissue's power in the last relaxation step.
+struct Stats {
+    residual_bits: atomic<u32>,
+    last_power: f32,
+}
+@group(0) @binding(10) var<storage, read_write> stats: Stats;
 // Per prism corner two entries: force (xyz) and scalar stiffness bound (w); then the corner's
 // stiffness as an isotropic part (w) plus the outer product of a vector (xyz).
 @group(0) @binding(11) var<storage, read_write> element_terms: array<vec4<f32>>;
@@ -84,6 +89,9 @@ const BLOCK_FLOOR: f32 = 0.1;
 // (see gpu.rs).
 @group(0) @binding(12) var position_texels: texture_2d<f32>;
 @group(0) @binding(13) var spring_texels: texture_2d<u32>;
+// Each node's power f . v in the last relaxation step (0 on the bone and in the dynamics), which
+// `power_sum` adds up.
+@group(0) @binding(14) var<storage, read_write> node_power: array<f32>;
 
 // TABLE_WIDTH in gpu.rs is 1 << TABLE_WIDTH_LOG2.
 const TABLE_WIDTH_LOG2: u32 = 10u;
@@ -303,6 +311,7 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
         // Bone: placed by the jaw, not integrated.
         state_out[i] = state_in[i];
         state_out[n + i] = vec4<f32>(0.0);
+        node_power[i] = 0.0;
         return;
     }
     var f = vec3<f32>(0.0);
@@ -408,7 +417,7 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
     }
 
-    atomicMax(&residual_bits, bitcast<u32>(length(f) / diag));
+    atomicMax(&stats.residual_bits, bitcast<u32>(length(f) / diag));
 
     // Mass scaling with the current stiffness: the step stays within half the critical one even
     // where springs stiffen or the volume barrier engages.
@@ -421,10 +430,13 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
         v *= min(1.0, inv_m / last_inv_m);
     }
     var kept_inv_m = inv_m;
+    var power = 0.0;
     if relax {
         kept_inv_m = 0.0;
-        // Restart: a node moving against its force loses its momentum (no limit cycles).
-        if dot(f, v) < 0.0 {
+        power = dot(f, v);
+        // Restart: when the tissue as a whole moved against its forces in the last step, every
+        // node loses its momentum (no limit cycles).
+        if stats.last_power < 0.0 {
             v = vec3<f32>(0.0);
         }
         v = v * u.velocity_keep + relax_step(h, diag, f, f_free, on_bone, bone_normal);
@@ -445,4 +457,30 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     state_out[i] = vec4<f32>(x_new, 0.0);
     state_out[n + i] = vec4<f32>(v, kept_inv_m);
+    node_power[i] = power;
+}
+
+// Invocations of `power_sum` (POWER_LANES in cpu.rs).
+const POWER_LANES: u32 = 64u;
+var<workgroup> power_partial: array<f32, POWER_LANES>;
+
+// The tissue's power, the sum of the nodes' f . v, after each relaxation step: strided partial
+// sums, then a pairwise tree over them, in a fixed order that the CPU twin repeats.
+@compute @workgroup_size(64)
+fn power_sum(@builtin(local_invocation_index) t: u32) {
+    var sum = 0.0;
+    for (var i = t; i < u.node_count; i += POWER_LANES) {
+        sum += node_power[i];
+    }
+    power_partial[t] = sum;
+    workgroupBarrier();
+    for (var half = POWER_LANES / 2u; half > 0u; half /= 2u) {
+        if t < half {
+            power_partial[t] += power_partial[t + half];
+        }
+        workgroupBarrier();
+    }
+    if t == 0u {
+        stats.last_power = power_partial[0];
+    }
 }

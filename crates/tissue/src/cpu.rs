@@ -112,11 +112,52 @@ pub struct StepInputs<'a> {
     /// Per prism and corner, from [`prism_terms`]: force (xyz) and scalar stiffness bound (w);
     /// then the stiffness as an isotropic part (w) plus the outer product of a vector (xyz).
     pub element_terms: &'a [CornerTerms],
+    /// The power of the tissue in the last relaxation step, from [`power_sum`]: where it is
+    /// negative, every node of this relaxation step starts again from rest.
+    pub last_power: f32,
 }
 
-/// The step of node `i`: its new position and velocity, and its residual (the node's Jacobi
-/// correction length, mm).
-pub fn step_node(inp: &StepInputs<'_>, i: usize) -> ([f32; 4], [f32; 4], f32) {
+/// What one step does to one node.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NodeUpdate {
+    /// The new position (w 0).
+    pub position: [f32; 4],
+    /// The new velocity; w holds the inverse mass of the step (0 in the relaxation).
+    pub velocity: [f32; 4],
+    /// The node's scalar Jacobi correction, |f| / diag, mm.
+    pub residual: f32,
+    /// The node's power `f . v` in the relaxation (its force on its velocity before the step),
+    /// 0 in the dynamics and on the bone.
+    pub power: f32,
+}
+
+/// Invocations of the kernel's `power_sum`: the sum runs in this many strided partial sums.
+pub const POWER_LANES: usize = 64;
+
+/// The tissue's power, the sum of the nodes' `f . v`, in the order of the kernel's
+/// `power_sum`: [`POWER_LANES`] strided partial sums, then a pairwise tree over them, so that
+/// the twin's sum and the kernel's are the same number.
+pub fn power_sum(node_power: &[f32]) -> f32 {
+    let mut partial = [0.0f32; POWER_LANES];
+    for (t, p) in partial.iter_mut().enumerate() {
+        *p = node_power
+            .iter()
+            .skip(t)
+            .step_by(POWER_LANES)
+            .fold(0.0, |a, &b| a + b);
+    }
+    let mut half = POWER_LANES / 2;
+    while half > 0 {
+        for t in 0..half {
+            partial[t] += partial[t + half];
+        }
+        half /= 2;
+    }
+    partial[0]
+}
+
+/// The step of node `i`.
+pub fn step_node(inp: &StepInputs<'_>, i: usize) -> NodeUpdate {
     let u = &inp.uniforms;
     let n = u.node_count as usize;
     let m = inp.model;
@@ -127,7 +168,12 @@ pub fn step_node(inp: &StepInputs<'_>, i: usize) -> ([f32; 4], [f32; 4], f32) {
     let x = xyz(state_in[i]);
     let mut v = xyz(state_in[n + i]);
     if node.inv_mass == 0.0 {
-        return (state_in[i], [0.0; 4], 0.0);
+        return NodeUpdate {
+            position: state_in[i],
+            velocity: [0.0; 4],
+            residual: 0.0,
+            power: 0.0,
+        };
     }
     let mut f = [0.0f32; 3];
     let mut diag = 0.0f32;
@@ -226,9 +272,11 @@ pub fn step_node(inp: &StepInputs<'_>, i: usize) -> ([f32; 4], [f32; 4], f32) {
         v = scale(v, (inv_m / last_inv_m).min(1.0));
     }
     let mut kept_inv_m = inv_m;
+    let mut power = 0.0;
     if relax {
         kept_inv_m = 0.0;
-        if dot(f, v) < 0.0 {
+        power = dot(f, v);
+        if inp.last_power < 0.0 {
             v = [0.0; 3];
         }
         let step = relax_step(h, diag, f, f_free, on_bone, bone_normal);
@@ -247,11 +295,12 @@ pub fn step_node(inp: &StepInputs<'_>, i: usize) -> ([f32; 4], [f32; 4], f32) {
             x_new = sub(x_new, scale(bone_normal, depth));
         }
     }
-    (
-        [x_new[0], x_new[1], x_new[2], 0.0],
-        [v[0], v[1], v[2], kept_inv_m],
+    NodeUpdate {
+        position: [x_new[0], x_new[1], x_new[2], 0.0],
+        velocity: [v[0], v[1], v[2], kept_inv_m],
         residual,
-    )
+        power,
+    }
 }
 
 /// How many threads the CPU twin uses.
@@ -271,6 +320,10 @@ pub struct CpuSim<'m> {
     pose: Vec<[f32; 4]>,
     muscles: Vec<MuscleRecord>,
     residuals: Vec<f32>,
+    /// Each node's power in the last step (relaxation only).
+    node_power: Vec<f32>,
+    /// The tissue's power in the last relaxation step (see [`StepInputs::last_power`]).
+    last_power: f32,
     element_terms: Vec<CornerTerms>,
     threads: Threads,
     jaw: crate::jaw::JawPose,
@@ -291,6 +344,8 @@ impl<'m> CpuSim<'m> {
             pose,
             muscles: model.muscle_records(&a),
             residuals: vec![0.0; model.node_count()],
+            node_power: vec![0.0; model.node_count()],
+            last_power: 0.0,
             element_terms: vec![[[0.0; 4]; 2]; model.prisms.len() * 6],
             threads,
             jaw: a.jaw(),
@@ -322,15 +377,26 @@ impl<'m> CpuSim<'m> {
             model: self.model,
             muscles: &self.muscles,
             element_terms: &self.element_terms,
+            last_power: self.last_power,
         };
         let (pos_out, vel_out) = self.next.split_at_mut(n);
+        let store =
+            |u: NodeUpdate, p: &mut [f32; 4], v: &mut [f32; 4], r: &mut f32, w: &mut f32| {
+                *p = u.position;
+                *v = u.velocity;
+                *r = u.residual;
+                *w = u.power;
+            };
         match self.threads {
             Threads::One => {
                 for i in 0..n {
-                    let (p, v, r) = step_node(&inputs, i);
-                    pos_out[i] = p;
-                    vel_out[i] = v;
-                    self.residuals[i] = r;
+                    store(
+                        step_node(&inputs, i),
+                        &mut pos_out[i],
+                        &mut vel_out[i],
+                        &mut self.residuals[i],
+                        &mut self.node_power[i],
+                    );
                 }
             }
             Threads::All => {
@@ -340,18 +406,21 @@ impl<'m> CpuSim<'m> {
                     .par_chunks_mut(CHUNK)
                     .zip(vel_out.par_chunks_mut(CHUNK))
                     .zip(self.residuals.par_chunks_mut(CHUNK))
+                    .zip(self.node_power.par_chunks_mut(CHUNK))
                     .enumerate()
-                    .for_each(|(c, ((p, v), r))| {
+                    .for_each(|(c, (((p, v), r), w))| {
                         for k in 0..p.len() {
-                            let (pp, vv, rr) = step_node(&inputs, c * CHUNK + k);
-                            p[k] = pp;
-                            v[k] = vv;
-                            r[k] = rr;
+                            let u = step_node(&inputs, c * CHUNK + k);
+                            store(u, &mut p[k], &mut v[k], &mut r[k], &mut w[k]);
                         }
                     });
             }
         }
         std::mem::swap(&mut self.state, &mut self.next);
+        // As the kernel's `power_sum`, which runs after the relaxation's steps only.
+        if uniforms.mode == MODE_RELAX {
+            self.last_power = power_sum(&self.node_power);
+        }
         // NaN wins, as the GPU's atomic maximum over the bit patterns does.
         self.residuals.iter().fold(0.0f32, |a, &b| {
             if b.is_nan() || a.is_nan() {
@@ -405,6 +474,7 @@ impl Simulator for CpuSim<'_> {
     fn set_state(&mut self, state: &[[f32; 4]]) -> Result<()> {
         crate::sim::check_state_len(self.model, state)?;
         self.state.copy_from_slice(state);
+        self.last_power = 0.0;
         Ok(())
     }
 
@@ -412,9 +482,42 @@ impl Simulator for CpuSim<'_> {
         Some(self.jaw)
     }
 
+    fn last_power(&mut self) -> Result<f32> {
+        Ok(self.last_power)
+    }
+
     fn zero_velocities(&mut self) -> Result<()> {
         let n = self.model.node_count();
         self.state[n..].fill([0.0; 4]);
+        self.last_power = 0.0;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn power_sum_is_the_sum_in_the_kernels_order() {
+        // Fewer values than lanes, a whole number of lanes, and a ragged tail.
+        for n in [0usize, 5, 64, 1000, 7161] {
+            let values: Vec<f32> = (0..n)
+                .map(|i| ((i * 37 % 101) as f32 - 50.0) * 1e-3)
+                .collect();
+            let plain: f64 = values.iter().map(|&v| v as f64).sum();
+            let sum = power_sum(&values);
+            assert!(
+                (sum as f64 - plain).abs() <= 1e-5 * (1.0 + plain.abs()),
+                "{n} values: {sum} against {plain}"
+            );
+        }
+        // The order is fixed: strided partial sums, then the tree (1e8 + 1 - 1e8 in f32 is 0,
+        // while lane 0 gets 1e8 and -1e8 and lane 1 gets the 1).
+        let mut v = vec![0.0f32; 2 * POWER_LANES];
+        v[0] = 1e8;
+        v[POWER_LANES] = -1e8;
+        v[1] = 1.0;
+        assert_eq!(power_sum(&v), 1.0);
     }
 }

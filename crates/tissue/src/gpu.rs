@@ -3,7 +3,9 @@
 //! The simulation state lives in two storage buffers that the kernel ping-pongs between; a
 //! renderer can draw straight from [`GpuSim::current_state_buffer`]. Nothing is read back per
 //! step: only the equilibrium solve reads one `u32` (the residual) every
-//! [`crate::sim::CHECK_EVERY`] iterations.
+//! [`crate::sim::CHECK_EVERY`] iterations. In the relaxation a third dispatch after each step
+//! (`power_sum`, one workgroup) adds up the nodes' power, whose sign the next step reads to
+//! decide whether every node starts again from rest (see [`crate::StepMode::Relax`]).
 //!
 //! The spring loop, the kernel's hottest, reads its spring records and its neighbours' positions
 //! from textures rather than storage buffers: the positions are copied into a texture before
@@ -31,7 +33,7 @@ use crate::sim::{Simulator, StepMode};
 pub const GPU_TIMEOUT: Duration = Duration::from_secs(120);
 
 /// Storage buffers the tissue kernel binds at once; the adapter must allow this many.
-pub const STORAGE_BUFFERS_NEEDED: u32 = 9;
+pub const STORAGE_BUFFERS_NEEDED: u32 = 10;
 
 /// The shared GPU device and queue.
 #[derive(Clone, Debug)]
@@ -154,6 +156,9 @@ pub struct GpuSim<'m> {
     gpu: GpuContext,
     pipeline: wgpu::ComputePipeline,
     prism_pipeline: wgpu::ComputePipeline,
+    /// The relaxation's sum of the nodes' power after each step, and its bind group.
+    power_pipeline: wgpu::ComputePipeline,
+    power_group: wgpu::BindGroup,
     /// Bind groups of the prism pass, reading `states[k]`.
     prism_groups: [wgpu::BindGroup; 2],
     states: [wgpu::Buffer; 2],
@@ -163,6 +168,8 @@ pub struct GpuSim<'m> {
     uniforms: wgpu::Buffer,
     pose: wgpu::Buffer,
     muscles: wgpu::Buffer,
+    /// The kernel's `Stats`: the largest residual's bits (u32), then the last relaxation
+    /// step's power (f32).
     residual: wgpu::Buffer,
     shift_pipeline: wgpu::ComputePipeline,
     /// The per-node offsets of a jaw change, and bind groups applying them to `states[k]`.
@@ -345,6 +352,12 @@ impl<'m> GpuSim<'m> {
             copy,
         );
         let residual = storage(device, "residual", &[0u8; 16], copy);
+        let node_power = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("node power"),
+            size: (model.node_count().max(4) * 4) as u64,
+            usage: wgpu::BufferUsages::STORAGE,
+            mapped_at_creation: false,
+        });
         let uniforms = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("step uniforms"),
             contents: bytemuck::bytes_of(&StepMode::Dynamics.uniforms(model)),
@@ -405,6 +418,14 @@ impl<'m> GpuSim<'m> {
             compilation_options: Default::default(),
             cache: None,
         });
+        let power_pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("tissue power sum"),
+            layout: None,
+            module: &module,
+            entry_point: Some("power_sum"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
         let element_terms = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("element terms"),
             size: (model.prisms.len().max(1) * 6 * 32) as u64,
@@ -444,6 +465,7 @@ impl<'m> GpuSim<'m> {
                     (11, element_terms.as_entire_binding()),
                     (12, wgpu::BindingResource::TextureView(&position_view)),
                     (13, wgpu::BindingResource::TextureView(&spring_view)),
+                    (14, node_power.as_entire_binding()),
                 ],
             )
         };
@@ -458,6 +480,14 @@ impl<'m> GpuSim<'m> {
                 ],
             )
         };
+        let power_group = make(
+            &power_pipeline,
+            &[
+                (0, uniforms.as_entire_binding()),
+                (10, residual.as_entire_binding()),
+                (14, node_power.as_entire_binding()),
+            ],
+        );
         let bind_groups = [step_group(0), step_group(1)];
         let prism_groups = [prism_group(0), prism_group(1)];
         if let Some(err) = pollster::block_on(scope.pop()) {
@@ -470,6 +500,8 @@ impl<'m> GpuSim<'m> {
             gpu: gpu.clone(),
             pipeline,
             prism_pipeline,
+            power_pipeline,
+            power_group,
             prism_groups,
             states,
             bind_groups,
@@ -496,6 +528,14 @@ impl<'m> GpuSim<'m> {
     /// The shared GPU context.
     pub fn context(&self) -> &GpuContext {
         &self.gpu
+    }
+
+    /// A new state has no last step: its power is 0, so the next relaxation step keeps the
+    /// velocities (as the CPU twin's `last_power`).
+    fn forget_power(&self) {
+        self.gpu
+            .queue
+            .write_buffer(&self.residual, 4, bytemuck::bytes_of(&0.0f32));
     }
 }
 
@@ -546,6 +586,7 @@ impl Simulator for GpuSim<'_> {
             .write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
         let groups = (self.model.node_count() as u32).div_ceil(64);
         let prism_groups = (self.model.prisms.len() as u32).div_ceil(64);
+        let relax = mode == StepMode::Relax;
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         let dispatch = |enc: &mut wgpu::CommandEncoder, count: u32, current: &mut usize| {
             for _ in 0..count {
@@ -560,12 +601,18 @@ impl Simulator for GpuSim<'_> {
                 pass.set_pipeline(&self.pipeline);
                 pass.set_bind_group(0, &self.bind_groups[*current], &[]);
                 pass.dispatch_workgroups(groups, 1, 1);
+                if relax {
+                    pass.set_pipeline(&self.power_pipeline);
+                    pass.set_bind_group(0, &self.power_group, &[]);
+                    pass.dispatch_workgroups(1, 1, 1);
+                }
                 *current = 1 - *current;
             }
         };
         let mut current = self.current;
         dispatch(&mut enc, steps - 1, &mut current);
-        enc.clear_buffer(&self.residual, 0, None);
+        // The residual only: the power of the last step is the next step's.
+        enc.clear_buffer(&self.residual, 0, Some(4));
         dispatch(&mut enc, 1, &mut current);
         self.gpu.queue.submit([enc.finish()]);
         self.current = current;
@@ -586,6 +633,7 @@ impl Simulator for GpuSim<'_> {
         self.gpu
             .queue
             .write_buffer(&self.states[self.current], 0, bytemuck::cast_slice(state));
+        self.forget_power();
         Ok(())
     }
 
@@ -593,11 +641,17 @@ impl Simulator for GpuSim<'_> {
         Some(self.jaw)
     }
 
+    fn last_power(&mut self) -> Result<f32> {
+        let bytes = self.gpu.read_buffer(&self.residual, 8)?;
+        Ok(f32::from_le_bytes([bytes[4], bytes[5], bytes[6], bytes[7]]))
+    }
+
     fn zero_velocities(&mut self) -> Result<()> {
         let n = self.model.node_count() as u64;
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         enc.clear_buffer(&self.states[self.current], n * 16, Some(n * 16));
         self.gpu.queue.submit([enc.finish()]);
+        self.forget_power();
         Ok(())
     }
 }

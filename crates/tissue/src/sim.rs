@@ -18,9 +18,14 @@ pub enum StepMode {
     /// its stiffest direction; a tenth of the scalar stiffness bound is added in every
     /// direction, which keeps a step within ten times the scalar Jacobi step. A node on the
     /// bone takes the step that minimises its quadratic energy without going into the bone, and
-    /// keeps its momentum along the bone. A node whose velocity points against its force starts
-    /// again from rest (an adaptive restart, as in FIRE), which keeps the non-smooth parts (the
-    /// biphasic knee, the volume barrier) from holding the solver in a limit cycle.
+    /// keeps its momentum along the bone. When the tissue as a whole moved against its forces in
+    /// the last iteration (the power, the sum over the nodes of `f . v`, was negative), every
+    /// node starts again from rest: an adaptive restart, global as in FIRE, which keeps the
+    /// non-smooth parts (the biphasic knee, the volume barrier) from holding the solver in a
+    /// limit cycle. It replaced a restart node by node (each node whose own velocity pointed
+    /// against its own force), which also stopped the nodes of a slow, soft mode every time a
+    /// stiff neighbour overshot: the six expressions of `data/expressions` took 2,250
+    /// iterations from rest with it, 1,700 with the global restart.
     Relax,
 }
 
@@ -69,6 +74,10 @@ pub trait Simulator {
     fn zero_velocities(&mut self) -> Result<()>;
     /// The jaw pose of the last activations set.
     fn jaw(&self) -> Option<crate::jaw::JawPose>;
+    /// The tissue's power in the last relaxation step, the sum over the nodes of `f . v`
+    /// (reads back from the GPU): where it is negative, the next relaxation step starts every
+    /// node again from rest. 0 after a new state or zeroed velocities.
+    fn last_power(&mut self) -> Result<f32>;
 
     /// Runs `steps` dynamic steps toward `target`. Muscle activations apply at once; the jaw,
     /// which the model moves kinematically, travels toward its target at most

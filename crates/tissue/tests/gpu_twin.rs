@@ -89,3 +89,47 @@ fn gpu_relaxation_matches_cpu_twin() {
         "relaxation differs by {worst} mm"
     );
 }
+
+/// The relaxation's global restart: after every step the GPU's power (the sum of the nodes'
+/// `f . v`, which decides whether the next step starts every node from rest) has the twin's
+/// sign and is within a tenth of it; the run restarts at least once, so the restart is tested.
+#[test]
+fn gpu_restarts_the_relaxation_with_the_cpu_twin() {
+    let model = common::model(0);
+    let a = common::random_activations(5);
+    let mut cpu = CpuSim::new(model, Threads::One);
+    let ctx = gpu();
+    let mut gpu = GpuSim::new(&ctx, model).unwrap();
+    cpu.set_activations(&a).unwrap();
+    gpu.set_activations(&a).unwrap();
+    let mut restarts = 0;
+    let mut worst = 0.0f32;
+    for step in 0..200 {
+        cpu.run(1, StepMode::Relax).unwrap();
+        gpu.run(1, StepMode::Relax).unwrap();
+        let (pc, pg) = (cpu.last_power().unwrap(), gpu.last_power().unwrap());
+        assert!(
+            pc.is_finite() && pg.is_finite(),
+            "step {step}: power {pc} / {pg}"
+        );
+        assert_eq!(
+            pc < 0.0,
+            pg < 0.0,
+            "step {step}: the CPU's power is {pc}, the GPU's {pg}"
+        );
+        worst = worst.max((pc - pg).abs() / pc.abs().max(1e-9));
+        restarts += usize::from(pc < 0.0);
+    }
+    println!(
+        "200 relaxation steps at level 0: {restarts} global restarts, the same on both; \
+         powers differ by at most {worst:.2e} of the CPU's"
+    );
+    assert!(restarts > 0, "the run should restart at least once");
+    // The states drift apart by rounding (see the tests above), and the power, a sum with
+    // cancellation, more in proportion: 2.2e-2 measured at most.
+    assert!(worst <= 0.1, "the powers differ by {worst} of the CPU's");
+    cpu.zero_velocities().unwrap();
+    gpu.zero_velocities().unwrap();
+    assert_eq!(cpu.last_power().unwrap(), 0.0);
+    assert_eq!(gpu.last_power().unwrap(), 0.0);
+}
