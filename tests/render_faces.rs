@@ -528,13 +528,13 @@ fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
 
 /// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector.
 /// Not met yet: the landmarks lie 3.4 to 6.4% of the IOD from the vertices, and disgust's
-/// mouthUpperUp rises only +0.013 / +0.006 (left / right) at yaw +30, against +0.038 / +0.094
-/// at -30 and +0.105 / +0.161 from the front; noseSneer stays at 0.000 everywhere. The +30
-/// shortfall is the detector's: mirrored left to right, the +30 render reads +0.041 / +0.088
-/// and the -30 render +0.024 / +0.015, so MediaPipe reads the upper-lip raise of this face
-/// when it turns one way in the image and hardly when it turns the other. The blendshape
-/// network on the model's own vertices reads disgust's mouthUpperUp at +0.53 to +0.71 at every
-/// yaw. MediaPipe reads neither blendshape on the one real disgust photo of `../shared/golden`
+/// mouthUpperUp rises only +0.014 / +0.007 (left / right) at yaw +30, against +0.037 / +0.095
+/// at -30 and +0.104 / +0.162 from the front; noseSneer stays at 0.000 everywhere. The +30
+/// shortfall is the detector's: mirrored left to right (renders of 1a99bb2), the +30 render
+/// read +0.041 / +0.088 and the -30 render +0.024 / +0.015, so MediaPipe reads the upper-lip
+/// raise of this face when it turns one way in the image and hardly when it turns the other.
+/// The blendshape network on the model's own vertices read disgust's mouthUpperUp at +0.53 to
+/// +0.71 at every yaw (1a99bb2). MediaPipe reads neither blendshape on the one real disgust photo of `../shared/golden`
 /// either (`45-m7-di-ph.jpg`: noseSneer 0.000 / 0.000, mouthUpperUp 0.000 / 0.001), while broad
 /// smiles that bare the upper teeth read mouthUpperUp at 0.64 to 0.77.
 #[test]
