@@ -12,7 +12,7 @@ pub struct TissueParams {
     /// Loop subdivision level of the skin surface, 0 to 3. Level 0 is the 468-vertex canonical
     /// mesh. Default 1 (1,790 vertices): the lowest level at which the lids and lips are fine
     /// enough for the anatomy tests, and four times cheaper per step than level 2 (a new
-    /// expression's equilibrium takes 0.35 to 0.38 s at level 1 on 2 CPU cores today, 200
+    /// expression's equilibrium takes 0.33 to 0.52 s at level 1 on 2 CPU cores today, 190
     /// iterations).
     pub subdivision: u32,
     /// Thickness of the dermis layer as a fraction of the local soft-tissue depth. Default 0.2.
@@ -72,14 +72,16 @@ pub struct TissueParams {
     /// Default 0.92.
     pub relax_momentum: f32,
     /// Converged when the largest scalar Jacobi correction of any node (its force over the
-    /// bound on its stiffness, whichever step the solver takes) is below this, mm. Default 1e-3.
+    /// bound on its stiffness, whichever step the solver takes) is below this at two residual
+    /// checks in a row ([`crate::sim::CONVERGED_CHECKS`], [`crate::sim::CHECK_EVERY`] iterations
+    /// apart), mm. Default 1e-3.
     /// This bounds the last step, not the distance to the exact equilibrium: where the tissue
     /// is soft (the fascia sliding over the bone at the mouth corners) the solve stops short.
     /// Against a solve to 1e-5, the `joy` expression from rest at the default is off by at most
-    /// 0.67 mm at the skin (mouth corners 61 and 291: 0.06 and 0.08 mm) and 1.08 mm at the
-    /// fascia; lower the tolerance where that matters, at the cost of more iterations (1,400
-    /// instead of 500 for 1e-5; with the node-by-node restart that the global one replaced,
-    /// 2,250 instead of 650, stopping 0.50 and 0.76 mm off). Nor is the equilibrium unique
+    /// 0.68 mm at the skin (mouth corners 61 and 291: 0.06 and 0.08 mm) and 1.11 mm at the
+    /// fascia; lower the tolerance where that matters, at the cost of more iterations (1,410
+    /// instead of 490 for 1e-5; with the node-by-node restart that the global one replaced,
+    /// and checks every 50 iterations, 2,250 instead of 650, stopping 0.50 and 0.76 mm off). Nor is the equilibrium unique
     /// there: the compressed tissue at the mouth corners has more than one. A solve accelerated
     /// by Anderson mixing (tried, not kept) settled to a residual of 3e-6 mm 1.06 mm from where
     /// the plain solve to 2e-5 ends.

@@ -25,7 +25,8 @@ pub enum StepMode {
     /// limit cycle. It replaced a restart node by node (each node whose own velocity pointed
     /// against its own force), which also stopped the nodes of a slow, soft mode every time a
     /// stiff neighbour overshot: the six expressions of `data/expressions` took 2,250
-    /// iterations from rest with it, 1,700 with the global restart.
+    /// iterations from rest with it, 1,700 with the global restart (residual checked every 50
+    /// iterations then; see [`CHECK_EVERY`]).
     Relax,
 }
 
@@ -137,8 +138,8 @@ pub struct Equilibrium {
     pub iterations: u32,
     /// Largest node correction of the last iteration, mm.
     pub residual_mm: f32,
-    /// Whether it fell below [`crate::TissueParams::residual_tolerance_mm`] within
-    /// [`crate::TissueParams::max_iterations`].
+    /// Whether it fell below [`crate::TissueParams::residual_tolerance_mm`] at
+    /// [`CONVERGED_CHECKS`] checks in a row within [`crate::TissueParams::max_iterations`].
     pub converged: bool,
 }
 
@@ -148,8 +149,21 @@ pub const JAW_INCREMENT: f32 = 0.1;
 /// within ten times the tolerance).
 pub const JAW_INCREMENT_ITERATIONS: u32 = 500;
 
-/// Iterations between two residual checks of [`solve_equilibrium`].
-pub const CHECK_EVERY: u32 = 50;
+/// Iterations between two residual checks of [`solve_equilibrium`]. A check costs the GPU one
+/// read-back (a wait for its queue: 0.6 ms on lavapipe, measured with empty steps, against about
+/// 33 ms for ten iterations at level 1); checking every 50 iterations overshot the point of convergence by
+/// 25 iterations on average, and more after each of a jaw move's increments: the six expressions
+/// of `data/expressions` took 1,700 iterations from rest with checks every 50, 1,400 with checks
+/// every 10 (two in a row below the tolerance, [`CONVERGED_CHECKS`]). The time per iteration is
+/// the same either way (measured alternately in one process, on lavapipe and the CPU twin).
+pub const CHECK_EVERY: u32 = 10;
+
+/// Residual checks in a row that must fall below the tolerance for [`solve_equilibrium`] to
+/// call the face converged. The residual of one iteration can dip below the tolerance while
+/// the tissue is still moving: with a single check every 10 iterations, one of the stability
+/// test's random activation vectors stopped with an element turned inside out (volume ratio
+/// -0.018), which two checks in a row do not.
+pub const CONVERGED_CHECKS: u32 = 2;
 
 /// Solves the face to equilibrium for `activations`, starting from the simulator's current state
 /// (so consecutive video frames warm-start each other). Velocities are zeroed first. If the
@@ -201,6 +215,7 @@ pub fn solve_equilibrium(
     sim.set_activations(activations)?;
     sim.zero_velocities()?;
     let mut residual = f32::INFINITY;
+    let mut checks_below = 0;
     while iterations < p.max_iterations {
         let batch = CHECK_EVERY.min(p.max_iterations - iterations);
         residual = sim.run(batch, StepMode::Relax)?;
@@ -212,14 +227,19 @@ pub fn solve_equilibrium(
             )));
         }
         if residual < p.residual_tolerance_mm {
-            break;
+            checks_below += 1;
+            if checks_below == CONVERGED_CHECKS {
+                break;
+            }
+        } else {
+            checks_below = 0;
         }
     }
     sim.zero_velocities()?;
     Ok(Equilibrium {
         iterations,
         residual_mm: residual,
-        converged: residual < p.residual_tolerance_mm,
+        converged: checks_below == CONVERGED_CHECKS,
     })
 }
 

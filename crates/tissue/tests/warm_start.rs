@@ -32,7 +32,7 @@ fn a_smile_ramp_warm_starts_frame_to_frame() {
         let again = solve_equilibrium(&mut warm, &frame(k)).unwrap();
         assert_eq!(
             again.iterations,
-            myoface_tissue::sim::CHECK_EVERY,
+            myoface_tissue::sim::CHECK_EVERY * myoface_tissue::sim::CONVERGED_CHECKS,
             "frame {k} again"
         );
     }
