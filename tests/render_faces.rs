@@ -528,8 +528,8 @@ fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
 
 /// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector.
 /// Not met yet: the landmarks lie 3.4 to 6.4% of the IOD from the vertices, and disgust's
-/// mouthUpperUp rises only +0.014 / +0.007 (left / right) at yaw +30, against +0.037 / +0.095
-/// at -30 and +0.104 / +0.162 from the front; noseSneer stays at 0.000 everywhere. The +30
+/// mouthUpperUp rises only +0.013 / +0.007 (left / right) at yaw +30, against +0.037 / +0.095
+/// at -30 and +0.102 / +0.160 from the front; noseSneer stays at 0.000 everywhere. The +30
 /// shortfall is the detector's: mirrored left to right (renders of 1a99bb2), the +30 render
 /// read +0.041 / +0.088 and the -30 render +0.024 / +0.015, so MediaPipe reads the upper-lip
 /// raise of this face when it turns one way in the image and hardly when it turns the other.
