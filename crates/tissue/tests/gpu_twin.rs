@@ -69,15 +69,22 @@ fn gpu_matches_cpu_twin_level_2() {
     compare(2, 500);
 }
 
+/// The CPU twin (one thread) and the GPU kernel at level 0, at rest, both set to the random
+/// activation vector of `seed`.
+fn level_0_pair(seed: u64) -> (CpuSim<'static>, GpuSim<'static>) {
+    let model = common::model(0);
+    let a = common::random_activations(seed);
+    let mut cpu = CpuSim::new(model, Threads::One);
+    let mut gpu = GpuSim::new(&gpu(), model).unwrap();
+    cpu.set_activations(&a).unwrap();
+    gpu.set_activations(&a).unwrap();
+    (cpu, gpu)
+}
+
 #[test]
 fn gpu_relaxation_matches_cpu_twin() {
     let model = common::model(0);
-    let a = common::random_activations(99);
-    let mut cpu = CpuSim::new(model, Threads::One);
-    let ctx = gpu();
-    let mut gpu = GpuSim::new(&ctx, model).unwrap();
-    cpu.set_activations(&a).unwrap();
-    gpu.set_activations(&a).unwrap();
+    let (mut cpu, mut gpu) = level_0_pair(99);
     cpu.run(300, StepMode::Relax).unwrap();
     gpu.run(300, StepMode::Relax).unwrap();
     let (sc, sg) = (cpu.state().unwrap(), gpu.state().unwrap());
@@ -95,13 +102,7 @@ fn gpu_relaxation_matches_cpu_twin() {
 /// sign and is within a tenth of it; the run restarts at least once, so the restart is tested.
 #[test]
 fn gpu_restarts_the_relaxation_with_the_cpu_twin() {
-    let model = common::model(0);
-    let a = common::random_activations(5);
-    let mut cpu = CpuSim::new(model, Threads::One);
-    let ctx = gpu();
-    let mut gpu = GpuSim::new(&ctx, model).unwrap();
-    cpu.set_activations(&a).unwrap();
-    gpu.set_activations(&a).unwrap();
+    let (mut cpu, mut gpu) = level_0_pair(5);
     let mut restarts = 0;
     let mut worst = 0.0f32;
     for step in 0..200 {
