@@ -1,7 +1,8 @@
 //! Throughput of the tissue step: the CPU twin on one thread, on all threads, and the WGSL
 //! kernel, at subdivision levels 1 to 3, in spring evaluations per second (each spring is
 //! evaluated once from each of its two nodes); then the time from rest to equilibrium of a joy
-//! expression (AU6 + AU12) at the default level, on the GPU and on the CPU twin.
+//! expression (AU6 + AU12) at the default level, on the GPU and on the CPU twin, and how far
+//! the default tolerance stops from a solve to a hundredth of it (on the twin).
 //!
 //! Goals (issue 2): on lavapipe the GPU kernel at least matches the CPU twin on all threads;
 //! a new expression's equilibrium in at most 100 ms at the default level.
@@ -171,5 +172,30 @@ fn main() {
         "CPU twin, all threads",
         &mut CpuSim::new(&model, Threads::All),
     );
+    // A solver can meet the residual tolerance sooner by stopping further from the equilibrium
+    // (the mouth corners' soft mode is slow to settle), so the bench also says how far the
+    // default stop is from a solve to a hundredth of the tolerance.
+    let stop = solved(&model, &joy());
+    let mut tight = model.clone();
+    tight.params.residual_tolerance_mm = params.residual_tolerance_mm / 100.0;
+    tight.params.max_iterations = 10 * params.max_iterations;
+    let exact = solved(&tight, &joy());
+    let skin = (0..model.vertex_count())
+        .map(|i| {
+            let d = [0, 1, 2].map(|k| stop[i][k] - exact[i][k]);
+            (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+        })
+        .fold(0.0f32, f32::max);
+    println!(
+        "joy at the default tolerance ({:.0e} mm) stops at most {skin:.2} mm (skin) from the solve to {:.0e} mm",
+        params.residual_tolerance_mm, tight.params.residual_tolerance_mm
+    );
     c.final_summary();
+}
+
+/// The state of a solve from rest on the CPU twin.
+fn solved(model: &FaceModel, a: &Activations) -> Vec<[f32; 4]> {
+    let mut sim = CpuSim::new(model, Threads::All);
+    assert!(solve_equilibrium(&mut sim, a).unwrap().converged);
+    sim.state().unwrap()
 }
