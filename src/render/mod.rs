@@ -813,16 +813,12 @@ impl Renderer {
         let (rigid_pipeline, frame, normals) =
             (&self.rigid_pipeline, &self.frame, &self.normals.normals);
         let rigid_group = self.rigid_groups.get(state, || {
-            gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("rigid parts"),
-                layout: &rigid_pipeline.get_bind_group_layout(0),
-                entries: &[(0, frame), (3, state), (4, normals)].map(|(binding, buffer)| {
-                    wgpu::BindGroupEntry {
-                        binding,
-                        resource: buffer.as_entire_binding(),
-                    }
-                }),
-            })
+            normals::buffer_bind_group(
+                &gpu.device,
+                "rigid parts",
+                &rigid_pipeline.get_bind_group_layout(0),
+                &[(0, frame), (3, state), (4, normals)],
+            )
         });
         let bg = self.options.background.map(|c| srgb_to_linear(c) as f64);
         {

@@ -147,6 +147,27 @@ pub struct StateBindGroups {
     groups: Vec<(wgpu::Buffer, wgpu::BindGroup)>,
 }
 
+/// A bind group of whole buffers, each at its binding.
+pub fn buffer_bind_group(
+    device: &wgpu::Device,
+    label: &str,
+    layout: &wgpu::BindGroupLayout,
+    buffers: &[(u32, &wgpu::Buffer)],
+) -> wgpu::BindGroup {
+    let entries: Vec<wgpu::BindGroupEntry> = buffers
+        .iter()
+        .map(|&(binding, buffer)| wgpu::BindGroupEntry {
+            binding,
+            resource: buffer.as_entire_binding(),
+        })
+        .collect();
+    device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some(label),
+        layout,
+        entries: &entries,
+    })
+}
+
 /// How many state buffers' bind groups a [`StateBindGroups`] keeps.
 const CACHED_GROUPS: usize = 4;
 
@@ -269,23 +290,20 @@ impl NormalPass {
             ..
         } = self;
         let group = groups.get(state, || {
-            device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("skin normals"),
-                layout: &pipeline.get_bind_group_layout(0),
-                entries: &[
-                    (0, &*params),
+            buffer_bind_group(
+                device,
+                "skin normals",
+                &pipeline.get_bind_group_layout(0),
+                &[
+                    (0, params),
                     (1, state),
-                    (2, &*triangles),
-                    (3, &*start),
-                    (4, &*list),
-                    (5, &*normals),
-                    (6, &*rest_length),
-                ]
-                .map(|(binding, buffer)| wgpu::BindGroupEntry {
-                    binding,
-                    resource: buffer.as_entire_binding(),
-                }),
-            })
+                    (2, triangles),
+                    (3, start),
+                    (4, list),
+                    (5, normals),
+                    (6, rest_length),
+                ],
+            )
         });
         let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
             label: Some("skin normals"),
