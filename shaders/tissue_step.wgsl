@@ -89,8 +89,8 @@ struct Stats {
 // (see gpu.rs).
 @group(0) @binding(12) var position_texels: texture_2d<f32>;
 @group(0) @binding(13) var spring_texels: texture_2d<u32>;
-// Each node's power f . v in the last relaxation step (0 on the bone and in the dynamics), which
-// `power_sum` adds up.
+// Each node's power f . v in the last relaxation step (0 on the bone), which `power_sum` adds up;
+// the dynamics leave it alone.
 @group(0) @binding(14) var<storage, read_write> node_power: array<f32>;
 
 // TABLE_WIDTH in gpu.rs is 1 << TABLE_WIDTH_LOG2.
@@ -311,7 +311,9 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
         // Bone: placed by the jaw, not integrated.
         state_out[i] = state_in[i];
         state_out[n + i] = vec4<f32>(0.0);
-        node_power[i] = 0.0;
+        if u.mode == MODE_RELAX {
+            node_power[i] = 0.0;
+        }
         return;
     }
     var f = vec3<f32>(0.0);
@@ -457,7 +459,10 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     state_out[i] = vec4<f32>(x_new, 0.0);
     state_out[n + i] = vec4<f32>(v, kept_inv_m);
-    node_power[i] = power;
+    // Only the relaxation's `power_sum` reads it.
+    if relax {
+        node_power[i] = power;
+    }
 }
 
 // Invocations of `power_sum` (POWER_LANES in cpu.rs).

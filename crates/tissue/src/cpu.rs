@@ -380,12 +380,16 @@ impl<'m> CpuSim<'m> {
             last_power: self.last_power,
         };
         let (pos_out, vel_out) = self.next.split_at_mut(n);
+        // As the kernel: only the relaxation's power sum reads the nodes' power.
+        let relax = uniforms.mode == MODE_RELAX;
         let store =
             |u: NodeUpdate, p: &mut [f32; 4], v: &mut [f32; 4], r: &mut f32, w: &mut f32| {
                 *p = u.position;
                 *v = u.velocity;
                 *r = u.residual;
-                *w = u.power;
+                if relax {
+                    *w = u.power;
+                }
             };
         match self.threads {
             Threads::One => {
@@ -418,7 +422,7 @@ impl<'m> CpuSim<'m> {
         }
         std::mem::swap(&mut self.state, &mut self.next);
         // As the kernel's `power_sum`, which runs after the relaxation's steps only.
-        if uniforms.mode == MODE_RELAX {
+        if relax {
             self.last_power = power_sum(&self.node_power);
         }
         // NaN wins, as the GPU's atomic maximum over the bit patterns does.

@@ -170,7 +170,7 @@ pub struct GpuSim<'m> {
     muscles: wgpu::Buffer,
     /// The kernel's `Stats`: the largest residual's bits (u32), then the last relaxation
     /// step's power (f32).
-    residual: wgpu::Buffer,
+    stats: wgpu::Buffer,
     shift_pipeline: wgpu::ComputePipeline,
     /// The per-node offsets of a jaw change, and bind groups applying them to `states[k]`.
     shift_offsets: wgpu::Buffer,
@@ -351,7 +351,7 @@ impl<'m> GpuSim<'m> {
             bytemuck::cast_slice(&model.muscle_records(&a)),
             copy,
         );
-        let residual = storage(device, "residual", &[0u8; 16], copy);
+        let stats = storage(device, "stats", &[0u8; 16], copy);
         let node_power = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("node power"),
             size: (model.node_count().max(4) * 4) as u64,
@@ -461,7 +461,7 @@ impl<'m> GpuSim<'m> {
                     (6, element_refs.as_entire_binding()),
                     (8, muscle_refs.as_entire_binding()),
                     (9, muscles.as_entire_binding()),
-                    (10, residual.as_entire_binding()),
+                    (10, stats.as_entire_binding()),
                     (11, element_terms.as_entire_binding()),
                     (12, wgpu::BindingResource::TextureView(&position_view)),
                     (13, wgpu::BindingResource::TextureView(&spring_view)),
@@ -484,7 +484,7 @@ impl<'m> GpuSim<'m> {
             &power_pipeline,
             &[
                 (0, uniforms.as_entire_binding()),
-                (10, residual.as_entire_binding()),
+                (10, stats.as_entire_binding()),
                 (14, node_power.as_entire_binding()),
             ],
         );
@@ -509,7 +509,7 @@ impl<'m> GpuSim<'m> {
             uniforms,
             pose,
             muscles,
-            residual,
+            stats,
             shift_pipeline,
             shift_offsets,
             shift_groups,
@@ -535,7 +535,7 @@ impl<'m> GpuSim<'m> {
     fn forget_power(&self) {
         self.gpu
             .queue
-            .write_buffer(&self.residual, 4, bytemuck::bytes_of(&0.0f32));
+            .write_buffer(&self.stats, 4, bytemuck::bytes_of(&0.0f32));
     }
 }
 
@@ -612,11 +612,11 @@ impl Simulator for GpuSim<'_> {
         let mut current = self.current;
         dispatch(&mut enc, steps - 1, &mut current);
         // The residual only: the power of the last step is the next step's.
-        enc.clear_buffer(&self.residual, 0, Some(4));
+        enc.clear_buffer(&self.stats, 0, Some(4));
         dispatch(&mut enc, 1, &mut current);
         self.gpu.queue.submit([enc.finish()]);
         self.current = current;
-        let bits = self.gpu.read_buffer(&self.residual, 16)?;
+        let bits = self.gpu.read_buffer(&self.stats, 16)?;
         Ok(f32::from_bits(u32::from_le_bytes([
             bits[0], bits[1], bits[2], bits[3],
         ])))
@@ -642,7 +642,7 @@ impl Simulator for GpuSim<'_> {
     }
 
     fn last_power(&mut self) -> Result<f32> {
-        let bytes = self.gpu.read_buffer(&self.residual, 8)?;
+        let bytes = self.gpu.read_buffer(&self.stats, 8)?;
         Ok(f32::from_le_bytes([bytes[4], bytes[5], bytes[6], bytes[7]]))
     }
 
