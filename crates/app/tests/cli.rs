@@ -1,7 +1,8 @@
 //! `myoface sim` as a user runs it: output, exit codes and error messages.
 
-use std::path::PathBuf;
 use std::process::{Command, Output};
+
+mod common;
 
 fn myoface(args: &[&str], env: &[(&str, &str)]) -> Output {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_myoface"));
@@ -14,10 +15,8 @@ fn myoface(args: &[&str], env: &[(&str, &str)]) -> Output {
     cmd.output().expect("the binary runs")
 }
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("myoface-cli-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+fn scratch(name: &str) -> common::Scratch {
+    common::scratch("cli", name)
 }
 
 fn stderr(o: &Output) -> String {
@@ -87,7 +86,6 @@ fn sim_writes_a_glb_that_gltf_reads() {
             .collect()
     };
     assert_eq!(topology(&out_cpu), topology(&out));
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
@@ -144,7 +142,6 @@ fn bad_activations_are_usage_errors_and_write_nothing() {
         b"keep me",
         "nothing already written is lost"
     );
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
@@ -165,7 +162,6 @@ fn missing_or_corrupt_assets_name_the_fix() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("corrupt"), "{}", stderr(&o));
     assert!(!out.exists());
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]

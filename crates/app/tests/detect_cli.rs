@@ -8,6 +8,8 @@ use std::process::Command;
 
 use myoface::au_detect::openface::read_csv;
 
+mod common;
+
 fn faces_dir() -> Option<PathBuf> {
     let shared = std::env::var_os("MYOFACE_SHARED")
         .map(PathBuf::from)
@@ -30,8 +32,7 @@ fn faces_dir() -> Option<PathBuf> {
 #[test]
 fn detect_writes_rows_and_reports_bad_inputs() {
     let Some(faces) = faces_dir() else { return };
-    let dir = std::env::temp_dir().join(format!("myoface-detect-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::scratch("detect", "rows");
     let corrupt = dir.join("truncated.jpg");
     let jpeg = std::fs::read(faces.join("faceapi/angry.jpg")).unwrap();
     std::fs::write(&corrupt, &jpeg[..jpeg.len() / 3]).unwrap();
@@ -92,7 +93,6 @@ fn detect_writes_rows_and_reports_bad_inputs() {
         (1..=10).collect::<Vec<_>>()
     );
     assert!(overlay.join("faces.png").is_file());
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]

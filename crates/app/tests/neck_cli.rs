@@ -1,12 +1,10 @@
 //! `myoface neck` as a user runs it: the trace, the plot and bad targets.
 
-use std::path::PathBuf;
-
 mod common;
 
 use common::myoface;
 
-fn scratch(name: &str) -> PathBuf {
+fn scratch(name: &str) -> common::Scratch {
     common::scratch("neck", name)
 }
 
@@ -52,7 +50,6 @@ fn neck_writes_a_trace_and_a_plot() {
     );
     let image = image::open(&png).unwrap();
     assert_eq!((image.width(), image.height()), (900, 500));
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
@@ -86,5 +83,4 @@ fn bad_targets_are_usage_errors_and_far_targets_are_clamped() {
         err.contains("target clamped to the neck's range: yaw 65.1"),
         "{err}"
     );
-    std::fs::remove_dir_all(&dir).ok();
 }

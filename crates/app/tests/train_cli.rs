@@ -1,7 +1,5 @@
 //! `myoface train` as a user runs it: the weights, the loss curve files and bad data.
 
-use std::path::PathBuf;
-
 use myoface::mlp::train::Dataset;
 use myoface::mlp::train::model::Params;
 use myoface::mlp::{AU_COUNT, AuNormalization, Network, OUTPUT_COUNT};
@@ -12,7 +10,7 @@ mod common;
 
 use common::myoface;
 
-fn scratch(name: &str) -> PathBuf {
+fn scratch(name: &str) -> common::Scratch {
     common::scratch("train", name)
 }
 
@@ -73,7 +71,6 @@ fn train_writes_weights_and_loss_curves() {
         coloured > 100,
         "the training curve (blue) is drawn: {coloured} pixels"
     );
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
@@ -122,5 +119,4 @@ fn bad_data_is_a_usage_error_and_keeps_existing_weights() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent.csv"));
     assert_eq!(std::fs::read(&out).unwrap(), b"previous weights");
-    std::fs::remove_dir_all(&dir).ok();
 }
