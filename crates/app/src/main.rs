@@ -270,13 +270,7 @@ fn sim(args: SimArgs) -> Result<()> {
         t.elapsed()
     );
     if !eq.converged {
-        bail!(
-            "the solve did not converge within {} iterations (residual {:.2e} mm, tolerance \
-             {:.2e} mm); nothing was written",
-            params.max_iterations,
-            eq.residual_mm,
-            params.residual_tolerance_mm
-        );
+        bail!("{}; nothing was written", eq.failure_message(&params));
     }
     glb::write_glb(&model, &state, activations.jaw(), &args.output)?;
     println!("{}", args.output.display());

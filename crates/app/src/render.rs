@@ -239,10 +239,8 @@ impl<'m> Scene<'m> {
         let eq = solve_equilibrium(self.sim(), a)?;
         if !eq.converged {
             bail!(
-                "the face did not reach equilibrium within {} iterations (residual {:.2e} mm); \
-                 nothing was written",
-                eq.iterations,
-                eq.residual_mm
+                "{}; nothing was written",
+                eq.failure_message(&self.sim().model().params)
             );
         }
         Ok(())

@@ -143,6 +143,24 @@ pub struct Equilibrium {
     pub converged: bool,
 }
 
+impl Equilibrium {
+    /// What an error message says of a solve that did not converge under `params`: the budget,
+    /// the last residual and what converged means (a last residual below the tolerance alone is
+    /// not enough: it must stay there at [`CONVERGED_CHECKS`] checks in a row).
+    pub fn failure_message(&self, params: &crate::TissueParams) -> String {
+        format!(
+            "the face did not reach equilibrium within {} iterations: the last residual was \
+             {:.2e} mm, and converged means below {:.2e} mm at {} checks in a row, {} \
+             iterations apart",
+            self.iterations,
+            self.residual_mm,
+            params.residual_tolerance_mm,
+            CONVERGED_CHECKS,
+            CHECK_EVERY
+        )
+    }
+}
+
 /// The largest jaw change (in activation units) applied at once by [`solve_equilibrium`].
 pub const JAW_INCREMENT: f32 = 0.1;
 /// Most relaxation iterations after each jaw increment (it stops early once the residual is

@@ -153,3 +153,21 @@ fn an_unstable_solve_restores_the_previous_state() {
     assert!(matches!(e, TissueError::Unstable(_)), "{e}");
     assert_eq!(s, good);
 }
+
+#[test]
+fn a_solve_out_of_budget_says_what_converged_means() {
+    let mut model = common::model(0).clone();
+    model.params.max_iterations = 20;
+    let mut sim = CpuSim::new(&model, Threads::One);
+    let mut a = Activations::neutral();
+    a.set("zygomaticus_major", 1.0).unwrap();
+    let eq = solve_equilibrium(&mut sim, &a).unwrap();
+    assert!(!eq.converged, "{eq:?}");
+    assert_eq!(eq.iterations, 20);
+    let m = eq.failure_message(&model.params);
+    assert!(m.contains("within 20 iterations"), "{m}");
+    assert!(
+        m.contains("1.00e-3 mm at 2 checks in a row, 10 iterations apart"),
+        "{m}"
+    );
+}
