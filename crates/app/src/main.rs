@@ -226,6 +226,18 @@ fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activati
     Ok(a)
 }
 
+/// Says so when the equilibrium is about to be solved by a GPU driver that runs on the CPU,
+/// where the CPU twin is faster.
+pub(crate) fn cpu_driver_note(gpu: &GpuContext) {
+    if gpu.is_cpu_driver() {
+        eprintln!(
+            "myoface: note: {} is a Vulkan driver that runs on the CPU; here `--cpu` (the CPU \
+             twin) solves the face faster (2 to 6 times on the machines we measured)",
+            gpu.adapter_info.name
+        );
+    }
+}
+
 fn sim(args: SimArgs) -> Result<()> {
     if args.list_muscles {
         for (i, name) in muscles::activation_names().iter().enumerate() {
@@ -259,12 +271,13 @@ fn sim(args: SimArgs) -> Result<()> {
             "no GPU device; run with --cpu to use the CPU twin, or install a Vulkan driver",
         )?;
         let name = gpu.adapter_info.name.clone();
+        cpu_driver_note(&gpu);
         let mut sim = GpuSim::new(&gpu, &model)?;
         let eq = solve_equilibrium(&mut sim, &activations)?;
         (eq, sim.state()?, format!("GPU ({name})"))
     };
     eprintln!(
-        "myoface: equilibrium on {device}: {} iterations, residual {:.2e} mm, {:.0?}",
+        "myoface: equilibrium on {device}: {} iterations, residual {:.2e} mm, {:.2?}",
         eq.iterations,
         eq.residual_mm,
         t.elapsed()

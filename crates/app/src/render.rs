@@ -289,6 +289,9 @@ pub fn run(args: RenderArgs) -> Result<()> {
         gpu.adapter_info.name,
         t.elapsed()
     );
+    if !args.cpu {
+        crate::cpu_driver_note(&gpu);
+    }
     let mut scene = Scene::new(&gpu, &model, &options, args.cpu)?;
     if args.sheet {
         return sheet(&mut scene, head, &args.output);

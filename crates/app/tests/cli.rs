@@ -45,6 +45,13 @@ fn sim_writes_a_glb_that_gltf_reads() {
     );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("equilibrium on GPU"), "{}", stderr(&o));
+    // On lavapipe (adapter "llvmpipe") the CLI points at the faster CPU twin.
+    assert_eq!(
+        stderr(&o).contains("runs on the CPU; here `--cpu`"),
+        stderr(&o).contains("GPU (llvmpipe"),
+        "{}",
+        stderr(&o)
+    );
     let (doc, _, _) = gltf::import(&out).expect("valid glTF");
     let face = doc.meshes().find(|m| m.name() == Some("face")).unwrap();
     let count = face
@@ -70,6 +77,7 @@ fn sim_writes_a_glb_that_gltf_reads() {
         &[],
     );
     assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("--cpu"), "{}", stderr(&o));
     let topology = |path: &std::path::Path| -> Vec<(String, usize, usize)> {
         let (doc, _, _) = gltf::import(path).unwrap();
         doc.meshes()

@@ -100,6 +100,13 @@ impl GpuContext {
         })
     }
 
+    /// Whether the adapter is a driver that runs on the CPU (Mesa lavapipe, SwiftShader): there
+    /// the tissue kernel runs at about half the speed of the CPU twin on the same cores (see the
+    /// README's benchmark figures), so a solve is faster on [`crate::cpu::CpuSim`].
+    pub fn is_cpu_driver(&self) -> bool {
+        self.adapter_info.device_type == wgpu::DeviceType::Cpu
+    }
+
     /// Waits for all submitted work, at most [`GPU_TIMEOUT`].
     pub fn wait(&self) -> Result<()> {
         self.device
