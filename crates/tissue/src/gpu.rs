@@ -17,6 +17,18 @@
 //! fast at subdivision levels 1, 2 and 3 (each run's median over 30 to 40 alternating batches
 //! of 20 relaxation steps; 4 or 5 runs). The other loops' loads gained nothing measurable as
 //! textures, so they stay storage buffers.
+//!
+//! What bounds the step on lavapipe is memory latency, not the loads' form: in a `perf` profile
+//! of relaxation steps at level 1 (2026-12-20), 84% of the samples fall in the shader code and
+//! 21.5% on one instruction, the first word of the node step's scattered load of a prism
+//! corner's terms (`element_terms`, 2 MB at level 1, more than the L2 cache; the prisms of
+//! consecutive nodes lie far apart because Loop subdivision numbers its vertices in edge
+//! order, not by place). The CPU twin stalls on the same load (18.8% of its samples). Writing
+//! the terms as a storage texture and reading them as a texture gave 0.91 to 1.03 times the
+//! speed; writing them in the nodes' order instead (each corner to its place in its node's
+//! element list, so that a node reads its terms side by side) 1.00 to 1.05 times, with the
+//! miss moved to the prism pass's stores; neither was kept (bit-identical results, measured
+//! alternately in one process, levels 1 to 3).
 
 use std::sync::Arc;
 use std::time::Duration;
