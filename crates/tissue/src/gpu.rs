@@ -18,17 +18,18 @@
 //! of 20 relaxation steps; 4 or 5 runs). The other loops' loads gained nothing measurable as
 //! textures, so they stay storage buffers.
 //!
-//! What bounds the step on lavapipe is memory latency, not the loads' form: in a `perf` profile
-//! of relaxation steps at level 1 (2026-12-20), 84% of the samples fall in the shader code and
-//! 21.5% on one instruction, the first word of the node step's scattered load of a prism
-//! corner's terms (`element_terms`, 2 MB at level 1, more than the L2 cache; the prisms of
-//! consecutive nodes lie far apart because Loop subdivision numbers its vertices in edge
-//! order, not by place). The CPU twin stalls on the same load (18.8% of its samples). Writing
-//! the terms as a storage texture and reading them as a texture gave 0.91 to 1.03 times the
-//! speed; writing them in the nodes' order instead (each corner to its place in its node's
-//! element list, so that a node reads its terms side by side) 1.00 to 1.05 times, with the
-//! miss moved to the prism pass's stores; neither was kept (bit-identical results, measured
-//! alternately in one process, levels 1 to 3).
+//! Where lavapipe spends the step: in a `perf` profile of relaxation steps at level 1
+//! (2026-12-20), 84% of the samples fall in the shader code and 21.5% on one instruction, the
+//! first word of the node step's load of a prism corner's terms (`element_terms`, 2 MB at
+//! level 1, scattered over the prisms of the node); the CPU twin stalls on the same load (18.8%
+//! of its samples). None of these made the kernel measurably faster at level 1 (bit-identical
+//! or equivalent results, measured alternately in one process): the terms written as a storage
+//! texture and read as a texture (0.91 to 1.03 times the speed at levels 1 to 3); the terms
+//! written in the nodes' order, each corner to its place in its node's element list, so that a
+//! node reads its terms side by side (1.00 to 1.05); the stiffness half of the terms left
+//! unwritten in the dynamics (0.98 to 1.08); the vertices renumbered by place (Morton order) so
+//! that consecutive nodes share prisms (0.94 to 1.05 at level 1, 1.09 to 1.10 at level 2; the
+//! CPU twin 0.97 to 1.11 and 1.20 to 1.42).
 
 use std::sync::Arc;
 use std::time::Duration;
