@@ -304,7 +304,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     scene.solve(&target)?;
     let image = scene.image(head)?;
     save_png(&image, &args.output)?;
-    eprintln!("myoface: solved and drew the face ({:.0?})", t.elapsed());
+    eprintln!("myoface: solved and drew the face ({:.2?})", t.elapsed());
     println!("{}", args.output.display());
     Ok(())
 }
