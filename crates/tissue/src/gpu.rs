@@ -114,8 +114,8 @@ impl GpuContext {
     }
 
     /// Whether the adapter is a driver that runs on the CPU (Mesa lavapipe, SwiftShader): there
-    /// the tissue kernel runs at about half the speed of the CPU twin on the same cores (see the
-    /// README's benchmark figures), so a solve is faster on [`crate::cpu::CpuSim`].
+    /// the tissue kernel runs at 0.14 to 0.74 times the speed of the CPU twin on the same cores
+    /// (the README's benchmark figures), so a solve is faster on [`crate::cpu::CpuSim`].
     pub fn is_cpu_driver(&self) -> bool {
         self.adapter_info.device_type == wgpu::DeviceType::Cpu
     }

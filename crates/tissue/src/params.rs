@@ -75,16 +75,16 @@ pub struct TissueParams {
     /// bound on its stiffness, whichever step the solver takes) is below this at two residual
     /// checks in a row ([`crate::sim::CONVERGED_CHECKS`], [`crate::sim::CHECK_EVERY`] iterations
     /// apart), mm. Default 1e-3.
-    /// This bounds the last step, not the distance to the exact equilibrium: where the tissue
-    /// is soft (the fascia sliding over the bone at the mouth corners) the solve stops short.
-    /// Against a solve to 1e-5, the `joy` expression from rest at the default is off by at most
-    /// 0.68 mm at the skin (mouth corners 61 and 291: 0.06 and 0.08 mm) and 1.11 mm at the
-    /// fascia; lower the tolerance where that matters, at the cost of more iterations (1,410
-    /// instead of 490 for 1e-5; with the node-by-node restart that the global one replaced,
-    /// and checks every 50 iterations, 2,250 instead of 650, stopping 0.50 and 0.76 mm off). Nor is the equilibrium unique
-    /// there: the compressed tissue at the mouth corners has more than one. A solve accelerated
-    /// by Anderson mixing (tried, not kept) settled to a residual of 3e-6 mm 1.06 mm from where
-    /// the plain solve to 2e-5 ends.
+    /// This bounds the last step, not the distance to the exact equilibrium: where the tissue is
+    /// soft (the fascia sliding over the bone at the mouth corners) the solve stops short. Against
+    /// a solve to 1e-5, the `joy` expression from rest at the default is off by at most 0.68 mm at
+    /// the skin (mouth corners 61 and 291: 0.06 and 0.08 mm) and 1.11 mm at the fascia; lower the
+    /// tolerance where that matters, at the cost of more iterations (1,410 instead of 490 for 1e-5;
+    /// with the node-by-node restart that the global one replaced, and checks every 50 iterations,
+    /// 2,250 instead of 650, stopping 0.50 and 0.76 mm off). Nor is the equilibrium unique there:
+    /// the compressed tissue at the mouth corners has more than one. A solve accelerated by
+    /// Anderson mixing (tried, not kept) settled to a residual of 3e-6 mm 1.06 mm from where the
+    /// plain solve to 2e-5 ends.
     pub residual_tolerance_mm: f32,
     /// Iteration budget of one equilibrium solve. Default 6000.
     pub max_iterations: u32,

@@ -169,11 +169,12 @@ pub const JAW_INCREMENT_ITERATIONS: u32 = 500;
 
 /// Iterations between two residual checks of [`solve_equilibrium`]. A check costs the GPU one
 /// read-back (a wait for its queue: 0.6 ms on lavapipe, measured with empty steps, against about
-/// 33 ms for ten iterations at level 1); checking every 50 iterations overshot the point of convergence by
-/// 25 iterations on average, and more after each of a jaw move's increments: the six expressions
-/// of `data/expressions` took 1,700 iterations from rest with checks every 50, 1,400 with checks
-/// every 10 (two in a row below the tolerance, [`CONVERGED_CHECKS`]). The time per iteration is
-/// the same either way (measured alternately in one process, on lavapipe and the CPU twin).
+/// 33 ms for ten iterations at level 1); checking every 50 iterations overshot the point of
+/// convergence by 25 iterations on average, and more after each of a jaw move's increments: the six
+/// expressions of `data/expressions` took 1,700 iterations from rest with checks every 50, 1,400
+/// with checks every 10 (two in a row below the tolerance, [`CONVERGED_CHECKS`]). The time per
+/// iteration is the same either way (measured alternately in one process, on lavapipe and the CPU
+/// twin).
 pub const CHECK_EVERY: u32 = 10;
 
 /// Residual checks in a row that must fall below the tolerance for [`solve_equilibrium`] to
