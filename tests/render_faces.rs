@@ -526,17 +526,18 @@ fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
     assert!(regressed.is_empty(), "{regressed:?}");
 }
 
-/// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector.
-/// Not met yet: the landmarks lie 3.4 to 6.4% of the IOD from the vertices, and disgust's
-/// mouthUpperUp rises only +0.013 / +0.007 (left / right) at yaw +30, against +0.037 / +0.095
-/// at -30 and +0.102 / +0.160 from the front; noseSneer stays at 0.000 everywhere. The +30
-/// shortfall is the detector's: mirrored left to right (renders of 1a99bb2), the +30 render
-/// read +0.041 / +0.088 and the -30 render +0.024 / +0.015, so MediaPipe reads the upper-lip
-/// raise of this face when it turns one way in the image and hardly when it turns the other.
-/// The blendshape network on the model's own vertices read disgust's mouthUpperUp at +0.53 to
-/// +0.71 at every yaw (1a99bb2). MediaPipe reads neither blendshape on the one real disgust photo of `../shared/golden`
-/// either (`45-m7-di-ph.jpg`: noseSneer 0.000 / 0.000, mouthUpperUp 0.000 / 0.001), while broad
-/// smiles that bare the upper teeth read mouthUpperUp at 0.64 to 0.77.
+/// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector. Not
+/// met yet: the landmarks lie 3.4 to 6.4% of the IOD from the vertices (MediaPipe reads real faces
+/// off its canonical mesh by 4.4% on average; see the test after this one), and disgust's
+/// mouthUpperUp rises only +0.013 / +0.007 (left / right) at yaw +30, against +0.037 / +0.095 at
+/// -30 and +0.102 / +0.160 from the front; noseSneer stays at 0.000 everywhere. The +30 shortfall
+/// is the detector's: mirrored left to right (renders of 1a99bb2), the +30 render read +0.041 /
+/// +0.088 and the -30 render +0.024 / +0.015, so MediaPipe reads the upper-lip raise of this face
+/// when it turns one way in the image and hardly when it turns the other. The blendshape network on
+/// the model's own vertices read disgust's mouthUpperUp at +0.53 to +0.71 at every yaw (1a99bb2).
+/// MediaPipe reads neither blendshape on the one real disgust photo of `../shared/golden` either
+/// (`45-m7-di-ph.jpg`: noseSneer 0.000 / 0.000, mouthUpperUp 0.000 / 0.001), while broad smiles
+/// that bare the upper teeth read mouthUpperUp at 0.64 to 0.77.
 #[test]
 #[ignore = "issue 3 criteria not met yet: landmark error above 3% of the IOD; disgust at yaw +30"]
 fn detector_criteria_of_issue_3_in_full() {
@@ -551,6 +552,174 @@ fn detector_criteria_of_issue_3_in_full() {
         assert!(bad.is_empty(), "{who}: {}", bad.join("\n"));
         assert!(blends.is_empty(), "{who}: {}", blends.join("\n"));
     }
+}
+
+/// `../shared/golden` (or `MYOFACE_SHARED`'s), MediaPipe's answers on real photos; `None`, saying
+/// so, where it is absent.
+fn shared_golden() -> Option<PathBuf> {
+    let dir = std::env::var_os("MYOFACE_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| crate_dir().join("../shared"))
+        .join("golden");
+    if dir.is_dir() {
+        Some(dir)
+    } else {
+        eprintln!("skipped: {} is missing; set MYOFACE_SHARED", dir.display());
+        None
+    }
+}
+
+/// MediaPipe's landmarks 0..468 of every face in one of its answers (the oracle's JSON) in 3D,
+/// in the model's axes: x and y in pixels with y up, z (on x's scale) toward the camera.
+fn mediapipe_landmarks_3d(path: &Path) -> Vec<Vec<[f64; 3]>> {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("{}: {e} (see examples/render_fixtures.rs)", path.display()));
+    let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let (w, h) = (
+        json["width"].as_f64().unwrap(),
+        json["height"].as_f64().unwrap(),
+    );
+    json["faces"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|face| {
+            face["landmarks"].as_array().unwrap()[..468]
+                .iter()
+                .map(|p| {
+                    let c = |k: usize| p[k].as_f64().unwrap();
+                    [c(0) * w, -c(1) * h, -c(2) * w]
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Where a detector's landmarks of a face lie against a reference shape (mm): the landmarks
+/// fitted to the reference by a similarity (scale, rotation, translation), minus the reference,
+/// per landmark, as fractions of the reference's inter-ocular distance.
+fn offsets_from(reference: &[[f64; 3]], landmarks: &[[f64; 3]]) -> Vec<[f64; 3]> {
+    let (s, r, t) = myoface::au_detect::pose::procrustes(landmarks, reference, &[1.0; 468])
+        .expect("a similarity fit");
+    let mid = |a: usize, b: usize| -> [f64; 3] {
+        std::array::from_fn(|k| (reference[a][k] + reference[b][k]) / 2.0)
+    };
+    let (l, rr) = (mid(263, 362), mid(33, 133));
+    let iod = (0..3).map(|k| (l[k] - rr[k]).powi(2)).sum::<f64>().sqrt();
+    landmarks
+        .iter()
+        .zip(reference)
+        .map(|(p, q)| {
+            std::array::from_fn(|i| {
+                (s * (0..3).map(|j| r[i][j] * p[j]).sum::<f64>() + t[i] - q[i]) / iod
+            })
+        })
+        .collect()
+}
+
+/// The mean over the landmarks of an offset's length across the face (x and y of the model).
+fn mean_across(offsets: &[[f64; 3]]) -> f64 {
+    offsets.iter().map(|o| o[0].hypot(o[1])).sum::<f64>() / offsets.len() as f64
+}
+
+/// The correlation of two offset fields' x and y components.
+fn correlation(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
+    let flat = |o: &[[f64; 3]]| -> Vec<f64> { o.iter().flat_map(|v| [v[0], v[1]]).collect() };
+    let (a, b) = (flat(a), flat(b));
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let (ma, mb) = (mean(&a), mean(&b));
+    let cov: f64 = a.iter().zip(&b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+    let var = |v: &[f64], m: f64| v.iter().map(|x| (x - m).powi(2)).sum::<f64>();
+    cov / (var(&a, ma) * var(&b, mb)).sqrt()
+}
+
+/// Why the landmark criterion of issue 3 (3% of the IOD) is not met: MediaPipe does not read real
+/// people as its own canonical mesh either. Its landmarks of the 18 faces in its answers on the
+/// real photos of `../shared/golden`, each face fitted to the canonical mesh by a similarity, lie
+/// off the mesh by a field whose mean over the faces (MediaPipe's offset from its canonical mesh:
+/// brows wider apart, the top of the forehead lower) is 4.4% of the IOD across the face. The
+/// renders are of that mesh, and MediaPipe reads them off the model's vertices by much the same
+/// field. Checked on the frontal renders (the photos are mostly frontal): their offsets correlate
+/// with it (0.67 to 0.89 today) and shrink when it is taken away (from 3.9 - 5.5% of the IOD,
+/// after the similarity fit, to 2.1 - 4.1%). At yaw -30 and +30 the correlation is 0.45 to 0.70,
+/// and printed only.
+#[test]
+fn mediapipe_reads_the_renders_off_the_model_as_it_reads_real_faces_off_its_canonical_mesh() {
+    let Some(golden) = shared_golden() else {
+        return;
+    };
+    let f = fixture();
+    let to_f64 = |p: &[f32]| [p[0] as f64, p[1] as f64, p[2] as f64];
+    let canonical: Vec<[f64; 3]> = f.model.surface.positions[..468]
+        .iter()
+        .map(|p| to_f64(p))
+        .collect();
+    let mut photos: Vec<PathBuf> = std::fs::read_dir(&golden)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            let name = p.to_string_lossy();
+            name.ends_with(".jpg.json") || name.ends_with(".png.json")
+        })
+        .collect();
+    photos.sort();
+    let real: Vec<Vec<[f64; 3]>> = photos
+        .iter()
+        .flat_map(|p| mediapipe_landmarks_3d(p))
+        .map(|face| offsets_from(&canonical, &face))
+        .collect();
+    assert!(
+        real.len() >= 10,
+        "{} faces in {}",
+        real.len(),
+        golden.display()
+    );
+    let bias: Vec<[f64; 3]> = (0..468)
+        .map(|i| {
+            std::array::from_fn(|k| real.iter().map(|o| o[i][k]).sum::<f64>() / real.len() as f64)
+        })
+        .collect();
+    println!(
+        "MediaPipe on {} real faces: their mean offset from the canonical mesh is {:.2}% of the \
+         IOD across the face (each face's own: {:.2}% on average)",
+        real.len(),
+        mean_across(&bias) * 100.0,
+        real.iter().map(|o| mean_across(o)).sum::<f64>() / real.len() as f64 * 100.0
+    );
+    let mut unlike = Vec::new();
+    for yaw in render_set::YAWS {
+        for s in &f.solved {
+            let vertices: Vec<[f64; 3]> = s.state[..468].iter().map(|p| to_f64(p)).collect();
+            let path = crate_dir()
+                .join("tests/fixtures/render_mediapipe")
+                .join(format!("{}.json", render_set::file_name(&s.name, yaw)));
+            let offsets = offsets_from(&vertices, &mediapipe_landmarks_3d(&path)[0]);
+            let rest: Vec<[f64; 3]> = offsets
+                .iter()
+                .zip(&bias)
+                .map(|(o, b)| std::array::from_fn(|k| o[k] - b[k]))
+                .collect();
+            let (off, left, r) = (
+                mean_across(&offsets),
+                mean_across(&rest),
+                correlation(&offsets, &bias),
+            );
+            println!(
+                "MediaPipe: {} yaw {yaw:+}: {:.2}% of the IOD off the vertices after a similarity \
+                 fit, {:.2}% once the real faces' offset is taken away (correlation {r:.2})",
+                s.name,
+                off * 100.0,
+                left * 100.0
+            );
+            if yaw == 0.0 && !(r >= 0.5 && left < off) {
+                unlike.push(format!(
+                    "{} yaw 0: correlation {r:.2}, {off:.4} -> {left:.4}",
+                    s.name
+                ));
+            }
+        }
+    }
+    assert!(unlike.is_empty(), "read unlike a real face: {unlike:?}");
 }
 
 #[test]

@@ -134,7 +134,9 @@ impl HeadPoseSolver {
 
 /// Weighted similarity fit `tgt ~ s R src + t` (MediaPipe's procrustes solver, with the rotation
 /// by Horn's quaternion method, the same optimum as its SVD with the reflection fixed).
-fn procrustes(
+/// Returns `(s, R, t)`, `R` row-major; `None` when the weights sum to zero or the points are
+/// degenerate (all in one place).
+pub fn procrustes(
     src: &[[f64; 3]],
     tgt: &[[f64; 3]],
     w: &[f64],
