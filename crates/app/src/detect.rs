@@ -73,6 +73,7 @@ pub fn run(args: DetectArgs) -> Result<()> {
     if files.is_empty() {
         return Err(usage("no images among the inputs"));
     }
+    crate::check_output_folder(&args.output)?;
     if let Some(dir) = &args.overlay {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("could not create {}", dir.display()))?;

@@ -7,7 +7,7 @@ mod neck;
 mod render;
 mod train;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -157,6 +157,20 @@ pub(crate) fn load_model(subdivision: Option<u32>) -> Result<(FaceModel, TissueP
     Ok((FaceModel::load_default(&params)?, params))
 }
 
+/// Fails before any work when an output's folder does not exist: the outputs are written at the
+/// end of a run, and a missing folder found only then would cost the whole run (a long video's
+/// detection, a training). A usage error, like any other bad argument.
+pub(crate) fn check_output_folder(output: &Path) -> Result<()> {
+    match output.parent().filter(|p| !p.as_os_str().is_empty()) {
+        Some(folder) if !folder.is_dir() => Err(usage(format!(
+            "{}: the folder {} does not exist",
+            output.display(),
+            folder.display()
+        ))),
+        _ => Ok(()),
+    }
+}
+
 pub(crate) fn usage(e: impl std::fmt::Display) -> anyhow::Error {
     UsageError(e.to_string()).into()
 }
@@ -251,6 +265,7 @@ fn sim(args: SimArgs) -> Result<()> {
         return Ok(());
     }
     let activations = args.activations.apply(Activations::neutral())?;
+    check_output_folder(&args.output)?;
     let t = Instant::now();
     let (model, params) = load_model(args.subdivision)?;
     eprintln!(

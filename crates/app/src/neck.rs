@@ -85,6 +85,10 @@ pub fn run(args: NeckArgs) -> Result<()> {
     if !(0.0..=1.0).contains(&args.tone) {
         return Err(usage(format!("--tone {}: expected 0 to 1", args.tone)));
     }
+    crate::check_output_folder(&args.output)?;
+    if let Some(plot) = &args.plot {
+        crate::check_output_folder(plot)?;
+    }
     let data = NeckData::default_model();
     let control = ControlParams {
         tone: args.tone,

@@ -276,6 +276,10 @@ pub fn run(args: RenderArgs) -> Result<()> {
     if ramp_ms.is_some() && !(args.fps.is_finite() && args.fps >= 1.0 && args.fps <= 240.0) {
         return Err(usage(format!("--fps {}: expected 1 to 240", args.fps)));
     }
+    // A ramp into a folder of PNG frames creates the folder.
+    if ramp_ms.is_none() || args.output.extension().is_some() {
+        crate::check_output_folder(&args.output)?;
+    }
     let t = Instant::now();
     let (model, params) = load_model(args.subdivision)?;
     let gpu = GpuContext::new().context(

@@ -72,6 +72,10 @@ pub fn run(args: TrainArgs) -> Result<()> {
         seed: args.seed,
         ..TrainConfig::default()
     };
+    crate::check_output_folder(&args.output)?;
+    for path in [&args.loss_csv, &args.loss_png].into_iter().flatten() {
+        crate::check_output_folder(path)?;
+    }
     let names = muscles::activation_names();
     let data = Dataset::read_csv(&args.data, &names).map_err(|e| match e {
         DataError::Io { .. } => anyhow::Error::from(e),

@@ -152,6 +152,58 @@ fn bad_activations_are_usage_errors_and_write_nothing() {
     );
 }
 
+/// Every command checks its outputs' folders before it starts: a missing folder found only when
+/// the files are written would cost the whole run.
+#[test]
+fn an_output_in_a_missing_folder_is_refused_before_any_work() {
+    let dir = scratch("missing-folder");
+    let missing = dir.join("no such folder");
+    let at = |name: &str| missing.join(name).to_str().unwrap().to_owned();
+    let (glb, png, mp4, csv, net) = (
+        at("f.glb"),
+        at("f.png"),
+        at("f.mp4"),
+        at("f.csv"),
+        at("n.safetensors"),
+    );
+    let kept = dir.join("kept.csv");
+    let kept = kept.to_str().unwrap();
+    let photo = dir.join("photo.png");
+    image::RgbImage::new(8, 8).save(&photo).unwrap();
+    let data = dir.join("data.csv");
+    std::fs::write(&data, "not read").unwrap();
+    let cases: Vec<Vec<&str>> = vec![
+        vec!["sim", "-o", &glb],
+        vec!["render", "--expression", "joy", "-o", &png],
+        vec!["render", "--expression", "joy", "--ramp", "1s", "-o", &mp4],
+        vec!["neck", "-o", &csv],
+        vec!["neck", "-o", kept, "--plot", &png],
+        vec!["detect", photo.to_str().unwrap(), "-o", &csv],
+        vec!["train", "--data", data.to_str().unwrap(), "-o", &net],
+        vec![
+            "train",
+            "--data",
+            data.to_str().unwrap(),
+            "-o",
+            kept,
+            "--loss-png",
+            &png,
+        ],
+    ];
+    for args in cases {
+        let o = myoface(&args, &[]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(&format!("the folder {} does not exist", missing.display())),
+            "{args:?}: {err}"
+        );
+        // Refused before the model, the detector or the data is loaded.
+        assert!(!err.contains("myoface:"), "{args:?}: {err}");
+    }
+    assert!(!missing.exists() && !std::path::Path::new(kept).exists());
+}
+
 #[test]
 fn missing_or_corrupt_assets_name_the_fix() {
     let dir = scratch("assets");
