@@ -276,7 +276,11 @@ pub fn run(args: RenderArgs) -> Result<()> {
     if ramp_ms.is_some() && !(args.fps.is_finite() && args.fps >= 1.0 && args.fps <= 240.0) {
         return Err(usage(format!("--fps {}: expected 1 to 240", args.fps)));
     }
-    // A ramp into a folder of PNG frames creates the folder.
+    // A ramp writes a video or a folder of PNG frames (which it creates); FrameSink checks its
+    // kind.
+    if ramp_ms.is_none() {
+        crate::check_extension(&args.output, "png", "a PNG image")?;
+    }
     if ramp_ms.is_none() || args.output.extension().is_some() {
         crate::check_output_folder(&args.output)?;
     }

@@ -76,6 +76,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
     for path in [&args.loss_csv, &args.loss_png].into_iter().flatten() {
         crate::check_output_folder(path)?;
     }
+    if let Some(png) = &args.loss_png {
+        crate::check_extension(png, "png", "a PNG image")?;
+    }
     let names = muscles::activation_names();
     let data = Dataset::read_csv(&args.data, &names).map_err(|e| match e {
         DataError::Io { .. } => anyhow::Error::from(e),

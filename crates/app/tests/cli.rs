@@ -152,6 +152,37 @@ fn bad_activations_are_usage_errors_and_write_nothing() {
     );
 }
 
+/// An image output must be named `.png` and a model `.glb`: a PNG written under `.jpg`, or
+/// binary glTF under `.gltf`, would mislead the tools that open them. Checked before any work.
+#[test]
+fn an_output_named_for_another_format_is_refused_before_any_work() {
+    let dir = scratch("extension");
+    let at = |name: &str| dir.join(name).to_str().unwrap().to_owned();
+    let (jpg, gltf, bare, csv) = (at("f.jpg"), at("f.gltf"), at("face"), at("n.csv"));
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["sim", "-o", &gltf], ".glb"),
+        (vec!["sim", "-o", &bare], ".glb"),
+        (vec!["render", "--expression", "joy", "-o", &jpg], ".png"),
+        (vec!["render", "--sheet", "-o", &bare], ".png"),
+        (vec!["neck", "-o", &csv, "--plot", &jpg], ".png"),
+    ];
+    for (args, ext) in cases {
+        let o = myoface(&args, &[]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(&format!("must end in {ext}")),
+            "{args:?}: {err}"
+        );
+        assert!(!err.contains("myoface:"), "{args:?}: {err}");
+    }
+    assert_eq!(
+        std::fs::read_dir(&*dir).unwrap().count(),
+        0,
+        "nothing written"
+    );
+}
+
 /// Every command checks its outputs' folders before it starts: a missing folder found only when
 /// the files are written would cost the whole run.
 #[test]
