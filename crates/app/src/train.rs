@@ -72,6 +72,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         seed: args.seed,
         ..TrainConfig::default()
     };
+    crate::check_extension(&args.output, "safetensors", "safetensors weights")?;
     crate::check_output_folder(&args.output)?;
     for path in [&args.loss_csv, &args.loss_png].into_iter().flatten() {
         crate::check_output_folder(path)?;

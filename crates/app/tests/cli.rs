@@ -152,19 +152,31 @@ fn bad_activations_are_usage_errors_and_write_nothing() {
     );
 }
 
-/// An image output must be named `.png` and a model `.glb`: a PNG written under `.jpg`, or
-/// binary glTF under `.gltf`, would mislead the tools that open them. Checked before any work.
+/// An image output must be named `.png`, a model `.glb` and trained weights `.safetensors`: a
+/// PNG written under `.jpg`, or binary glTF under `.gltf`, would mislead the tools that open
+/// them. Checked before any work.
 #[test]
 fn an_output_named_for_another_format_is_refused_before_any_work() {
     let dir = scratch("extension");
     let at = |name: &str| dir.join(name).to_str().unwrap().to_owned();
-    let (jpg, gltf, bare, csv) = (at("f.jpg"), at("f.gltf"), at("face"), at("n.csv"));
+    let (jpg, gltf, bare, csv, net) = (
+        at("f.jpg"),
+        at("f.gltf"),
+        at("face"),
+        at("n.csv"),
+        at("n.safetensors"),
+    );
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (vec!["sim", "-o", &gltf], ".glb"),
         (vec!["sim", "-o", &bare], ".glb"),
         (vec!["render", "--expression", "joy", "-o", &jpg], ".png"),
         (vec!["render", "--sheet", "-o", &bare], ".png"),
         (vec!["neck", "-o", &csv, "--plot", &jpg], ".png"),
+        (vec!["train", "--data", &csv, "-o", &bare], ".safetensors"),
+        (
+            vec!["train", "--data", &csv, "-o", &net, "--loss-png", &jpg],
+            ".png",
+        ),
     ];
     for (args, ext) in cases {
         let o = myoface(&args, &[]);
@@ -197,8 +209,8 @@ fn an_output_in_a_missing_folder_is_refused_before_any_work() {
         at("f.csv"),
         at("n.safetensors"),
     );
-    let kept = dir.join("kept.csv");
-    let kept = kept.to_str().unwrap();
+    let (kept, kept_net) = (dir.join("kept.csv"), dir.join("kept.safetensors"));
+    let (kept, kept_net) = (kept.to_str().unwrap(), kept_net.to_str().unwrap());
     let photo = dir.join("photo.png");
     image::RgbImage::new(8, 8).save(&photo).unwrap();
     let data = dir.join("data.csv");
@@ -216,7 +228,7 @@ fn an_output_in_a_missing_folder_is_refused_before_any_work() {
             "--data",
             data.to_str().unwrap(),
             "-o",
-            kept,
+            kept_net,
             "--loss-png",
             &png,
         ],
@@ -232,7 +244,8 @@ fn an_output_in_a_missing_folder_is_refused_before_any_work() {
         // Refused before the model, the detector or the data is loaded.
         assert!(!err.contains("myoface:"), "{args:?}: {err}");
     }
-    assert!(!missing.exists() && !std::path::Path::new(kept).exists());
+    assert!(!missing.exists());
+    assert!(!std::path::Path::new(kept).exists() && !std::path::Path::new(kept_net).exists());
 }
 
 #[test]
