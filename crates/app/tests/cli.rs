@@ -23,6 +23,16 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// Asserts that a command is a usage error saying `expected`, refused before it loaded anything
+/// (the model, the detector, the data: the commands' progress lines start with `myoface:`).
+fn assert_refused_at_once(args: &[&str], expected: &str) {
+    let o = myoface(args, &[]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert!(err.contains(expected), "{args:?}: {err}");
+    assert!(!err.contains("myoface:"), "{args:?}: {err}");
+}
+
 #[test]
 fn sim_writes_a_glb_that_gltf_reads() {
     let dir = scratch("ok");
@@ -179,14 +189,7 @@ fn an_output_named_for_another_format_is_refused_before_any_work() {
         ),
     ];
     for (args, ext) in cases {
-        let o = myoface(&args, &[]);
-        let err = stderr(&o);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-        assert!(
-            err.contains(&format!("must end in {ext}")),
-            "{args:?}: {err}"
-        );
-        assert!(!err.contains("myoface:"), "{args:?}: {err}");
+        assert_refused_at_once(&args, &format!("must end in {ext}"));
     }
     assert_eq!(
         std::fs::read_dir(&*dir).unwrap().count(),
@@ -234,15 +237,10 @@ fn an_output_in_a_missing_folder_is_refused_before_any_work() {
         ],
     ];
     for args in cases {
-        let o = myoface(&args, &[]);
-        let err = stderr(&o);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-        assert!(
-            err.contains(&format!("the folder {} does not exist", missing.display())),
-            "{args:?}: {err}"
+        assert_refused_at_once(
+            &args,
+            &format!("the folder {} does not exist", missing.display()),
         );
-        // Refused before the model, the detector or the data is loaded.
-        assert!(!err.contains("myoface:"), "{args:?}: {err}");
     }
     assert!(!missing.exists());
     assert!(!std::path::Path::new(kept).exists() && !std::path::Path::new(kept_net).exists());
