@@ -324,17 +324,29 @@ fn detector_checks(
     (landmark_errors, blend_failures)
 }
 
-fn mediapipe_readings(s: &Solved, yaw: f32) -> Vec<Reading> {
-    let path = crate_dir()
+/// MediaPipe's answer on a detector render, kept in `tests/fixtures/render_mediapipe/`.
+fn fixture_answer(s: &Solved, yaw: f32) -> PathBuf {
+    crate_dir()
         .join("tests/fixtures/render_mediapipe")
-        .join(format!("{}.json", render_set::file_name(&s.name, yaw)));
-    let text = std::fs::read_to_string(&path)
+        .join(format!("{}.json", render_set::file_name(&s.name, yaw)))
+}
+
+/// One of `mediapipe_oracle.py`'s answers, with the width and height of its image.
+fn oracle_answer(path: &Path) -> (serde_json::Value, f64, f64) {
+    let text = std::fs::read_to_string(path)
         .unwrap_or_else(|e| panic!("{}: {e} (see examples/render_fixtures.rs)", path.display()));
-    let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let (w, h) = (
-        json["width"].as_f64().unwrap() as f32,
-        json["height"].as_f64().unwrap() as f32,
+        json["width"].as_f64().unwrap(),
+        json["height"].as_f64().unwrap(),
     );
+    (json, w, h)
+}
+
+fn mediapipe_readings(s: &Solved, yaw: f32) -> Vec<Reading> {
+    let (json, w, h) = oracle_answer(&fixture_answer(s, yaw));
+    let (w, h) = (w as f32, h as f32);
     json["faces"]
         .as_array()
         .unwrap()
@@ -572,13 +584,7 @@ fn shared_golden() -> Option<PathBuf> {
 /// MediaPipe's landmarks 0..468 of every face in one of its answers (the oracle's JSON) in 3D,
 /// in the model's axes: x and y in pixels with y up, z (on x's scale) toward the camera.
 fn mediapipe_landmarks_3d(path: &Path) -> Vec<Vec<[f64; 3]>> {
-    let text = std::fs::read_to_string(path)
-        .unwrap_or_else(|e| panic!("{}: {e} (see examples/render_fixtures.rs)", path.display()));
-    let json: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let (w, h) = (
-        json["width"].as_f64().unwrap(),
-        json["height"].as_f64().unwrap(),
-    );
+    let (json, w, h) = oracle_answer(path);
     json["faces"]
         .as_array()
         .unwrap()
@@ -690,10 +696,10 @@ fn mediapipe_reads_the_renders_off_the_model_as_it_reads_real_faces_off_its_cano
     for yaw in render_set::YAWS {
         for s in &f.solved {
             let vertices: Vec<[f64; 3]> = s.state[..468].iter().map(|p| to_f64(p)).collect();
-            let path = crate_dir()
-                .join("tests/fixtures/render_mediapipe")
-                .join(format!("{}.json", render_set::file_name(&s.name, yaw)));
-            let offsets = offsets_from(&vertices, &mediapipe_landmarks_3d(&path)[0]);
+            let offsets = offsets_from(
+                &vertices,
+                &mediapipe_landmarks_3d(&fixture_answer(s, yaw))[0],
+            );
             let rest: Vec<[f64; 3]> = offsets
                 .iter()
                 .zip(&bias)
