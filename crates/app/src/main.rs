@@ -171,18 +171,18 @@ pub(crate) fn check_output_folder(output: &Path) -> Result<()> {
     }
 }
 
-/// Refuses an output whose extension is not the format written (`ext`, lower case; any case is
-/// accepted): a PNG saved under `.jpg`, or binary glTF under `.gltf`, would be a silent wrong
-/// answer to the tool that opens it.
-pub(crate) fn check_extension(output: &Path, ext: &str, format: &str) -> Result<()> {
+/// [`check_output_folder`] for an output file of one format, which must also be named for it
+/// (`ext`, lower case; any case is accepted): a PNG saved under `.jpg`, or binary glTF under
+/// `.gltf`, would be a silent wrong answer to the tool that opens it.
+pub(crate) fn check_output_file(output: &Path, ext: &str, format: &str) -> Result<()> {
     let given = output.extension().and_then(|e| e.to_str());
-    if given.is_some_and(|e| e.eq_ignore_ascii_case(ext)) {
-        return Ok(());
+    if !given.is_some_and(|e| e.eq_ignore_ascii_case(ext)) {
+        return Err(usage(format!(
+            "{}: writes {format}, so the name must end in .{ext}",
+            output.display()
+        )));
     }
-    Err(usage(format!(
-        "{}: writes {format}, so the name must end in .{ext}",
-        output.display()
-    )))
+    check_output_folder(output)
 }
 
 pub(crate) fn usage(e: impl std::fmt::Display) -> anyhow::Error {
@@ -279,8 +279,7 @@ fn sim(args: SimArgs) -> Result<()> {
         return Ok(());
     }
     let activations = args.activations.apply(Activations::neutral())?;
-    check_extension(&args.output, "glb", "binary glTF")?;
-    check_output_folder(&args.output)?;
+    check_output_file(&args.output, "glb", "binary glTF")?;
     let t = Instant::now();
     let (model, params) = load_model(args.subdivision)?;
     eprintln!(

@@ -87,8 +87,7 @@ pub fn run(args: NeckArgs) -> Result<()> {
     }
     crate::check_output_folder(&args.output)?;
     if let Some(plot) = &args.plot {
-        crate::check_extension(plot, "png", "a PNG image")?;
-        crate::check_output_folder(plot)?;
+        crate::check_output_file(plot, "png", "a PNG image")?;
     }
     let data = NeckData::default_model();
     let control = ControlParams {

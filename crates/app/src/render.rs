@@ -279,9 +279,8 @@ pub fn run(args: RenderArgs) -> Result<()> {
     // A ramp writes a video or a folder of PNG frames (which it creates); FrameSink checks its
     // kind.
     if ramp_ms.is_none() {
-        crate::check_extension(&args.output, "png", "a PNG image")?;
-    }
-    if ramp_ms.is_none() || args.output.extension().is_some() {
+        crate::check_output_file(&args.output, "png", "a PNG image")?;
+    } else if args.output.extension().is_some() {
         crate::check_output_folder(&args.output)?;
     }
     let t = Instant::now();

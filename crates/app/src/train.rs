@@ -72,13 +72,12 @@ pub fn run(args: TrainArgs) -> Result<()> {
         seed: args.seed,
         ..TrainConfig::default()
     };
-    crate::check_extension(&args.output, "safetensors", "safetensors weights")?;
-    crate::check_output_folder(&args.output)?;
-    for path in [&args.loss_csv, &args.loss_png].into_iter().flatten() {
-        crate::check_output_folder(path)?;
+    crate::check_output_file(&args.output, "safetensors", "safetensors weights")?;
+    if let Some(csv) = &args.loss_csv {
+        crate::check_output_folder(csv)?;
     }
     if let Some(png) = &args.loss_png {
-        crate::check_extension(png, "png", "a PNG image")?;
+        crate::check_output_file(png, "png", "a PNG image")?;
     }
     let names = muscles::activation_names();
     let data = Dataset::read_csv(&args.data, &names).map_err(|e| match e {
