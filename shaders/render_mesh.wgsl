@@ -1,6 +1,6 @@
 // The face renderer: the deformed skin (drawn from the tissue state buffer) with a procedural
 // skin texture, and the rigid parts (head shell, neck, eyes, teeth, mouth cavity) with flat
-// colours. Lighting is a three-point rig plus a sky/ground ambient, shaded in linear RGB; the
+// colours, the skin of the shell and the neck shaded as the face's. Lighting is a three-point rig plus a sky/ground ambient, shaded in linear RGB; the
 // target is sRGB so the hardware encodes. The CPU side is `myoface::render`.
 
 struct Light {
@@ -51,6 +51,8 @@ struct VsOut {
     @location(3) color: vec4<f32>,
     // Skin: the share of its rest area that the skin keeps here (normal.w of the normal pass).
     @location(4) kept: f32,
+    // Rigid parts: how much of the point is skin (normal.w), shaded as the face is.
+    @location(5) skin_share: f32,
 }
 
 @vertex
@@ -67,6 +69,7 @@ fn vs_skin(
     out.uv = uv;
     out.color = vec4<f32>(0.0);
     out.kept = normal.w;
+    out.skin_share = 1.0;
     return out;
 }
 
@@ -74,6 +77,7 @@ fn vs_skin(
 fn vs_rigid(
     // w: 0 moves with the head, 1 with the neck.
     @location(0) position: vec4<f32>,
+    // w: the share of skin.
     @location(1) normal: vec4<f32>,
     @location(2) color: vec4<f32>,
     // The skin vertex this one is drawn on, or NOT_JOINED.
@@ -97,6 +101,7 @@ fn vs_rigid(
     out.uv = vec2<f32>(0.0);
     out.color = color;
     out.kept = 1.0;
+    out.skin_share = normal.w;
     return out;
 }
 
@@ -141,6 +146,10 @@ fn fs_skin(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f
 fn fs_rigid(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
     let n = facing(in.normal, front);
     let shininess = mix(frame.skin.z, 120.0, step(0.5, in.color.a));
-    let c = shade(in.color.rgb, n, in.world, in.color.a, shininess, frame.skin.x * 0.5, 0.0);
+    // Skin (the head shell, the neck) as the face is shaded; the rest with half its wrap.
+    let s = in.skin_share;
+    let specular = mix(in.color.a, frame.skin.y, s);
+    let wrap = frame.skin.x * mix(0.5, 1.0, s);
+    let c = shade(in.color.rgb, n, in.world, specular, shininess, wrap, frame.skin.w * s);
     return vec4<f32>(c, 1.0);
 }

@@ -193,6 +193,51 @@ struct Reading {
     blendshapes: HashMap<String, f32>,
 }
 
+/// The head shell is shaded as the face's skin where it meets the face: across the join at the
+/// top of the forehead (landmarks 10, 109, 338, 67 and 297, the edge of the face mesh, which face
+/// the camera), each frontal detector render changes by at most 6 levels (of 255, any channel)
+/// from 2 pixels inside the face to 2 pixels outside it. The skin changes by 1 or 2 over as many
+/// pixels there. When the shell had half the skin's diffuse wrap, none of its subsurface tint and
+/// 0.6 of its specular, the step was 12 to 15 levels at landmark 297 (a visible band) and 2 to 5
+/// at the others; it is 4 at most today.
+#[test]
+fn the_head_shell_meets_the_forehead_without_a_seam() {
+    let f = fixture();
+    let mut r = render_set::renderer(&f.gpu, &f.model);
+    let mut seams = Vec::new();
+    for s in &f.solved {
+        let image = r
+            .render_state(&s.state, s.jaw, render_set::head(0.0))
+            .unwrap();
+        let (px, _) = projected(&r, s, 0.0);
+        // Outward from the nose tip (landmark 1), across the edge.
+        let centre = px[1];
+        for id in [10, 109, 338, 67, 297] {
+            let p = px[id];
+            let (dx, dy) = (p[0] - centre[0], p[1] - centre[1]);
+            let len = dx.hypot(dy);
+            let at = |t: f32| {
+                let x = (p[0] + dx / len * t).round() as u32;
+                let y = (p[1] + dy / len * t).round() as u32;
+                *image.get_pixel(x, y)
+            };
+            let (inside, outside) = (at(-2.0), at(2.0));
+            let step = (0..3)
+                .map(|k| inside[k].abs_diff(outside[k]))
+                .max()
+                .unwrap();
+            println!("{}: landmark {id}: {step} levels across the join", s.name);
+            if step > 6 {
+                seams.push(format!(
+                    "{} landmark {id}: {inside:?} inside, {outside:?} outside",
+                    s.name
+                ));
+            }
+        }
+    }
+    assert!(seams.is_empty(), "a seam at the forehead: {seams:?}");
+}
+
 /// The model's own vertices 0..468 projected into the render, and the inter-ocular distance
 /// (between the midpoints of each eye's corners), pixels.
 fn projected(r: &Renderer, s: &Solved, yaw: f32) -> (Vec<[f32; 2]>, f32) {
@@ -475,7 +520,7 @@ fn geometry_readings() -> impl FnMut(&Solved, f32) -> Vec<Reading> {
 }
 
 /// The landmark error that the renders are held to today, a fraction of the inter-ocular
-/// distance. Issue 3 asks for 0.03; the renders measure 0.034 to 0.064 (printed by these tests),
+/// distance. Issue 3 asks for 0.03; the renders measure 0.033 to 0.066 (printed by these tests),
 /// so the full criterion is the ignored test below.
 const LANDMARK_GUARD: f32 = 0.07;
 
@@ -539,10 +584,10 @@ fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
 }
 
 /// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector. Not
-/// met yet: the landmarks lie 3.4 to 6.4% of the IOD from the vertices (MediaPipe reads real faces
+/// met yet: the landmarks lie 3.3 to 6.6% of the IOD from the vertices (MediaPipe reads real faces
 /// off its canonical mesh by 4.4% on average; see the test after this one), and disgust's
-/// mouthUpperUp rises only +0.013 / +0.007 (left / right) at yaw +30, against +0.037 / +0.095 at
-/// -30 and +0.102 / +0.160 from the front; noseSneer stays at 0.000 everywhere. The +30 shortfall
+/// mouthUpperUp rises only +0.012 / +0.007 (left / right) at yaw +30, against +0.040 / +0.091 at
+/// -30 and +0.086 / +0.144 from the front; noseSneer stays at 0.000 everywhere. The +30 shortfall
 /// is the detector's: mirrored left to right (renders of 1a99bb2), the +30 render read +0.041 /
 /// +0.088 and the -30 render +0.024 / +0.015, so MediaPipe reads the upper-lip raise of this face
 /// when it turns one way in the image and hardly when it turns the other. The blendshape network on
@@ -646,8 +691,8 @@ fn correlation(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
 /// brows wider apart, the top of the forehead lower) is 4.4% of the IOD across the face. The
 /// renders are of that mesh, and MediaPipe reads them off the model's vertices by much the same
 /// field. Checked on the frontal renders (the photos are mostly frontal): their offsets correlate
-/// with it (0.67 to 0.89 today) and shrink when it is taken away (from 3.9 - 5.5% of the IOD,
-/// after the similarity fit, to 2.1 - 4.1%). At yaw -30 and +30 the correlation is 0.45 to 0.70,
+/// with it (0.67 to 0.89 today) and shrink when it is taken away (from 3.9 - 5.6% of the IOD,
+/// after the similarity fit, to 2.1 - 4.2%). At yaw -30 and +30 the correlation is 0.46 to 0.70,
 /// and printed only.
 #[test]
 fn mediapipe_reads_the_renders_off_the_model_as_it_reads_real_faces_off_its_canonical_mesh() {

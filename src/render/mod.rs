@@ -327,9 +327,9 @@ struct FrameUniform {
     crease: [f32; 4],
 }
 
-/// One vertex of the rigid parts: position (w: 0 head, 1 neck), normal, colour (w: specular),
-/// and the skin vertex it is drawn on ([`NOT_JOINED`] for none: see
-/// [`myoface_tissue::rigid::RigidMesh::joined_to_skin`]).
+/// One vertex of the rigid parts: position (w: 0 head, 1 neck), normal (w: its share of skin,
+/// [`skin_share`]), colour (w: specular where it is not skin), and the skin vertex it is drawn
+/// on ([`NOT_JOINED`] for none: see [`myoface_tissue::rigid::RigidMesh::joined_to_skin`]).
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct RigidVertex {
@@ -342,7 +342,8 @@ struct RigidVertex {
 /// `RigidVertex::skin_vertex` of a vertex drawn where it is (`NOT_JOINED` in the shader).
 const NOT_JOINED: u32 = u32::MAX;
 
-/// Specular strength of a rigid part; 0.5 and above also switches to a glossy exponent.
+/// Specular strength of a rigid part where it is not skin (the head shell's hair); 0.5 and above
+/// also switches to a glossy exponent.
 fn rigid_specular(name: &str) -> f32 {
     if name.starts_with("eye_") {
         0.8
@@ -351,9 +352,23 @@ fn rigid_specular(name: &str) -> f32 {
     } else if name == "mouth_cavity" {
         0.0
     } else {
-        SkinShading::default().specular * 0.6
+        HAIR_SPECULAR
     }
 }
+
+/// How much of a rigid part's point (mm) is skin, 0 to 1: the head shell but for its hair, and
+/// the neck. The shader shades that share as it shades the face (the options' wrap, subsurface
+/// tint and specular), so no seam shows where the shell meets the face.
+fn skin_share(name: &str, p: [f32; 3]) -> f32 {
+    match name {
+        "head" => 1.0 - hair_weight(p),
+        "neck" => 1.0,
+        _ => 0.0,
+    }
+}
+
+/// Specular strength of the hair on the head shell.
+const HAIR_SPECULAR: f32 = 0.054;
 
 /// Linear RGB of the short hair painted on the head shell.
 const HAIR_ALBEDO: [f32; 3] = [0.045, 0.032, 0.025];
@@ -466,7 +481,6 @@ impl Renderer {
                     for k in 0..3 {
                         color[k] += (HAIR_ALBEDO[k] - color[k]) * h;
                     }
-                    color[3] *= 1.0 - 0.5 * h;
                 }
                 if part.name == "neck" {
                     // The jaw's shadow on the throat (there are no cast shadows), which also
@@ -479,7 +493,7 @@ impl Renderer {
                 rigid_rest.push((
                     RigidVertex {
                         position: [p[0], p[1], p[2], on_neck],
-                        normal: [n[0], n[1], n[2], 0.0],
+                        normal: [n[0], n[1], n[2], skin_share(part.name, *p)],
                         color,
                         skin_vertex: skin_vertex[i],
                     },
@@ -744,7 +758,7 @@ impl Renderer {
                     let p = blend(Vec3::from_slice(&v.position[..3]), w, &motion);
                     let n = blend_normal(Vec3::from_slice(&v.normal[..3]), w, &motion);
                     v.position = [p.x, p.y, p.z, v.position[3]];
-                    v.normal = [n.x, n.y, n.z, 0.0];
+                    v.normal = [n.x, n.y, n.z, v.normal[3]];
                 }
                 v
             })
