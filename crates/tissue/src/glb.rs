@@ -14,6 +14,9 @@ use crate::surface::vertex_normals;
 /// Name of the skin's mesh and node in the exported file.
 pub const FACE_NODE: &str = "face";
 
+/// Roughness of the skin's material, the face's and that of the head shell and neck.
+const SKIN_ROUGHNESS: f64 = 0.55;
+
 struct Builder {
     bin: Vec<u8>,
     views: Vec<Value>,
@@ -104,7 +107,7 @@ pub fn to_glb(model: &FaceModel, state: &[[f32; 4]], jaw: JawPose) -> Result<Vec
     let idx = b.indices(&model.surface.triangles);
     materials.push(json!({
         "name": "skin",
-        "pbrMetallicRoughness": {"baseColorFactor": [0.80, 0.57, 0.47, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.55},
+        "pbrMetallicRoughness": {"baseColorFactor": [0.80, 0.57, 0.47, 1.0], "metallicFactor": 0.0, "roughnessFactor": SKIN_ROUGHNESS},
         "doubleSided": true
     }));
     meshes.push(json!({"name": FACE_NODE, "primitives": [{
@@ -122,9 +125,15 @@ pub fn to_glb(model: &FaceModel, state: &[[f32; 4]], jaw: JawPose) -> Result<Vec
         );
         let nrm = b.vec3(&normals, false);
         let idx = b.indices(&part.triangles);
+        // The head shell and the neck are skin, and look like the face's where they meet it.
+        let roughness = if matches!(part.name, "head" | "neck") {
+            SKIN_ROUGHNESS
+        } else {
+            0.6
+        };
         materials.push(json!({
             "name": part.name,
-            "pbrMetallicRoughness": {"baseColorFactor": part.color, "metallicFactor": 0.0, "roughnessFactor": 0.6}
+            "pbrMetallicRoughness": {"baseColorFactor": part.color, "metallicFactor": 0.0, "roughnessFactor": roughness}
         }));
         let material = materials.len() - 1;
         meshes.push(json!({"name": part.name, "primitives": [{

@@ -57,6 +57,18 @@ fn glb_loads_with_the_models_counts_and_bounds() {
             "missing {name}"
         );
     }
+    // The skin of the head shell and the neck has the face's material but for its colour, so a
+    // viewer draws no seam where they meet.
+    let roughness = |name: &str| {
+        doc.meshes()
+            .find(|m| m.name() == Some(name))
+            .and_then(|m| m.primitives().next())
+            .map(|p| p.material().pbr_metallic_roughness().roughness_factor())
+            .unwrap()
+    };
+    for name in ["head", "neck"] {
+        assert_eq!(roughness(name), roughness(glb::FACE_NODE), "{name}");
+    }
     // No mesh has a triangle without area (validators flag them, and they shade nothing).
     for mesh in doc.meshes() {
         for prim in mesh.primitives() {
