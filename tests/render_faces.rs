@@ -520,7 +520,7 @@ fn geometry_readings() -> impl FnMut(&Solved, f32) -> Vec<Reading> {
 }
 
 /// The landmark error that the renders are held to today, a fraction of the inter-ocular
-/// distance. Issue 3 asks for 0.03; the renders measure 0.033 to 0.066 (printed by these tests),
+/// distance. Issue 3 asks for 0.03; the renders measure 0.032 to 0.062 (printed by these tests),
 /// so the full criterion is the ignored test below.
 const LANDMARK_GUARD: f32 = 0.07;
 
@@ -540,7 +540,7 @@ fn landmark_excess(errors: &[(String, f32)], limit: f32) -> Vec<String> {
 }
 
 /// Whether a failure line is of a render whose blendshape criteria the detectors meet today:
-/// all but disgust at yaw +30 (its mouthUpperUp rises +0.01 there; see the ignored test below).
+/// all but disgust at yaw +30 (its mouthUpperUp rises +0.03 there; see the ignored test below).
 fn met_today(line: &str) -> bool {
     !line.starts_with("disgust yaw +30")
 }
@@ -564,8 +564,8 @@ fn own_detector_finds_one_face_near_the_models_vertices_in_fresh_renders() {
 }
 
 /// The expression whose blendshape criteria the model's own geometry does not meet today: fear,
-/// whose mouthStretch rises only +0.01 to +0.05 on the vertices, though the mouth corners move
-/// 2.5 mm outward. The detectors read +0.07 to +0.15 from the renders.
+/// whose mouthStretch rises only +0.01 from the front and +0.04 at yaw +30 on the vertices (it
+/// meets them at -30). The detectors read +0.08 to +0.11 from the renders.
 fn not_met_by_the_geometry_today(line: &str) -> bool {
     line.starts_with("fear")
 }
@@ -584,12 +584,12 @@ fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
 }
 
 /// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector. Not
-/// met yet: the landmarks lie 3.3 to 6.6% of the IOD from the vertices (MediaPipe reads real faces
+/// met yet: the landmarks lie 3.2 to 6.2% of the IOD from the vertices (MediaPipe reads real faces
 /// off its canonical mesh by 4.4% on average; see the test after this one), and disgust's
-/// mouthUpperUp rises only +0.012 / +0.007 (left / right) at yaw +30, against +0.040 / +0.091 at
-/// -30 and +0.086 / +0.144 from the front; noseSneer stays at 0.000 everywhere. The +30 shortfall
-/// is the detector's: mirrored left to right (renders of 1a99bb2), the +30 render read +0.041 /
-/// +0.088 and the -30 render +0.024 / +0.015, so MediaPipe reads the upper-lip raise of this face
+/// mouthUpperUp rises only +0.03 / +0.02 (left / right) at yaw +30, against +0.04 / +0.08 at -30
+/// and +0.11 / +0.17 from the front; noseSneer stays at 0.000 everywhere. The +30 shortfall is the
+/// detector's: mirrored left to right (today's renders), the +30 render reads +0.064 / +0.140
+/// and the -30 render +0.028 / +0.015, so MediaPipe reads the upper-lip raise of this face
 /// when it turns one way in the image and hardly when it turns the other. The blendshape network on
 /// the model's own vertices read disgust's mouthUpperUp at +0.53 to +0.71 at every yaw (1a99bb2).
 /// MediaPipe reads neither blendshape on the one real disgust photo of `../shared/golden` either
@@ -691,8 +691,8 @@ fn correlation(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
 /// brows wider apart, the top of the forehead lower) is 4.4% of the IOD across the face. The
 /// renders are of that mesh, and MediaPipe reads them off the model's vertices by much the same
 /// field. Checked on the frontal renders (the photos are mostly frontal): their offsets correlate
-/// with it (0.67 to 0.89 today) and shrink when it is taken away (from 3.9 - 5.6% of the IOD,
-/// after the similarity fit, to 2.1 - 4.2%). At yaw -30 and +30 the correlation is 0.46 to 0.70,
+/// with it (0.68 to 0.88 today) and shrink when it is taken away (from 3.7 - 5.4% of the IOD,
+/// after the similarity fit, to 2.2 - 4.0%). At yaw -30 and +30 the correlation is 0.45 to 0.69,
 /// and printed only.
 #[test]
 fn mediapipe_reads_the_renders_off_the_model_as_it_reads_real_faces_off_its_canonical_mesh() {

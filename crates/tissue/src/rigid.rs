@@ -104,6 +104,9 @@ const FLANGE_DEPTH_MM: f32 = 1.5;
 const FLANGE_FROM_Y_MM: f32 = -10.0;
 /// Over how many rings behind its edge the head shell stops following the mandible.
 const JAW_FADE_RINGS: usize = 4;
+/// Over what share of its way from the face's edge to the back of the head the shell turns from
+/// the face's own surface onto its path over the ellipsoid (0.15: its first two rings).
+const SHELL_TANGENT_SHARE: f32 = 0.15;
 const HEAD_CENTRE: Vec3 = Vec3::new(0.0, 15.0, -40.0);
 const HEAD_RADII: Vec3 = Vec3::new(66.0, 115.0, 100.0);
 
@@ -165,11 +168,14 @@ fn head_shell(surface: &Surface, mandible_weight: &[f32]) -> RigidMesh {
         .sum::<Vec3>()
         / outer.len() as f32;
     let mut flange = Vec::with_capacity(outer.len());
+    // Per edge vertex: the way into the face along its surface.
+    let mut inwards = Vec::with_capacity(outer.len());
     for &b in outer {
         let p = Vec3::from(surface.positions[b as usize]);
         let n = Vec3::from(normals[b as usize]);
         let to_centre = centre - p;
         let inward = (to_centre - n * to_centre.dot(n)).normalize_or_zero();
+        inwards.push(inward);
         // Only the upper face's edge: the lower edge moves with the mandible, and a flange
         // fixed to the skull would stand out of the skin there when the jaw opens.
         let t = ((p.y - FLANGE_FROM_Y_MM) / 20.0).clamp(0.0, 1.0);
@@ -183,13 +189,21 @@ fn head_shell(surface: &Surface, mandible_weight: &[f32]) -> RigidMesh {
     let k = outer.len();
     for j in 1..rings {
         let t = j as f32 / rings as f32;
-        for &b in outer {
-            let p = Vec3::from(surface.positions[b as usize]) - HEAD_CENTRE;
+        for (&b, &inward) in outer.iter().zip(&inwards) {
+            let edge = Vec3::from(surface.positions[b as usize]);
+            let p = edge - HEAD_CENTRE;
             let d = slerp(p.normalize(), back, t);
             let s = (t * 3.0).min(1.0);
             let s = s * s * (3.0 - 2.0 * s);
             let r = p.length() * (1.0 - s) + ellipsoid_radius(d) * s;
-            positions.push((HEAD_CENTRE + d * r).to_array());
+            let over_head = HEAD_CENTRE + d * r;
+            // The first rings go on from the edge the way the face's surface leaves it, then
+            // turn onto the path over the head: with no kink at the edge, no crease shows
+            // along the temples and the forehead where the shell meets the face.
+            let along_face = edge - inward * (over_head - edge).length();
+            let u = (t / SHELL_TANGENT_SHARE).min(1.0);
+            let u = u * u * (3.0 - 2.0 * u);
+            positions.push(along_face.lerp(over_head, u).to_array());
         }
     }
     let pole = positions.len() as u32;

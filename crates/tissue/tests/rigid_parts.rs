@@ -1,4 +1,5 @@
-//! The rigid parts stay joined to the soft face when the jaw opens.
+//! The rigid parts stay joined to the soft face when the jaw opens, and the head shell meets the
+//! face without a crease.
 
 mod common;
 
@@ -67,4 +68,45 @@ fn the_head_shell_stays_joined_to_the_face_when_the_jaw_opens() {
         change <= 20.0,
         "the band behind the shell's edge changes by {change} mm"
     );
+}
+
+/// The head shell leaves the face's edge along the face's own surface, so no crease shows where
+/// they meet: along the upper face's edge (above the eyes' corners, the forehead and temples), the
+/// shell's first band rises out of the face's tangent plane by at most 15 degrees (7.4 on average
+/// and 11.2 at most today). When the shell's rings left the edge straight for their path over the head,
+/// the band stood at up to 24 degrees to that plane (15 on average), a crease in every render.
+#[test]
+fn the_head_shell_leaves_the_face_along_its_surface() {
+    let model = common::model(TissueParams::default().subdivision);
+    let shell = model
+        .rigid
+        .meshes
+        .iter()
+        .find(|m| m.name == "head")
+        .expect("a head shell");
+    let normals = model.surface.vertex_normals();
+    let k = shell.joined_to_skin.len();
+    let mut angles = Vec::new();
+    for (i, &(edge, skin)) in shell.joined_to_skin.iter().enumerate() {
+        let p = model.surface.positions[skin as usize];
+        if p[1] < 27.0 {
+            continue;
+        }
+        // The rings follow the edge ring vertex for vertex: the next ring's vertex is k on.
+        assert_eq!(edge as usize, k + i);
+        let q = shell.positions[2 * k + i];
+        let d = [q[0] - p[0], q[1] - p[1], q[2] - p[2]];
+        let n = normals[skin as usize];
+        let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        let out_of_plane = (d[0] * n[0] + d[1] * n[1] + d[2] * n[2]).abs() / len;
+        angles.push(out_of_plane.asin().to_degrees());
+    }
+    let largest = angles.iter().copied().fold(0.0f32, f32::max);
+    println!(
+        "the shell's first band over {} edge vertices of the upper face: {:.1} degrees out of \
+         the face's tangent plane on average, {largest:.1} at most",
+        angles.len(),
+        angles.iter().sum::<f32>() / angles.len() as f32
+    );
+    assert!(largest <= 15.0, "{largest} degrees");
 }
