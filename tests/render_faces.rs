@@ -688,7 +688,9 @@ fn correlation(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
 /// people as its own canonical mesh either. Its landmarks of the 18 faces in its answers on the
 /// real photos of `../shared/golden`, each face fitted to the canonical mesh by a similarity, lie
 /// off the mesh by a field whose mean over the faces (MediaPipe's offset from its canonical mesh:
-/// brows wider apart, the top of the forehead lower) is 4.4% of the IOD across the face. The
+/// brows wider apart, the top of the forehead lower; 11 of the 18 faces smile, mouthSmile 0.32 to
+/// 0.98 on both sides' mean, so about the mouth it is no neutral face's) is 4.4% of the IOD across
+/// the face. The
 /// renders are of that mesh, and MediaPipe reads them off the model's vertices by much the same
 /// field. Checked on the frontal renders (the photos are mostly frontal): their offsets correlate
 /// with it (0.68 to 0.88 today) and shrink when it is taken away (from 3.7 - 5.4% of the IOD,
