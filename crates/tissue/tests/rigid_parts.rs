@@ -4,7 +4,17 @@
 mod common;
 
 use myoface_tissue::cpu::{CpuSim, Threads};
-use myoface_tissue::{Activations, Simulator, TissueParams, solve_equilibrium};
+use myoface_tissue::rigid::RigidMesh;
+use myoface_tissue::{Activations, FaceModel, Simulator, TissueParams, solve_equilibrium};
+
+fn head_shell(model: &FaceModel) -> &RigidMesh {
+    model
+        .rigid
+        .meshes
+        .iter()
+        .find(|m| m.name == "head")
+        .expect("a head shell")
+}
 
 fn length(a: [f32; 3], b: [f32; 3]) -> f32 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
@@ -24,12 +34,7 @@ fn the_head_shell_stays_joined_to_the_face_when_the_jaw_opens() {
     let mut sim = CpuSim::new(model, Threads::All);
     assert!(solve_equilibrium(&mut sim, &a).unwrap().converged);
     let skin = sim.state().unwrap();
-    let shell = model
-        .rigid
-        .meshes
-        .iter()
-        .find(|m| m.name == "head")
-        .expect("a head shell");
+    let shell = head_shell(model);
     assert!(!shell.joined_to_skin.is_empty());
     let motion = model.jaw.motion(a.jaw());
     let (posed, _) = shell.posed(&motion, &skin);
@@ -73,17 +78,13 @@ fn the_head_shell_stays_joined_to_the_face_when_the_jaw_opens() {
 /// The head shell leaves the face's edge along the face's own surface, so no crease shows where
 /// they meet: along the upper face's edge (above the eyes' corners, the forehead and temples), the
 /// shell's first band rises out of the face's tangent plane by at most 15 degrees (7.4 on average
-/// and 11.2 at most today). When the shell's rings left the edge straight for their path over the head,
-/// the band stood at up to 24 degrees to that plane (15 on average), a crease in every render.
+/// and 11.2 at most today). When the shell's rings left the edge straight for their path over the
+/// head, the band stood at up to 24 degrees to that plane (15 on average), a crease in every
+/// render.
 #[test]
 fn the_head_shell_leaves_the_face_along_its_surface() {
     let model = common::model(TissueParams::default().subdivision);
-    let shell = model
-        .rigid
-        .meshes
-        .iter()
-        .find(|m| m.name == "head")
-        .expect("a head shell");
+    let shell = head_shell(model);
     let normals = model.surface.vertex_normals();
     let k = shell.joined_to_skin.len();
     let mut angles = Vec::new();
