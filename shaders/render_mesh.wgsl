@@ -1,7 +1,8 @@
 // The face renderer: the deformed skin (drawn from the tissue state buffer) with a procedural
 // skin texture, and the rigid parts (head shell, neck, eyes, teeth, mouth cavity) with flat
-// colours, the skin of the shell and the neck shaded as the face's. Lighting is a three-point rig plus a sky/ground ambient, shaded in linear RGB; the
-// target is sRGB so the hardware encodes. The CPU side is `myoface::render`.
+// colours, the skin of the shell and the neck shaded as the face's. Lighting is a three-point
+// rig plus a sky/ground ambient, shaded in linear RGB; the target is sRGB so the hardware
+// encodes. The CPU side is `myoface::render`.
 
 struct Light {
     // Unit direction toward the light (world space).

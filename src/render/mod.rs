@@ -28,6 +28,7 @@ use wgpu::util::DeviceExt;
 use crate::error::{Error, Result};
 use myoface_tissue::gpu::{GpuContext, GpuSim};
 use myoface_tissue::jaw::{JawPose, blend, blend_normal};
+use myoface_tissue::rigid::RigidMesh;
 use myoface_tissue::{FaceModel, Simulator};
 
 /// The WGSL source of the raster pipeline.
@@ -356,14 +357,16 @@ fn rigid_specular(name: &str) -> f32 {
     }
 }
 
-/// How much of a rigid part's point (mm) is skin, 0 to 1: the head shell but for its hair, and
-/// the neck. The shader shades that share as it shades the face (the options' wrap, subsurface
-/// tint and specular), so no seam shows where the shell meets the face.
-fn skin_share(name: &str, p: [f32; 3]) -> f32 {
-    match name {
-        "head" => 1.0 - hair_weight(p),
-        "neck" => 1.0,
-        _ => 0.0,
+/// How much of a rigid part's point (mm) is skin, 0 to 1: the skin parts (the head shell and the
+/// neck) but for the shell's hair. The shader shades that share as it shades the face (the
+/// options' wrap, subsurface tint and specular), so no seam shows where the shell meets the face.
+fn skin_share(part: &RigidMesh, p: [f32; 3]) -> f32 {
+    if !part.is_skin() {
+        0.0
+    } else if part.name == "head" {
+        1.0 - hair_weight(p)
+    } else {
+        1.0
     }
 }
 
@@ -493,7 +496,7 @@ impl Renderer {
                 rigid_rest.push((
                     RigidVertex {
                         position: [p[0], p[1], p[2], on_neck],
-                        normal: [n[0], n[1], n[2], skin_share(part.name, *p)],
+                        normal: [n[0], n[1], n[2], skin_share(part, *p)],
                         color,
                         skin_vertex: skin_vertex[i],
                     },

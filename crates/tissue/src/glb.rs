@@ -125,12 +125,7 @@ pub fn to_glb(model: &FaceModel, state: &[[f32; 4]], jaw: JawPose) -> Result<Vec
         );
         let nrm = b.vec3(&normals, false);
         let idx = b.indices(&part.triangles);
-        // The head shell and the neck are skin, and look like the face's where they meet it.
-        let roughness = if matches!(part.name, "head" | "neck") {
-            SKIN_ROUGHNESS
-        } else {
-            0.6
-        };
+        let roughness = if part.is_skin() { SKIN_ROUGHNESS } else { 0.6 };
         materials.push(json!({
             "name": part.name,
             "pbrMetallicRoughness": {"baseColorFactor": part.color, "metallicFactor": 0.0, "roughnessFactor": roughness}

@@ -63,6 +63,12 @@ impl RigidMesh {
         }
     }
 
+    /// Whether the part is skin (the head shell and the neck), to be drawn as the face is where
+    /// it meets the face.
+    pub fn is_skin(&self) -> bool {
+        matches!(self.name, "head" | "neck")
+    }
+
     /// Positions and normals moved by the mandible's motion, each vertex by its jaw weight,
     /// and the vertices joined to the skin at the skin's positions in `skin` (a tissue state:
     /// positions, epidermis first).
