@@ -8,6 +8,9 @@
 //! Needs the model bundle and `../shared` (or `MYOFACE_SHARED`); without the photos it says so
 //! and passes.
 
+#[path = "support/shared.rs"]
+mod shared;
+
 use std::path::{Path, PathBuf};
 
 use myoface::au_detect::frame::Frame;
@@ -20,25 +23,9 @@ use myoface::tissue::assets::ModelBundle;
 use myoface::tissue::canonical::CanonicalMesh;
 use serde_json::Value;
 
-fn shared() -> Option<PathBuf> {
-    let dir = std::env::var_os("MYOFACE_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(
-                std::env::var("CARGO_MANIFEST_DIR")
-                    .unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into()),
-            )
-            .join("../shared")
-        });
-    if dir.join("faces").is_dir() && dir.join("golden").is_dir() {
-        Some(dir)
-    } else {
-        eprintln!(
-            "skipped: {} has no faces/ and golden/; set MYOFACE_SHARED",
-            dir.display()
-        );
-        None
-    }
+/// `../shared` with its photos and MediaPipe's answers on them.
+fn shared_data() -> Option<PathBuf> {
+    shared::shared_with(&["faces", "golden"])
 }
 
 fn landmarker() -> FaceLandmarker {
@@ -161,7 +148,7 @@ fn compare(
 
 #[test]
 fn photos_match_mediapipe() {
-    let Some(dir) = shared() else { return };
+    let Some(dir) = shared_data() else { return };
     let (lm, solver) = (landmarker(), pose_solver());
     let mut failures = Vec::new();
     for path in photos(&dir) {
@@ -206,7 +193,7 @@ fn photos_match_mediapipe() {
 
 #[test]
 fn videos_match_mediapipe() {
-    let Some(dir) = shared() else { return };
+    let Some(dir) = shared_data() else { return };
     let (lm, solver) = (landmarker(), pose_solver());
     let mut failures = Vec::new();
     for name in [
@@ -288,7 +275,7 @@ fn aus_of(dir: &Path, lm: &FaceLandmarker, file: &str) -> Vec<(&'static str, f32
 
 #[test]
 fn aus_read_the_expressions_a_person_sees() {
-    let Some(dir) = shared() else { return };
+    let Some(dir) = shared_data() else { return };
     let lm = landmarker();
     let get = |aus: &[(&str, f32)], n: &str| aus.iter().find(|a| a.0 == n).unwrap().1;
     let others_max = |aus: &[(&str, f32)], except: &[&str]| {
@@ -321,7 +308,7 @@ fn aus_read_the_expressions_a_person_sees() {
 
 #[test]
 fn unusual_images_work() {
-    let Some(dir) = shared() else { return };
+    let Some(dir) = shared_data() else { return };
     let lm = landmarker();
     let src = image::open(dir.join("faces/pyfeat/single_face.jpg")).unwrap();
     let tmp = std::env::temp_dir().join(format!("myoface-unusual-{}", std::process::id()));

@@ -11,6 +11,8 @@
 
 #[path = "support/render_set.rs"]
 mod render_set;
+#[path = "support/shared.rs"]
+mod shared;
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -27,6 +29,7 @@ use myoface::render::{HeadPose, RenderOptions, Renderer};
 use myoface::tissue::assets::ModelBundle;
 use myoface::{FaceModel, GpuContext, TissueParams};
 use render_set::Solved;
+use shared::crate_dir;
 
 struct Fixture {
     gpu: GpuContext,
@@ -42,14 +45,6 @@ fn fixture() -> &'static Fixture {
         let solved = render_set::solve_all(&gpu, &model);
         Fixture { gpu, model, solved }
     })
-}
-
-/// The root crate's folder, read when the test runs (cargo sets it): a target folder that two
-/// checkouts share holds a build of the other one, whose compile-time path is not this one.
-fn crate_dir() -> PathBuf {
-    std::env::var_os("CARGO_MANIFEST_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")))
 }
 
 fn out_dir() -> PathBuf {
@@ -611,21 +606,6 @@ fn detector_criteria_of_issue_3_in_full() {
     }
 }
 
-/// `../shared/golden` (or `MYOFACE_SHARED`'s), MediaPipe's answers on real photos; `None`, saying
-/// so, where it is absent.
-fn shared_golden() -> Option<PathBuf> {
-    let dir = std::env::var_os("MYOFACE_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| crate_dir().join("../shared"))
-        .join("golden");
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("skipped: {} is missing; set MYOFACE_SHARED", dir.display());
-        None
-    }
-}
-
 /// MediaPipe's landmarks 0..468 of every face in one of its answers (the oracle's JSON) in 3D,
 /// in the model's axes: x and y in pixels with y up, z (on x's scale) toward the camera.
 fn mediapipe_landmarks_3d(path: &Path) -> Vec<Vec<[f64; 3]>> {
@@ -690,15 +670,14 @@ fn correlation(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
 /// off the mesh by a field whose mean over the faces (MediaPipe's offset from its canonical mesh:
 /// brows wider apart, the top of the forehead lower; 11 of the 18 faces smile, mouthSmile 0.32 to
 /// 0.98 on both sides' mean, so about the mouth it is no neutral face's) is 4.4% of the IOD across
-/// the face. The
-/// renders are of that mesh, and MediaPipe reads them off the model's vertices by much the same
-/// field. Checked on the frontal renders (the photos are mostly frontal): their offsets correlate
+/// the face. The renders are of that mesh, and MediaPipe reads them off the model's vertices by
+/// much the same field. Checked on the frontal renders (the photos are mostly frontal): their offsets correlate
 /// with it (0.68 to 0.88 today) and shrink when it is taken away (from 3.7 - 5.4% of the IOD,
 /// after the similarity fit, to 2.2 - 4.0%). At yaw -30 and +30 the correlation is 0.45 to 0.69,
 /// and printed only.
 #[test]
 fn mediapipe_reads_the_renders_off_the_model_as_it_reads_real_faces_off_its_canonical_mesh() {
-    let Some(golden) = shared_golden() else {
+    let Some(golden) = shared::shared_with(&["golden"]).map(|d| d.join("golden")) else {
         return;
     };
     let f = fixture();

@@ -5,31 +5,16 @@
 //! Needs the model bundle (fetched by `scripts/setup.sh`) and `../shared/golden/tensors` (or
 //! `MYOFACE_SHARED`); without the tensors the test says so and passes.
 
+#[path = "support/shared.rs"]
+mod shared;
+
 use std::path::PathBuf;
 
 use myoface::au_detect::tflite::{Interpreter, Model, Tensor};
 use myoface::tissue::assets::ModelBundle;
 
 fn golden_dir() -> Option<PathBuf> {
-    let shared = std::env::var_os("MYOFACE_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(
-                std::env::var("CARGO_MANIFEST_DIR")
-                    .unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into()),
-            )
-            .join("../shared")
-        });
-    let dir = shared.join("golden/tensors");
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!(
-            "skipped: {} is missing; set MYOFACE_SHARED to the shared data folder",
-            dir.display()
-        );
-        None
-    }
+    shared::shared_with(&["golden/tensors"]).map(|d| d.join("golden/tensors"))
 }
 
 fn npy(path: &std::path::Path) -> (Vec<usize>, Vec<f32>) {
