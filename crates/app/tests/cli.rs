@@ -169,13 +169,7 @@ fn bad_activations_are_usage_errors_and_write_nothing() {
 fn an_output_named_for_another_format_is_refused_before_any_work() {
     let dir = scratch("extension");
     let at = |name: &str| dir.join(name).to_str().unwrap().to_owned();
-    let (jpg, gltf, bare, csv, net) = (
-        at("f.jpg"),
-        at("f.gltf"),
-        at("face"),
-        at("n.csv"),
-        at("n.safetensors"),
-    );
+    let [jpg, gltf, bare, csv, net] = ["f.jpg", "f.gltf", "face", "n.csv", "n.safetensors"].map(at);
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (vec!["sim", "-o", &gltf], ".glb"),
         (vec!["sim", "-o", &bare], ".glb"),
@@ -205,13 +199,7 @@ fn an_output_in_a_missing_folder_is_refused_before_any_work() {
     let dir = scratch("missing-folder");
     let missing = dir.join("no such folder");
     let at = |name: &str| missing.join(name).to_str().unwrap().to_owned();
-    let (glb, png, mp4, csv, net) = (
-        at("f.glb"),
-        at("f.png"),
-        at("f.mp4"),
-        at("f.csv"),
-        at("n.safetensors"),
-    );
+    let [glb, png, mp4, csv, net] = ["f.glb", "f.png", "f.mp4", "f.csv", "n.safetensors"].map(at);
     let (kept, kept_net) = (dir.join("kept.csv"), dir.join("kept.safetensors"));
     let (kept, kept_net) = (kept.to_str().unwrap(), kept_net.to_str().unwrap());
     let photo = dir.join("photo.png");
