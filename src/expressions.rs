@@ -157,6 +157,22 @@ impl ExpressionWeights {
             muscles: file.muscles.into_iter().collect(),
             jaw_rotation: file.jaw_rotation,
         };
+        // The jaw is not a muscle: its opening is the file's own `jaw_rotation` (which would
+        // silently win over one under `muscles`), and a slide or twist scaled by the intensity
+        // would move the jaw away from their neutral 0.5 at intensity 0.
+        for (name, _) in &weights.muscles {
+            let beyond_muscles = Activations::indices_of(name).is_ok_and(|ix| {
+                ix.iter()
+                    .any(|&i| i >= myoface_tissue::muscles::MUSCLE_COUNT)
+            });
+            if beyond_muscles {
+                return Err(err(format!(
+                    "`{name}` under `muscles` is not a muscle: give the jaw's opening as the \
+                     top-level `jaw_rotation`; a slide or twist is set with --jaw-slide and \
+                     --jaw-twist"
+                )));
+            }
+        }
         // Validate names and ranges by building the full-intensity activations once.
         for (name, w) in weights
             .muscles
@@ -211,6 +227,13 @@ mod tests {
         assert!(e.unwrap_err().to_string().contains("outside [0, 1]"));
         assert!(ExpressionWeights::parse("{", p).is_err());
         assert!(Expression::Joy.weights().activations(f32::NAN).is_err());
+        // The jaw under `muscles` would be dropped (the opening) or scaled away from its
+        // neutral (slide and twist): refused, naming where it goes.
+        for jaw in ["jaw_rotation", "jaw_slide", "jaw_twist", "auxiliary"] {
+            let text = format!(r#"{{"expression":"x","muscles":{{"{jaw}":1}}}}"#);
+            let e = ExpressionWeights::parse(&text, p).unwrap_err().to_string();
+            assert!(e.contains("is not a muscle") && e.contains(jaw), "{e}");
+        }
     }
 
     #[test]

@@ -3,11 +3,18 @@
 //! The CSV layout: one header row, then one row per pair. The 17 AU columns are found by name
 //! (`AU01` or OpenFace's `AU01_r`, case-insensitive, surrounding spaces ignored) and the output
 //! columns by the names the caller asks for; other columns (a frame number, the expression's
-//! name) are ignored. Every value must be a finite number.
+//! name) are ignored. Every AU intensity must be a number in [0, 5] (the FACS scale that OpenFace's
+//! `_r` columns use) and every activation one in [0, 1]: a value outside is a mistake in the
+//! file (a column of another scale, a sign), which training would silently learn.
 
 use std::path::{Path, PathBuf};
 
 use crate::{AU_COUNT, AU_NAMES, OUTPUT_COUNT};
+
+/// The range of an AU intensity in a training file: the FACS scale.
+const AU_RANGE: (f32, f32, &str) = (0.0, 5.0, "[0, 5]");
+/// The range of an activation in a training file.
+const ACTIVATION_RANGE: (f32, f32, &str) = (0.0, 1.0, "[0, 1]");
 
 /// A problem with training data.
 #[derive(Debug, thiserror::Error)]
@@ -38,8 +45,8 @@ pub enum DataError {
         /// The column.
         column: String,
     },
-    /// A value is not a finite number.
-    #[error("{path}: line {line}, column `{column}`: `{value}` is not a finite number")]
+    /// A value is not a finite number in its column's range.
+    #[error("{path}: line {line}, column `{column}`: `{value}` is not a finite number in {range}")]
     BadValue {
         /// The file.
         path: PathBuf,
@@ -49,6 +56,8 @@ pub enum DataError {
         column: String,
         /// The text found.
         value: String,
+        /// The range of the column, e.g. `[0, 5]`.
+        range: &'static str,
     },
     /// The file has a header but no pairs.
     #[error("{path}: no data rows")]
@@ -148,17 +157,22 @@ impl Dataset {
         for record in reader.records() {
             let record = record.map_err(csv_err)?;
             let line = record.position().map_or(0, |p| p.line());
-            for (cols, dest) in [(&au_cols, &mut aus), (&out_cols, &mut targets)] {
+            let columns = [
+                (&au_cols, &mut aus, AU_RANGE),
+                (&out_cols, &mut targets, ACTIVATION_RANGE),
+            ];
+            for (cols, dest, (lo, hi, range)) in columns {
                 for &c in cols {
                     let text = record.get(c).unwrap_or("");
                     match text.parse::<f32>() {
-                        Ok(v) if v.is_finite() => dest.push(v),
+                        Ok(v) if (lo..=hi).contains(&v) => dest.push(v),
                         _ => {
                             return Err(DataError::BadValue {
                                 path: path.to_owned(),
                                 line,
                                 column: header[c].to_owned(),
                                 value: text.to_owned(),
+                                range,
                             });
                         }
                     }

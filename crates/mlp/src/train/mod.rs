@@ -91,7 +91,22 @@ impl TrainConfig {
         if pairs < 2 {
             return bad(format!("{pairs} pairs are too few to train on"));
         }
+        let (held_out, left) = self.split(pairs);
+        if left < 2 {
+            return bad(format!(
+                "validation fraction {} holds out {held_out} of the {pairs} pairs and leaves \
+                 {left} to train on; at least 2 are needed",
+                self.validation_fraction
+            ));
+        }
         Ok(())
+    }
+
+    /// How `pairs` pairs split: (held out for validation, trained on).
+    pub fn split(&self, pairs: usize) -> (usize, usize) {
+        let held_out = ((pairs as f64) * self.validation_fraction).round() as usize;
+        let held_out = held_out.min(pairs.saturating_sub(1));
+        (held_out, pairs - held_out)
     }
 }
 
@@ -155,8 +170,7 @@ pub fn train(
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
     let mut order: Vec<usize> = (0..n).collect();
     order.shuffle(&mut rng);
-    let n_val = ((n as f64) * config.validation_fraction).round() as usize;
-    let n_val = n_val.min(n - 1);
+    let (n_val, _) = config.split(n);
     let (val_idx, train_idx) = order.split_at(n_val);
     let (mut val_idx, train_idx) = (val_idx.to_vec(), train_idx.to_vec());
     val_idx.sort_unstable();
