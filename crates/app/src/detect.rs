@@ -56,8 +56,14 @@ fn expand(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
                 .collect();
             found.sort();
             files.extend(found);
-        } else if p.exists() {
+        } else if p.is_file() {
             files.push(p.clone());
+        } else if p.exists() {
+            // A device or a pipe: /dev/zero would be read until memory runs out.
+            return Err(usage(format!(
+                "{}: not a regular file (give photos, videos or folders)",
+                p.display()
+            )));
         } else {
             return Err(usage(format!("{}: no such file or folder", p.display())));
         }
@@ -73,10 +79,12 @@ pub fn run(args: DetectArgs) -> Result<()> {
     if files.is_empty() {
         return Err(usage("no images among the inputs"));
     }
-    crate::check_output_folder(&args.output)?;
+    crate::check_output_file(&args.output, "csv", "an OpenFace-style CSV")?;
+    let inputs: Vec<(&str, &Path)> = files.iter().map(|f| ("input", f.as_path())).collect();
+    crate::outputs::check_distinct(&[("-o", &args.output)], &inputs)?;
     if let Some(dir) = &args.overlay {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("could not create {}", dir.display()))?;
+        check_overlay_names(dir, &files)?;
+        crate::outputs::check_output_dir(dir)?;
     }
     let bundle = ModelBundle::open_default()?;
     let member = |n: &str| bundle.member(&format!("{n}.tflite"));
@@ -120,19 +128,33 @@ pub fn run(args: DetectArgs) -> Result<()> {
                 args.max_frames,
                 &mut rows,
             );
-            if let Err(e) = video {
-                failed.push(format!("{e:#}"));
+            match video {
+                Err(e) if e.is::<OverlayWriteError>() => return Err(e),
+                Err(e) => failed.push(format!("{e:#}")),
+                Ok(()) => {}
             }
             bar.inc(1);
             continue;
         }
         match detect_one(&landmarker, &solver, file, args.overlay.as_deref()) {
             Ok(mut r) => rows.append(&mut r),
+            // An output that cannot be written ends the run, as the CSV's would.
+            Err(e) if e.is::<OverlayWriteError>() => return Err(e),
             Err(e) => failed.push(format!("{e:#}")),
         }
         bar.inc(1);
     }
     bar.finish_and_clear();
+    if failed.len() == files.len() {
+        for f in &failed {
+            eprintln!("error: {f}");
+        }
+        bail!(
+            "none of the {} inputs could be read; {} was not written",
+            files.len(),
+            args.output.display()
+        );
+    }
     write_csv(&args.output, &rows)?;
     let faces = rows.iter().filter(|r| r.success).count();
     eprintln!(
@@ -281,14 +303,69 @@ fn draw_overlay(frame: &Frame, faces: &[Face], file: &Path, dir: &Path) -> Resul
             }
         }
     }
+    let out = overlay_path(dir, file);
+    let name = out.file_name().unwrap_or_default().to_string_lossy();
+    let tmp = dir.join(format!(".{name}.partial"));
+    let written = img
+        .save_with_format(&tmp, image::ImageFormat::Png)
+        .map_err(|e| e.to_string())
+        .and_then(|()| std::fs::rename(&tmp, &out).map_err(|e| e.to_string()));
+    written.map_err(|detail| {
+        let _ = std::fs::remove_file(&tmp);
+        OverlayWriteError { path: out, detail }.into()
+    })
+}
+
+/// Where the overlay of `file` goes: `DIR/<its name without the extension>.png`.
+fn overlay_path(dir: &Path, file: &Path) -> PathBuf {
     let stem = file
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "frame".into());
-    let out = dir.join(format!("{stem}.png"));
-    let tmp = dir.join(format!("{stem}.png.partial"));
-    img.save_with_format(&tmp, image::ImageFormat::Png)
-        .with_context(|| format!("could not write {}", out.display()))?;
-    std::fs::rename(&tmp, &out).with_context(|| format!("could not write {}", out.display()))?;
+    dir.join(format!("{stem}.png"))
+}
+
+/// Fails before any work when two photos would write the same overlay (`a.jpg` and `a.png`),
+/// or an overlay would replace one of the photos (the overlay folder is the photos' folder).
+fn check_overlay_names(dir: &Path, files: &[PathBuf]) -> Result<()> {
+    let mut seen: std::collections::HashMap<PathBuf, &Path> = std::collections::HashMap::new();
+    let photos = files
+        .iter()
+        .filter(|f| !VIDEO_EXTENSIONS.contains(&extension(f).as_str()));
+    for file in photos {
+        let out = overlay_path(dir, file);
+        if let Some(first) = seen.insert(out.clone(), file) {
+            return Err(usage(format!(
+                "--overlay: {} and {} would both write {}; put them in separate runs or \
+                 rename one",
+                first.display(),
+                file.display(),
+                out.display()
+            )));
+        }
+        let inputs: Vec<(&str, &Path)> = files.iter().map(|f| ("input", f.as_path())).collect();
+        crate::outputs::check_distinct(&[("the overlay", &out)], &inputs)?;
+    }
     Ok(())
 }
+
+/// An overlay image could not be written: an output failure, which ends the run (unlike an
+/// input that cannot be read, which is reported and skipped).
+#[derive(Debug)]
+struct OverlayWriteError {
+    path: PathBuf,
+    detail: String,
+}
+
+impl std::fmt::Display for OverlayWriteError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "could not write the overlay {}: {}",
+            self.path.display(),
+            self.detail
+        )
+    }
+}
+
+impl std::error::Error for OverlayWriteError {}

@@ -4,10 +4,11 @@
 
 mod detect;
 mod neck;
+mod outputs;
 mod render;
 mod train;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -17,6 +18,7 @@ use myoface::tissue::cpu::{CpuSim, Threads};
 use myoface::tissue::gpu::GpuSim;
 use myoface::tissue::{Simulator, glb, muscles, solve_equilibrium};
 use myoface::{Activations, FaceModel, GpuContext, TissueParams};
+pub(crate) use outputs::{check_output_file, check_output_folder};
 
 #[derive(Parser)]
 #[command(
@@ -157,34 +159,6 @@ pub(crate) fn load_model(subdivision: Option<u32>) -> Result<(FaceModel, TissueP
     Ok((FaceModel::load_default(&params)?, params))
 }
 
-/// Fails before any work when an output's folder does not exist: the outputs are written at the
-/// end of a run, and a missing folder found only then would cost the whole run (a long video's
-/// detection, a training). A usage error, like any other bad argument.
-pub(crate) fn check_output_folder(output: &Path) -> Result<()> {
-    match output.parent().filter(|p| !p.as_os_str().is_empty()) {
-        Some(folder) if !folder.is_dir() => Err(usage(format!(
-            "{}: the folder {} does not exist",
-            output.display(),
-            folder.display()
-        ))),
-        _ => Ok(()),
-    }
-}
-
-/// [`check_output_folder`] for an output file of one format, which must also be named for it
-/// (`ext`, lower case; any case is accepted): a PNG saved under `.jpg`, or binary glTF under
-/// `.gltf`, would be a silent wrong answer to the tool that opens it.
-pub(crate) fn check_output_file(output: &Path, ext: &str, format: &str) -> Result<()> {
-    let given = output.extension().and_then(|e| e.to_str());
-    if !given.is_some_and(|e| e.eq_ignore_ascii_case(ext)) {
-        return Err(usage(format!(
-            "{}: writes {format}, so the name must end in .{ext}",
-            output.display()
-        )));
-    }
-    check_output_folder(output)
-}
-
 pub(crate) fn usage(e: impl std::fmt::Display) -> anyhow::Error {
     UsageError(e.to_string()).into()
 }
@@ -207,8 +181,19 @@ fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activati
             serde_json::Value::Array(values) => {
                 let v: Vec<f32> = values
                     .iter()
-                    .map(|x| x.as_f64().map(|f| f as f32).unwrap_or(f32::NAN))
-                    .collect();
+                    .enumerate()
+                    .map(|(i, x)| {
+                        x.as_f64().map(|f| f as f32).ok_or_else(|| {
+                            let name = muscles::activation_name(i)
+                                .map(|n| format!(" ({n})"))
+                                .unwrap_or_default();
+                            usage(format!(
+                                "{}: value {i}{name} is {x}, not a number",
+                                path.display()
+                            ))
+                        })
+                    })
+                    .collect::<Result<_>>()?;
                 a = Activations::from_slice(&v)
                     .map_err(|e| usage(format!("{}: {e}", path.display())))?;
             }

@@ -85,7 +85,7 @@ pub fn run(args: NeckArgs) -> Result<()> {
     if !(0.0..=1.0).contains(&args.tone) {
         return Err(usage(format!("--tone {}: expected 0 to 1", args.tone)));
     }
-    crate::check_output_folder(&args.output)?;
+    crate::check_output_file(&args.output, "csv", "a CSV trace")?;
     if let Some(plot) = &args.plot {
         crate::check_output_file(plot, "png", "a PNG image")?;
     }
@@ -120,11 +120,21 @@ pub fn run(args: NeckArgs) -> Result<()> {
     );
     let muscles: Vec<&str> = data.muscles.iter().map(|m| m.name.as_str()).collect();
     let joints: Vec<&str> = data.joints.iter().map(|j| j.name.as_str()).collect();
-    write_csv(&args.output, &samples, &joints, &muscles)?;
+    // Both are written before either replaces what was there.
+    let mut staged = crate::outputs::Staged::default();
+    write_csv(&staged.stage(&args.output), &samples, &joints, &muscles)
+        .with_context(|| format!("could not write {}", args.output.display()))?;
+    let labelled = match &args.plot {
+        Some(png) => Some(
+            plot(&staged.stage(png), &samples, set)
+                .with_context(|| format!("could not write {}", png.display()))?,
+        ),
+        None => None,
+    };
+    staged.commit()?;
     println!("{}", args.output.display());
     if let Some(png) = &args.plot {
-        let labelled = plot(png, &samples, set)?;
-        if !labelled {
+        if labelled == Some(false) {
             eprintln!(
                 "myoface: warning: no TrueType font found, so {} has no text; install \
                  fonts-dejavu-core or set MYOFACE_FONT",

@@ -73,7 +73,13 @@ pub struct RenderArgs {
     background: String,
     /// Write one contact sheet: a row per expression, neutral then the expression at
     /// intensities 1/3, 2/3 and 1.
-    #[arg(long, conflicts_with_all = ["ramp"])]
+    /// The sheet's expressions are the built-in ones, so the options that choose one
+    /// (an expression, a file, an intensity, activations, the jaw) are refused with it rather
+    /// than silently ignored.
+    #[arg(long, conflicts_with_all = [
+        "ramp", "expression", "expression_file", "intensity", "activations", "muscles",
+        "jaw_rotation", "jaw_slide", "jaw_twist",
+    ])]
     sheet: bool,
     /// Write the dynamic simulation from neutral to the expression over this time (`2s`,
     /// `1500ms`): the activations rise smoothly over the first half and hold. `-o` is a video
@@ -192,10 +198,15 @@ fn target_activations(args: &RenderArgs) -> Result<Activations> {
 /// Writes a PNG through a temporary file, so an existing file is never left half-written.
 pub fn save_png(image: &RgbaImage, path: &Path) -> Result<()> {
     let tmp = path.with_extension("png.partial");
-    image
+    let written = image
         .save_with_format(&tmp, image::ImageFormat::Png)
-        .with_context(|| format!("could not write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("could not write {}", path.display()))
+        .map_err(anyhow::Error::from)
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(anyhow::Error::from));
+    written.map_err(|e| {
+        // The old file stays as it was; the half-written one goes.
+        let _ = std::fs::remove_file(&tmp);
+        e.context(format!("could not write {}", path.display()))
+    })
 }
 
 /// The GPU kernel or the CPU twin.
@@ -282,6 +293,8 @@ pub fn run(args: RenderArgs) -> Result<()> {
         crate::check_output_file(&args.output, "png", "a PNG image")?;
     } else if args.output.extension().is_some() {
         crate::check_output_folder(&args.output)?;
+    } else {
+        crate::outputs::check_output_dir(&args.output)?;
     }
     let t = Instant::now();
     let (model, params) = load_model(args.subdivision)?;
@@ -417,9 +430,12 @@ impl FrameSink {
             Some(e) if VIDEO_EXTENSIONS.contains(&e.as_str()) => {
                 let partial = output.with_extension(format!("partial.{e}"));
                 let child = Command::new("ffmpeg")
+                    // -xerror: without it ffmpeg 5.1 exits 0 when it cannot finish the file
+                    // (a full disk at the trailer), and the broken file would replace the old.
                     .args([
                         "-loglevel",
                         "error",
+                        "-xerror",
                         "-y",
                         "-f",
                         "rawvideo",
@@ -480,9 +496,13 @@ impl FrameSink {
         }
     }
 
-    fn finish(self) -> Result<PathBuf> {
+    /// Closes the sink after `frames` frames (numbered from 0).
+    fn finish(self, frames: usize) -> Result<PathBuf> {
         match self {
-            Self::Folder(dir) => Ok(dir),
+            Self::Folder(dir) => {
+                remove_stale_frames(&dir, frames)?;
+                Ok(dir)
+            }
             Self::Video {
                 mut child,
                 path,
@@ -500,6 +520,35 @@ impl FrameSink {
             }
         }
     }
+}
+
+/// Removes the frames `frame_NNNNN.png` numbered `frames` and above that an earlier, longer
+/// ramp left in `dir`: beside the new ones they would read as its end. Other files stay.
+fn remove_stale_frames(dir: &Path, frames: usize) -> Result<()> {
+    let mut removed = 0;
+    let entries =
+        std::fs::read_dir(dir).with_context(|| format!("could not list {}", dir.display()))?;
+    for entry in entries.filter_map(|e| e.ok()) {
+        let name = entry.file_name();
+        let index = name
+            .to_str()
+            .and_then(|n| n.strip_prefix("frame_"))
+            .and_then(|n| n.strip_suffix(".png"))
+            .filter(|n| n.len() == 5)
+            .and_then(|n| n.parse::<usize>().ok());
+        if index.is_some_and(|i| i >= frames) {
+            std::fs::remove_file(entry.path())
+                .with_context(|| format!("could not remove {}", entry.path().display()))?;
+            removed += 1;
+        }
+    }
+    if removed > 0 {
+        eprintln!(
+            "myoface: removed {removed} frames of an earlier, longer ramp from {}",
+            dir.display()
+        );
+    }
+    Ok(())
 }
 
 /// Smooth rise from 0 to 1 over [0, 1].
@@ -546,7 +595,7 @@ fn ramp(
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let path = sink.finish()?;
+    let path = sink.finish(frames + 1)?;
     println!("{}", path.display());
     Ok(())
 }

@@ -72,13 +72,25 @@ pub fn run(args: TrainArgs) -> Result<()> {
         seed: args.seed,
         ..TrainConfig::default()
     };
+    let csv = args
+        .loss_csv
+        .clone()
+        .unwrap_or_else(|| sibling(&args.output, ".loss.csv"));
+    let png = args
+        .loss_png
+        .clone()
+        .unwrap_or_else(|| sibling(&args.output, ".loss.png"));
     crate::check_output_file(&args.output, "safetensors", "safetensors weights")?;
-    if let Some(csv) = &args.loss_csv {
-        crate::check_output_folder(csv)?;
-    }
-    if let Some(png) = &args.loss_png {
-        crate::check_output_file(png, "png", "a PNG image")?;
-    }
+    crate::check_output_folder(&csv)?;
+    crate::check_output_file(&png, "png", "a PNG image")?;
+    crate::outputs::check_distinct(
+        &[
+            ("-o", &args.output),
+            ("--loss-csv", &csv),
+            ("--loss-png", &png),
+        ],
+        &[("--data file", &args.data)],
+    )?;
     let names = muscles::activation_names();
     let data = Dataset::read_csv(&args.data, &names).map_err(|e| match e {
         DataError::Io { .. } => anyhow::Error::from(e),
@@ -88,7 +100,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         "myoface: training on {} pairs from {} ({} held out), {} epochs of batch {}",
         data.len(),
         args.data.display(),
-        (data.len() as f64 * config.validation_fraction).round(),
+        config.split(data.len()).0,
         config.epochs,
         config.batch_size
     );
@@ -120,17 +132,20 @@ pub fn run(args: TrainArgs) -> Result<()> {
             .map(|v| format!(", validation MSE {v:.3e}"))
             .unwrap_or_default()
     );
-    trained.network.save(&args.output)?;
-    let csv = args
-        .loss_csv
-        .unwrap_or_else(|| sibling(&args.output, ".loss.csv"));
-    curve.write_csv(&csv)?;
-    let png = args
-        .loss_png
-        .unwrap_or_else(|| sibling(&args.output, ".loss.png"));
+    // All three are written before any replaces what was there: a plot that fails does not
+    // leave new weights beside an old curve.
+    let mut staged = crate::outputs::Staged::default();
+    trained
+        .network
+        .save(&staged.stage(&args.output))
+        .with_context(|| format!("could not write {}", args.output.display()))?;
+    curve
+        .write_csv(&staged.stage(&csv))
+        .with_context(|| format!("could not write {}", csv.display()))?;
     let labelled = curve
-        .write_png(&png, 800, 500)
+        .write_png(&staged.stage(&png), 800, 500)
         .with_context(|| format!("could not draw the loss plot {}", png.display()))?;
+    staged.commit()?;
     if !labelled {
         eprintln!(
             "myoface: warning: no TrueType font found, so {} has no text; install \

@@ -107,3 +107,55 @@ fn openface_1x_files_are_read() {
     );
     assert_eq!(rows[0].face_id, 0);
 }
+
+/// Outputs that would destroy an input, or each other, are refused before any work (exit 2),
+/// and a run in which no input could be read leaves an existing CSV as it was (exit 1).
+#[test]
+fn outputs_never_replace_inputs_or_an_earlier_csv() {
+    let dir = common::scratch("detect", "outputs");
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_owned();
+    let photos = dir.join("photos");
+    std::fs::create_dir(&photos).unwrap();
+    let (a_jpg, a_png) = (photos.join("a.jpg"), photos.join("a.png"));
+    std::fs::write(&a_jpg, b"not really a photo").unwrap();
+    std::fs::write(&a_png, b"not really a photo either").unwrap();
+    let table = dir.join("table.csv");
+    std::fs::write(&table, "earlier,rows\n1,2\n").unwrap();
+    let refused = |args: &[&str], expected: &str| {
+        let o = common::myoface(args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(expected), "{args:?}: {err}");
+    };
+    refused(
+        &["detect", &s(&a_jpg), "-o", &s(&a_jpg)],
+        "so the name must end in .csv",
+    );
+    refused(&["detect", &s(&table), "-o", &s(&table)], "is the input");
+    let overlay = s(&dir.join("overlay"));
+    refused(
+        &["detect", &s(&photos), "--overlay", &overlay],
+        "would both write",
+    );
+    refused(
+        &["detect", &s(&a_png), "--overlay", &s(&photos)],
+        "is the input",
+    );
+    refused(&["detect", "/dev/zero"], "not a regular file");
+    assert_eq!(std::fs::read(&a_jpg).unwrap(), b"not really a photo");
+    assert_eq!(std::fs::read(&a_png).unwrap(), b"not really a photo either");
+    assert!(
+        !dir.join("overlay").exists(),
+        "nothing made before the checks"
+    );
+
+    // Every input unreadable: an error, and the CSV of an earlier run stays.
+    let o = common::myoface(&["detect", &s(&a_jpg), &s(&a_png), "-o", &s(&table)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("none of the 2 inputs could be read"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(&table).unwrap(),
+        "earlier,rows\n1,2\n"
+    );
+}

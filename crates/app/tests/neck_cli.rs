@@ -50,6 +50,15 @@ fn neck_writes_a_trace_and_a_plot() {
     );
     let image = image::open(&png).unwrap();
     assert_eq!((image.width(), image.height()), (900, 500));
+    let names: Vec<_> = std::fs::read_dir(&*dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(
+        names.len(),
+        2,
+        "no staging file left beside the outputs: {names:?}"
+    );
 }
 
 #[test]

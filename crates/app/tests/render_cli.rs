@@ -143,6 +143,28 @@ fn a_ramp_writes_png_frames_and_a_video() {
         last.as_raw(),
         "the face did not move during the ramp"
     );
+    // A shorter ramp into the same folder: the longer one's last frame goes, other files stay.
+    std::fs::write(frames.join("notes.txt"), "mine").unwrap();
+    render(&[
+        "--expression",
+        "surprise",
+        "--ramp",
+        "100ms",
+        "--fps",
+        "10",
+        "--width",
+        "64",
+        "--height",
+        "64",
+        "-o",
+        frames.to_str().unwrap(),
+    ]);
+    let mut names: Vec<String> = std::fs::read_dir(&frames)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["frame_00000.png", "frame_00001.png", "notes.txt"]);
     let video = dir.join("ramp.mp4");
     render(&[
         "--expression",
@@ -192,6 +214,15 @@ fn bad_options_exit_2_and_keep_the_existing_output() {
         (vec!["--width", "0"], "resolution"),
         (vec!["--msaa", "3"], "MSAA"),
         (vec!["--muscle", "procerus=NaN"], "procerus"),
+        // The sheet draws the built-in expressions: a chosen one would be silently ignored.
+        (
+            vec!["--sheet", "--muscle", "procerus=1"],
+            "cannot be used with",
+        ),
+        (
+            vec!["--sheet", "--expression", "joy"],
+            "cannot be used with",
+        ),
     ] {
         let r = myoface(&[&["render"], &args[..], &["-o", o]].concat());
         let err = String::from_utf8_lossy(&r.stderr);
@@ -218,4 +249,9 @@ fn bad_options_exit_2_and_keep_the_existing_output() {
         "{err}"
     );
     assert_eq!(std::fs::read(&out).unwrap(), b"previous");
+    // A folder that takes no file is found before the face is solved.
+    let r = myoface(&["render", "-o", "/proc/face.png"]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(err.contains("cannot write into the folder /proc"), "{err}");
 }

@@ -14,7 +14,8 @@ fn scratch(name: &str) -> common::Scratch {
     common::scratch("train", name)
 }
 
-/// Pairs from a random teacher, with the face's activation names as columns.
+/// Pairs from a random teacher (its outputs squashed into [0, 1]), with the face's activation
+/// names as columns.
 fn write_pairs(path: &std::path::Path, pairs: usize) {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     let names = muscles::activation_names();
@@ -29,6 +30,10 @@ fn write_pairs(path: &std::path::Path, pairs: usize) {
         .collect();
     let mut targets = vec![0.0; pairs * OUTPUT_COUNT];
     teacher.infer_batch(&aus, &mut targets).unwrap();
+    // Activations lie in [0, 1], as `train` requires: the teacher's outputs squashed.
+    for t in &mut targets {
+        *t = 1.0 / (1.0 + (-*t).exp());
+    }
     Dataset::new(aus, targets, names)
         .unwrap()
         .write_csv(path)
@@ -118,5 +123,72 @@ fn bad_data_is_a_usage_error_and_keeps_existing_weights() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent.csv"));
+    assert_eq!(std::fs::read(&out).unwrap(), b"previous weights");
+
+    // Values off their scale: an AU above 5 (FACS runs 0 to 5), an activation below 0.
+    let good = dir.join("good.csv");
+    write_pairs(&good, 20);
+    let text = std::fs::read_to_string(&good).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let last = header.len() - 1;
+    for (column, value, expected) in [
+        (0, "7", "`7` is not a finite number in [0, 5]"),
+        (last, "-0.5", "`-0.5` is not a finite number in [0, 1]"),
+    ] {
+        let mut lines: Vec<String> = text.lines().map(String::from).collect();
+        let mut cells: Vec<String> = lines[2].split(',').map(String::from).collect();
+        cells[column] = value.into();
+        lines[2] = cells.join(",");
+        let data = dir.join("off_scale.csv");
+        std::fs::write(&data, lines.join("\n")).unwrap();
+        let o = myoface(&[
+            "train",
+            "--data",
+            data.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{stderr}");
+        assert!(
+            stderr.contains(&format!("line 3, column `{}`", header[column])),
+            "{stderr}"
+        );
+        assert!(stderr.contains(expected), "{stderr}");
+    }
+
+    // A validation share that leaves one pair to train on.
+    let o = myoface(&[
+        "train",
+        "--data",
+        good.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--validation",
+        "0.96",
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("holds out 19 of the 20 pairs and leaves 1 to train on"),
+        "{stderr}"
+    );
+
+    // Outputs that are the same file, or the data: refused before training.
+    for (loss_csv, expected) in [(&good, "is the --data file"), (&out, "are the same file")] {
+        let o = myoface(&[
+            "train",
+            "--data",
+            good.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--loss-csv",
+            loss_csv.to_str().unwrap(),
+        ]);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{stderr}");
+        assert!(stderr.contains(expected), "{stderr}");
+    }
+    assert_eq!(std::fs::read_to_string(&good).unwrap(), text);
     assert_eq!(std::fs::read(&out).unwrap(), b"previous weights");
 }

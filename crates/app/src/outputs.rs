@@ -1,0 +1,254 @@
+//! Output files: checked before a run does any work, and written so that a run that fails
+//! leaves every file that was there before as it was.
+//!
+//! Each writer already writes through a temporary file and renames it; a command with several
+//! outputs also stages them (each to a hidden file beside it) and renames them only once all are
+//! written, so that a failure at the last one (say a loss plot into a full disk) does not leave
+//! the first ones (the weights) replaced.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+
+use crate::usage;
+
+/// The folder an output goes into (`.` for a bare file name).
+fn folder_of(output: &Path) -> &Path {
+    output
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."))
+}
+
+/// Fails before any work when an output cannot be written: its folder does not exist, it is
+/// a folder itself, or its folder does not take a new file (tried by creating an empty one and
+/// removing it: permissions, a read-only mount, `/proc`). The outputs are written at the end of
+/// a run, and a failure found only then would cost the whole run (a long video's detection, a
+/// training). A usage error, like any other bad argument.
+pub(crate) fn check_output_folder(output: &Path) -> Result<()> {
+    let folder = folder_of(output);
+    if !folder.is_dir() {
+        return Err(usage(format!(
+            "{}: the folder {} does not exist",
+            output.display(),
+            folder.display()
+        )));
+    }
+    if output.is_dir() {
+        return Err(usage(format!(
+            "{}: is a folder; give a file name",
+            output.display()
+        )));
+    }
+    check_writable(output, folder)
+}
+
+/// Whether `folder` takes a new file (for `output`, which names it in the error).
+fn check_writable(output: &Path, folder: &Path) -> Result<()> {
+    let probe = folder.join(format!(".myoface-write-test-{}", std::process::id()));
+    match std::fs::File::create(&probe) {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => Err(usage(format!(
+            "{}: cannot write into the folder {}: {e}",
+            output.display(),
+            folder.display()
+        ))),
+    }
+}
+
+/// [`check_output_folder`] for a folder of outputs (PNG frames, overlays), which is created
+/// when missing; its parent must exist.
+pub(crate) fn check_output_dir(dir: &Path) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(usage(format!("{}: is a file, not a folder", dir.display())));
+    }
+    if !dir.exists() {
+        let parent = folder_of(dir);
+        if !parent.is_dir() {
+            return Err(usage(format!(
+                "{}: the folder {} does not exist",
+                dir.display(),
+                parent.display()
+            )));
+        }
+        std::fs::create_dir(dir).map_err(|e| {
+            usage(format!(
+                "could not create the folder {}: {e}",
+                dir.display()
+            ))
+        })?;
+    }
+    check_writable(dir, dir)
+}
+
+/// [`check_output_folder`] for an output file of one format, which must also be named for it
+/// (`ext`, lower case; any case is accepted): a PNG saved under `.jpg`, or binary glTF under
+/// `.gltf`, would be a silent wrong answer to the tool that opens it.
+pub(crate) fn check_output_file(output: &Path, ext: &str, format: &str) -> Result<()> {
+    let given = output.extension().and_then(|e| e.to_str());
+    if !given.is_some_and(|e| e.eq_ignore_ascii_case(ext)) {
+        return Err(usage(format!(
+            "{}: writes {format}, so the name must end in .{ext}",
+            output.display()
+        )));
+    }
+    check_output_folder(output)
+}
+
+/// Where a path leads, for comparing two: the file itself when it exists (links followed),
+/// else its folder's real path joined with its name.
+fn resolved(p: &Path) -> PathBuf {
+    if let Ok(real) = p.canonicalize() {
+        return real;
+    }
+    let folder = folder_of(p);
+    let name = p.file_name().map(PathBuf::from).unwrap_or_default();
+    folder
+        .canonicalize()
+        .map(|f| f.join(&name))
+        .unwrap_or_else(|_| p.to_owned())
+}
+
+/// Fails when two of the outputs are the same file, or an output is one of the inputs: the
+/// second write would silently replace the first, or the input would be lost. Each entry is
+/// (what it is, path), e.g. `("--loss-csv", path)`.
+pub(crate) fn check_distinct(outputs: &[(&str, &Path)], inputs: &[(&str, &Path)]) -> Result<()> {
+    for (i, (what, out)) in outputs.iter().enumerate() {
+        let r = resolved(out);
+        for (other, o) in &outputs[..i] {
+            if resolved(o) == r {
+                return Err(usage(format!(
+                    "{what} and {other} are the same file, {}: give each its own name",
+                    out.display()
+                )));
+            }
+        }
+        for (input, p) in inputs {
+            if resolved(p) == r {
+                return Err(usage(format!(
+                    "{what} {} is the {input}: writing it would destroy the input",
+                    out.display()
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Outputs written to hidden staging files beside their final names, and renamed into place
+/// together by [`Staged::commit`]; whatever is not committed is removed when this is dropped.
+#[derive(Default)]
+pub(crate) struct Staged {
+    files: Vec<(PathBuf, PathBuf)>,
+}
+
+impl Staged {
+    /// The file to write instead of `output` (same folder and extension, so that the rename is
+    /// atomic and writers that go by the extension still do).
+    pub(crate) fn stage(&mut self, output: &Path) -> PathBuf {
+        let name = output
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let ext = output
+            .extension()
+            .map(|e| format!(".{}", e.to_string_lossy()))
+            .unwrap_or_default();
+        let staging = output.with_file_name(format!(".{name}.myoface-staging{ext}"));
+        self.files.push((staging.clone(), output.to_owned()));
+        staging
+    }
+
+    /// Renames every staged file to its output.
+    pub(crate) fn commit(mut self) -> Result<()> {
+        for (staging, output) in std::mem::take(&mut self.files) {
+            std::fs::rename(&staging, &output)
+                .with_context(|| format!("could not write {}", output.display()))?;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        for (staging, _) in &self.files {
+            let _ = std::fs::remove_file(staging);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("myoface-outputs-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn the_same_file_under_two_names_is_refused() {
+        let d = scratch("distinct");
+        let data = d.join("pairs.csv");
+        std::fs::write(&data, "x").unwrap();
+        let other = d.join("sub").join("..").join("pairs.csv");
+        std::fs::create_dir(d.join("sub")).unwrap();
+        let err = check_distinct(&[("--loss-csv", &other)], &[("--data", &data)]).unwrap_err();
+        assert!(format!("{err}").contains("is the --data"), "{err}");
+        let (a, b) = (d.join("w.safetensors"), d.join("./w.safetensors"));
+        let err = check_distinct(&[("-o", &a), ("--loss-csv", &b)], &[]).unwrap_err();
+        assert!(format!("{err}").contains("are the same file"), "{err}");
+        check_distinct(
+            &[("-o", &a), ("--loss-csv", &data.with_extension("loss.csv"))],
+            &[("--data", &data)],
+        )
+        .unwrap();
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn staged_files_replace_their_outputs_only_on_commit() {
+        let d = scratch("staged");
+        let (a, b) = (d.join("a.csv"), d.join("b.png"));
+        std::fs::write(&a, "old a").unwrap();
+        {
+            let mut staged = Staged::default();
+            std::fs::write(staged.stage(&a), "new a").unwrap();
+            let sb = staged.stage(&b);
+            assert_eq!(sb.extension().unwrap(), "png");
+            // Dropped without a commit, as when the second write fails.
+        }
+        assert_eq!(std::fs::read_to_string(&a).unwrap(), "old a");
+        assert_eq!(
+            std::fs::read_dir(&d).unwrap().count(),
+            1,
+            "staging files left behind"
+        );
+        let mut staged = Staged::default();
+        std::fs::write(staged.stage(&a), "new a").unwrap();
+        std::fs::write(staged.stage(&b), "new b").unwrap();
+        staged.commit().unwrap();
+        assert_eq!(std::fs::read_to_string(&a).unwrap(), "new a");
+        assert_eq!(std::fs::read_to_string(&b).unwrap(), "new b");
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 2);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn an_unwritable_folder_is_found_before_the_run() {
+        let err = check_output_folder(Path::new("/proc/face.glb")).unwrap_err();
+        assert!(
+            format!("{err}").contains("cannot write into the folder /proc"),
+            "{err}"
+        );
+        let d = scratch("isdir");
+        let err = check_output_folder(&d).unwrap_err();
+        assert!(format!("{err}").contains("is a folder"), "{err}");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}
