@@ -72,7 +72,7 @@ pub fn run(args: NeckArgs) -> Result<()> {
     let target = parse_target(&args.target)?;
     if !(args.duration > 0.0 && args.duration.is_finite() && args.duration <= 600.0) {
         return Err(usage(format!(
-            "--duration {}: expected 0 to 600 s",
+            "--duration {}: expected more than 0 and at most 600 s",
             args.duration
         )));
     }
@@ -179,10 +179,13 @@ fn write_csv(path: &Path, samples: &[Sample], joints: &[&str], muscles: &[&str])
         f.sync_all()?;
         std::fs::rename(&tmp, path)
     };
-    write().with_context(|| format!("could not write {}", path.display()))
+    write().map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        anyhow::Error::from(e)
+    })
 }
 
-/// Head yaw, pitch and roll against time, with the target as dashed lines.
+/// Head yaw, pitch and roll against time, with the target as dashed lines, drawn into `path`.
 fn plot(path: &Path, samples: &[Sample], target: HeadTarget) -> Result<bool> {
     let with_text = myoface::mlp::train::register_font();
     let (w, h) = (900u32, 500u32);
@@ -255,10 +258,7 @@ fn plot(path: &Path, samples: &[Sample], target: HeadTarget) -> Result<bool> {
         root.present().map_err(|e| err(&e))?;
     }
     let image = image::RgbImage::from_raw(w, h, rgb).context("image buffer")?;
-    let tmp = path.with_extension("png.partial");
-    image
-        .save_with_format(&tmp, image::ImageFormat::Png)
-        .with_context(|| format!("could not write {}", path.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("could not write {}", path.display()))?;
+    // Straight to `path`: the caller gives a staging file (see `crate::outputs::Staged`).
+    image.save_with_format(path, image::ImageFormat::Png)?;
     Ok(with_text)
 }

@@ -154,8 +154,13 @@ pub fn write_csv(path: &Path, rows: &[AuFrame]) -> Result<(), CsvError> {
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".partial");
     let tmp = PathBuf::from(tmp);
-    std::fs::write(&tmp, to_csv(rows)).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    // On failure the half-written file goes; an existing file stays as it was.
+    std::fs::write(&tmp, to_csv(rows))
+        .and_then(|()| std::fs::rename(&tmp, path))
+        .map_err(|e| {
+            let _ = std::fs::remove_file(&tmp);
+            io(e)
+        })
 }
 
 fn read_text(path: &Path) -> Result<String, CsvError> {

@@ -85,11 +85,15 @@ impl Network {
             source,
         };
         let tmp = path.with_extension("safetensors.partial");
-        let mut f = std::fs::File::create(&tmp).map_err(io)?;
-        f.write_all(&self.to_safetensors()).map_err(io)?;
-        f.sync_all().map_err(io)?;
-        drop(f);
-        std::fs::rename(&tmp, path).map_err(|e| {
+        let write = || -> std::io::Result<()> {
+            let mut f = std::fs::File::create(&tmp)?;
+            f.write_all(&self.to_safetensors())?;
+            f.sync_all()?;
+            drop(f);
+            std::fs::rename(&tmp, path)
+        };
+        // On failure the half-written file goes; an existing file stays as it was.
+        write().map_err(|e| {
             let _ = std::fs::remove_file(&tmp);
             io(e)
         })

@@ -178,6 +178,11 @@ pub fn write_glb(model: &FaceModel, state: &[[f32; 4]], jaw: JawPose, path: &Pat
         path: path.to_owned(),
         detail: e.to_string(),
     };
-    std::fs::write(&tmp, &bytes).map_err(err)?;
-    std::fs::rename(&tmp, path).map_err(err)
+    // On failure the half-written file goes; an existing file stays as it was.
+    std::fs::write(&tmp, &bytes)
+        .and_then(|()| std::fs::rename(&tmp, path))
+        .map_err(|e| {
+            let _ = std::fs::remove_file(&tmp);
+            err(e)
+        })
 }
