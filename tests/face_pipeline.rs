@@ -367,5 +367,33 @@ fn unusual_images_work() {
         });
     println!("truncated video: {read} frames, then {result:?}");
     assert!(result.is_err(), "a truncated video is an error");
+    // With its index first (faststart), a truncated file still gives its first frames, and
+    // ffmpeg exits 0: the damage is still an error, after those frames.
+    let faststart = tmp.join("faststart.mp4");
+    let remux = std::process::Command::new("ffmpeg")
+        .args(["-v", "error", "-y", "-i"])
+        .arg(dir.join("faces/pyfeat/single_face.mp4"))
+        .args(["-c", "copy", "-movflags", "faststart"])
+        .arg(&faststart)
+        .status()
+        .expect("ffmpeg (installed by scripts/setup.sh)");
+    assert!(remux.success());
+    let bytes = std::fs::read(&faststart).unwrap();
+    std::fs::write(tmp.join("cut_faststart.mp4"), &bytes[..bytes.len() / 3]).unwrap();
+    let mut reader = VideoReader::open(&tmp.join("cut_faststart.mp4")).unwrap();
+    let mut read = 0;
+    let end = loop {
+        match reader.next_frame() {
+            Ok(Some(_)) => read += 1,
+            other => break other,
+        }
+    };
+    let e = end
+        .expect_err("a damaged video ends in an error")
+        .to_string();
+    assert!(
+        read > 0 && e.contains("cut_faststart.mp4") && e.contains("damaged"),
+        "{read} frames, then {e}"
+    );
     std::fs::remove_dir_all(&tmp).ok();
 }

@@ -145,7 +145,8 @@ pub fn run(args: DetectArgs) -> Result<()> {
         bar.inc(1);
     }
     bar.finish_and_clear();
-    if failed.len() == files.len() {
+    // Nothing read at all (a damaged video's first frames count): an older CSV stays.
+    if failed.len() == files.len() && rows.is_empty() {
         for f in &failed {
             eprintln!("error: {f}");
         }
@@ -169,7 +170,7 @@ pub fn run(args: DetectArgs) -> Result<()> {
             eprintln!("error: {f}");
         }
         bail!(
-            "{} of {} inputs could not be read (the others are in {})",
+            "{} of {} inputs could not be read, or not in full; the rows that were read are in {}",
             failed.len(),
             files.len(),
             args.output.display()

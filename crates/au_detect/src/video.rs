@@ -120,8 +120,8 @@ impl VideoReader {
         })
     }
 
-    /// The next frame, or `None` at the end. A video that ends in a decoding error (truncated,
-    /// corrupt) gives that error after its last good frame.
+    /// The next frame, or `None` at the end. A damaged video (truncated, corrupt: anything
+    /// ffmpeg reports) gives an error after the last frame ffmpeg decoded.
     pub fn next_frame(&mut self) -> Result<Option<Frame>, VideoError> {
         let mut rgb = vec![0u8; self.width * self.height * 3];
         let mut filled = 0;
@@ -153,11 +153,20 @@ impl VideoReader {
         if let Some(mut s) = self.child.stderr.take() {
             let _ = s.read_to_string(&mut err);
         }
-        if !status.success() || filled != 0 || (!err.trim().is_empty() && self.frames_read == 0) {
-            let detail = if err.trim().is_empty() {
-                format!("ffmpeg stopped after {} frames", self.frames_read)
-            } else {
-                err.trim().lines().last().unwrap_or("").to_owned()
+        // At `-v error` ffmpeg prints nothing for a sound file; anything it prints means the
+        // file is damaged even when it exits 0 (a truncated file with its index at the start
+        // gives its first frames and "partial file"; corrupt slices are concealed, decoded
+        // wrong, and reported), so the frames given may be short or wrong.
+        let errors: Vec<&str> = err.trim().lines().collect();
+        if !status.success() || filled != 0 || !errors.is_empty() {
+            let detail = match errors.first() {
+                None => format!("ffmpeg stopped after {} frames", self.frames_read),
+                Some(first) if self.frames_read > 0 => format!(
+                    "damaged: ffmpeg reported {} decoding errors by frame {}, the first: {first}",
+                    errors.len(),
+                    self.frames_read
+                ),
+                Some(_) => errors.last().copied().unwrap_or_default().to_owned(),
             };
             return Err(VideoError::Unreadable {
                 path: self.path.clone(),
