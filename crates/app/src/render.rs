@@ -90,7 +90,7 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = 30.0)]
     fps: f32,
     /// Loop subdivision level of the face, 0 to 3 (default 1).
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=3))]
     subdivision: Option<u32>,
     /// Solve the equilibrium with the CPU twin (the image is still drawn by the GPU).
     #[arg(long)]

@@ -155,6 +155,20 @@ fn bad_activations_are_usage_errors_and_write_nothing() {
         "{}",
         stderr(&o)
     );
+    // A value that is not a number is named as such (it used to read as NaN).
+    let mut values = vec!["0".to_string(); 56];
+    values[3] = "\"x\"".into();
+    std::fs::write(&json, format!("[{}]", values.join(","))).unwrap();
+    let o = myoface(
+        &["sim", "--activations", json.to_str().unwrap(), "-o", o_str],
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("value 3 (frontalis_lateral_right) is \"x\", not a number"),
+        "{}",
+        stderr(&o)
+    );
     assert_eq!(
         std::fs::read(&out).unwrap(),
         b"keep me",

@@ -5,6 +5,18 @@ use std::path::PathBuf;
 /// An error of the network crate. Every variant names what is wrong and, for files, where.
 #[derive(Debug, thiserror::Error)]
 pub enum MlpError {
+    /// Training ran away: the loss stopped being a finite number.
+    #[error(
+        "training diverged at epoch {epoch}: the training loss is {loss}; a learning rate below {learning_rate:e} may help"
+    )]
+    Diverged {
+        /// The epoch (1-based) whose loss was not finite.
+        epoch: usize,
+        /// That loss.
+        loss: f64,
+        /// The learning rate the run started with.
+        learning_rate: f64,
+    },
     /// The weight file could not be read or written.
     #[error("{path}: {source}")]
     Io {

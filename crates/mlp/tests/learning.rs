@@ -91,3 +91,24 @@ fn training_is_deterministic_for_a_seed() {
         "another seed gives another network"
     );
 }
+
+/// A step size that blows the weights up is a named error, not a network of NaNs.
+#[test]
+fn a_run_that_diverges_says_so() {
+    let pairs = 64;
+    let teacher = common::teacher(3);
+    let aus = common::expression_like_aus(3, pairs, 0.05);
+    let mut targets = vec![0f32; pairs * OUTPUT_COUNT];
+    teacher.infer_batch(&aus, &mut targets).unwrap();
+    let data = Dataset::new(aus, targets, common::output_names()).unwrap();
+    let config = TrainConfig {
+        learning_rate: 1e10,
+        epochs: 5,
+        ..TrainConfig::default()
+    };
+    let e = train(&data, &config, |_, _| {}).unwrap_err().to_string();
+    assert!(
+        e.contains("training diverged at epoch") && e.contains("1e10"),
+        "{e}"
+    );
+}

@@ -264,7 +264,15 @@ pub fn train(
         } else {
             Some(mean_squared_error(&params, &x_val, &y_val) * loss_scale)
         };
-        curve.push(epoch, loss_sum / loss_count as f64, val);
+        let loss = loss_sum / loss_count as f64;
+        if !loss.is_finite() {
+            return Err(MlpError::Diverged {
+                epoch,
+                loss,
+                learning_rate: config.learning_rate,
+            });
+        }
+        curve.push(epoch, loss, val);
         progress(epoch, &curve);
     }
 
