@@ -159,6 +159,21 @@ pub(crate) fn load_model(subdivision: Option<u32>) -> Result<(FaceModel, TissueP
     Ok((FaceModel::load_default(&params)?, params))
 }
 
+/// Fails before any work when an input file (`what`, e.g. `--data`) is missing or is not a
+/// regular file: a device such as /dev/zero would be read until memory runs out. A usage error.
+pub(crate) fn check_input_file(path: &std::path::Path, what: &str) -> Result<()> {
+    if path.is_file() {
+        Ok(())
+    } else if path.exists() {
+        Err(usage(format!(
+            "{what} {}: not a regular file",
+            path.display()
+        )))
+    } else {
+        Err(usage(format!("{what} {}: no such file", path.display())))
+    }
+}
+
 pub(crate) fn usage(e: impl std::fmt::Display) -> anyhow::Error {
     UsageError(e.to_string()).into()
 }
@@ -173,6 +188,7 @@ impl ActivationArgs {
 fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activations> {
     let mut a = base;
     if let Some(path) = &args.activations {
+        check_input_file(path, "--activations")?;
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("could not read the activations file {}", path.display()))?;
         let json: serde_json::Value = serde_json::from_str(&text)

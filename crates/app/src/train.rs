@@ -91,6 +91,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         ],
         &[("--data file", &args.data)],
     )?;
+    crate::check_input_file(&args.data, "--data")?;
     let names = muscles::activation_names();
     let data = Dataset::read_csv(&args.data, &names).map_err(|e| match e {
         DataError::Io { .. } => anyhow::Error::from(e),

@@ -155,6 +155,15 @@ fn bad_activations_are_usage_errors_and_write_nothing() {
         "{}",
         stderr(&o)
     );
+    // A missing file and a device are refused before reading (/dev/zero would fill memory).
+    for (file, expected) in [
+        ("/dev/zero", "not a regular file"),
+        ("/nonexistent.json", "no such file"),
+    ] {
+        let o = myoface(&["sim", "--activations", file, "-o", o_str], &[]);
+        assert_eq!(o.status.code(), Some(2), "{file}: {}", stderr(&o));
+        assert!(stderr(&o).contains(expected), "{file}: {}", stderr(&o));
+    }
     // A value that is not a number is named as such (it used to read as NaN).
     let mut values = vec!["0".to_string(); 56];
     values[3] = "\"x\"".into();
@@ -266,6 +275,21 @@ fn missing_or_corrupt_assets_name_the_fix() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("corrupt"), "{}", stderr(&o));
     assert!(!out.exists());
+    // An empty MYOFACE_ASSETS counts as unset: the cache folder is used, not the current one
+    // (which here holds the corrupt bundle).
+    let cache = dir.join("cache");
+    std::fs::create_dir_all(cache.join("myoface/assets")).unwrap();
+    let real = myoface::tissue::assets::asset_dir().join("face_landmarker.task");
+    std::fs::copy(&real, cache.join("myoface/assets/face_landmarker.task")).unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_myoface"))
+        .args(["sim", "--cpu", "--subdivision", "0", "-o", "face.glb"])
+        .current_dir(&*dir)
+        .env("MYOFACE_ASSETS", "")
+        .env("XDG_CACHE_HOME", &cache)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.is_file());
 }
 
 #[test]

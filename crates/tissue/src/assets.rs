@@ -21,9 +21,11 @@ pub const BUNDLE_SHA256: &str = "64184e229b263107bc2b804c6625db1341ff2bb731874b0
 /// Member of the bundle holding the canonical face mesh.
 pub const GEOMETRY_MEMBER: &str = "geometry_pipeline_metadata_landmarks.binarypb";
 
-/// The folder the bundle is looked for in: `$MYOFACE_ASSETS`, else the user cache folder.
+/// The folder the bundle is looked for in: `$MYOFACE_ASSETS`, else the user cache folder. An
+/// empty `MYOFACE_ASSETS` counts as unset, as in the scripts (`${MYOFACE_ASSETS:-...}`); it
+/// used to mean the current folder.
 pub fn asset_dir() -> PathBuf {
-    if let Some(dir) = std::env::var_os("MYOFACE_ASSETS") {
+    if let Some(dir) = std::env::var_os("MYOFACE_ASSETS").filter(|d| !d.is_empty()) {
         return PathBuf::from(dir);
     }
     let cache = std::env::var_os("XDG_CACHE_HOME")
