@@ -42,7 +42,9 @@ pub enum FrameError {
 impl Frame {
     /// Reads any image format the `image` crate decodes (grey, alpha and 16-bit images become
     /// 8-bit RGB; alpha is dropped, as OpenCV's colour read does). JPEGs are decoded by
-    /// `jpeg-decoder`, whose pixels are closer to libjpeg-turbo's (see `open_jpeg`).
+    /// `jpeg-decoder`, whose pixels are closer to libjpeg-turbo's (see `open_jpeg`). An EXIF
+    /// orientation (a phone's rotated photo) is applied, as OpenCV's `imread` applies it, so the
+    /// frame is the photo as it is shown and as the MediaPipe reference reads it.
     pub fn open(path: &Path) -> Result<Self, FrameError> {
         if let Some(frame) = Self::open_jpeg(path)? {
             return Ok(frame);
@@ -55,10 +57,14 @@ impl Frame {
             })?;
         // The `image` crate's default limits stay on (at most 512 MiB decoded): a photo too big
         // for them is an error that says so, not an exhausted memory.
-        let img = img.decode().map_err(|e| FrameError::Decode {
+        let decode_err = |e: image::ImageError| FrameError::Decode {
             path: path.display().to_string(),
             detail: e.to_string(),
-        })?;
+        };
+        let mut decoder = img.into_decoder().map_err(decode_err)?;
+        let orientation = image::ImageDecoder::orientation(&mut decoder).map_err(decode_err)?;
+        let mut img = image::DynamicImage::from_decoder(decoder).map_err(decode_err)?;
+        img.apply_orientation(orientation);
         Self::from_image(&img, &path.display().to_string())
     }
 
@@ -104,7 +110,20 @@ impl Frame {
         if rgb.len() != width * height * 3 {
             return Err(err("JPEG pixel count does not match its size".into()));
         }
-        Ok(Some(Self { width, height, rgb }))
+        let frame = Self { width, height, rgb };
+        let orientation = d
+            .exif_data()
+            .and_then(image::metadata::Orientation::from_exif_chunk);
+        match orientation {
+            Some(o) if o != image::metadata::Orientation::NoTransforms => {
+                let buffer = image::RgbImage::from_raw(width as u32, height as u32, frame.rgb)
+                    .ok_or_else(|| err("JPEG pixel count does not match its size".into()))?;
+                let mut img = image::DynamicImage::ImageRgb8(buffer);
+                img.apply_orientation(o);
+                Ok(Some(Self::from_image(&img, &path.display().to_string())?))
+            }
+            _ => Ok(Some(frame)),
+        }
     }
 
     /// From a decoded image.
@@ -212,4 +231,61 @@ pub struct RotatedRect {
     pub height: f32,
     /// Rotation.
     pub rotation: f32,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `jpeg` with an EXIF APP1 segment holding only the orientation tag, after the SOI marker.
+    fn with_orientation(jpeg: &[u8], orientation: u16) -> Vec<u8> {
+        let mut tiff = b"MM\0\x2a\0\0\0\x08\0\x01".to_vec();
+        // Tag 0x0112 (orientation), type SHORT, count 1, the value, then no next IFD.
+        tiff.extend([0x01, 0x12, 0, 3, 0, 0, 0, 1]);
+        tiff.extend(orientation.to_be_bytes());
+        tiff.extend([0, 0, 0, 0, 0, 0]);
+        let mut app1 = b"Exif\0\0".to_vec();
+        app1.extend(tiff);
+        let mut out = jpeg[..2].to_vec();
+        out.extend([0xFF, 0xE1]);
+        out.extend(((app1.len() + 2) as u16).to_be_bytes());
+        out.extend(app1);
+        out.extend(&jpeg[2..]);
+        out
+    }
+
+    /// A photo stored on its side with orientation 6 (a phone held upright: rotate 90 degrees
+    /// clockwise to show) reads upright, as OpenCV's `imread` reads it.
+    #[test]
+    fn the_exif_orientation_is_applied() {
+        let upright = image::RgbImage::from_fn(48, 32, |x, y| {
+            image::Rgb([(x * 5) as u8, (y * 7) as u8, if x < 12 { 255 } else { 0 }])
+        });
+        let stored = image::imageops::rotate270(&upright);
+        let mut jpeg = Vec::new();
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 95)
+            .encode_image(&stored)
+            .unwrap();
+        let dir = std::env::temp_dir().join(format!("myoface-exif-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (plain, tagged) = (dir.join("plain.jpg"), dir.join("tagged.jpg"));
+        std::fs::write(&plain, &jpeg).unwrap();
+        std::fs::write(&tagged, with_orientation(&jpeg, 6)).unwrap();
+        let f = Frame::open(&plain).unwrap();
+        assert_eq!((f.width, f.height), (32, 48), "no tag: as stored");
+        let f = Frame::open(&tagged).unwrap();
+        assert_eq!((f.width, f.height), (48, 32), "tag 6: turned upright");
+        let diff = f
+            .rgb
+            .iter()
+            .zip(upright.as_raw())
+            .map(|(&a, &b)| (i32::from(a) - i32::from(b)).abs())
+            .sum::<i32>() as f64
+            / f.rgb.len() as f64;
+        assert!(
+            diff < 4.0,
+            "mean difference {diff} levels from the upright image"
+        );
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }
