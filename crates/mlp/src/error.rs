@@ -5,9 +5,10 @@ use std::path::PathBuf;
 /// An error of the network crate. Every variant names what is wrong and, for files, where.
 #[derive(Debug, thiserror::Error)]
 pub enum MlpError {
-    /// Training ran away: the loss stopped being a finite number.
+    /// Training ran away: the loss stopped being a finite number, or grew a million times past
+    /// what predicting the mean would score.
     #[error(
-        "training diverged at epoch {epoch}: the training loss is {loss}; a learning rate below {learning_rate:e} may help"
+        "training diverged at epoch {epoch}: the training loss is {loss:e}; a learning rate below {learning_rate:e} may help"
     )]
     Diverged {
         /// The epoch (1-based) whose loss was not finite.

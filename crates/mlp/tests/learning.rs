@@ -111,4 +111,14 @@ fn a_run_that_diverges_says_so() {
         e.contains("training diverged at epoch") && e.contains("1e10"),
         "{e}"
     );
+    // A run that blows up while its loss stays finite (5e8 at a constant 10 on the CLI's data
+    // once): stopped too.
+    let config = TrainConfig {
+        learning_rate: 100.0,
+        epochs: 20,
+        schedule: myoface_mlp::train::LrSchedule::Constant,
+        ..TrainConfig::default()
+    };
+    let e = train(&data, &config, |_, _| {}).unwrap_err().to_string();
+    assert!(e.contains("training diverged at epoch"), "{e}");
 }

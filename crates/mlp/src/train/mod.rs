@@ -155,6 +155,29 @@ pub struct Trained {
     pub validation_indices: Vec<usize>,
 }
 
+/// A training loss this many times what predicting each output's mean scores (at least
+/// [`RUNAWAY_FLOOR`]) means the run has blown up: with a learning rate of 10, the loss of a run
+/// on activations in [0, 1] grew to 5e8 while staying finite, and 100 gave 4e30.
+const RUNAWAY_FACTOR: f64 = 1e6;
+/// The least reference for [`RUNAWAY_FACTOR`], so that near-constant targets do not make any
+/// loss a runaway (an untrained network's is of order 1 to 100).
+const RUNAWAY_FLOOR: f64 = 1e-2;
+
+/// The mean squared error of predicting each output's mean over `idx`: the variance of the
+/// targets, averaged over the outputs.
+fn mean_predictor_mse(data: &Dataset, idx: &[usize]) -> f64 {
+    let n = idx.len() as f64;
+    let per_output = |o: usize| {
+        let values = || {
+            idx.iter()
+                .map(|&i| f64::from(data.targets[i * OUTPUT_COUNT + o]))
+        };
+        let mean = values().sum::<f64>() / n;
+        values().map(|v| (v - mean).powi(2)).sum::<f64>() / n
+    };
+    (0..OUTPUT_COUNT).map(per_output).sum::<f64>() / OUTPUT_COUNT as f64
+}
+
 /// Samples per shard of a batch: shards are fixed, so the result does not depend on threads.
 const SHARD: usize = 8;
 
@@ -182,6 +205,7 @@ pub fn train(
             .collect()
     };
     let normalization = AuNormalization::from_samples(&gather_aus(&train_idx))?;
+    let runaway = RUNAWAY_FACTOR * mean_predictor_mse(data, &train_idx).max(RUNAWAY_FLOOR);
     let standardised = |idx: &[usize]| -> Vec<f32> {
         let mut x = gather_aus(idx);
         for row in x.chunks_exact_mut(AU_COUNT) {
@@ -265,7 +289,7 @@ pub fn train(
             Some(mean_squared_error(&params, &x_val, &y_val) * loss_scale)
         };
         let loss = loss_sum / loss_count as f64;
-        if !loss.is_finite() {
+        if !loss.is_finite() || loss > runaway {
             return Err(MlpError::Diverged {
                 epoch,
                 loss,
