@@ -83,6 +83,7 @@ pub fn run(args: DetectArgs) -> Result<()> {
     let inputs: Vec<(&str, &Path)> = files.iter().map(|f| ("input", f.as_path())).collect();
     crate::outputs::check_distinct(&[("-o", &args.output)], &inputs)?;
     if let Some(dir) = &args.overlay {
+        crate::outputs::check_distinct(&[("-o", &args.output), ("--overlay", dir)], &[])?;
         check_overlay_names(dir, &files)?;
         crate::outputs::check_output_dir(dir)?;
     }
@@ -305,16 +306,16 @@ fn draw_overlay(frame: &Frame, faces: &[Face], file: &Path, dir: &Path) -> Resul
         }
     }
     let out = overlay_path(dir, file);
-    let name = out.file_name().unwrap_or_default().to_string_lossy();
-    let tmp = dir.join(format!(".{name}.partial"));
-    let written = img
-        .save_with_format(&tmp, image::ImageFormat::Png)
-        .map_err(|e| e.to_string())
-        .and_then(|()| std::fs::rename(&tmp, &out).map_err(|e| e.to_string()));
-    written.map_err(|detail| {
-        let _ = std::fs::remove_file(&tmp);
-        OverlayWriteError { path: out, detail }.into()
-    })
+    let (w, h) = img.dimensions();
+    crate::outputs::png_bytes(img.as_raw(), w, h, image::ExtendedColorType::Rgb8)
+        .and_then(|bytes| crate::outputs::write_atomically(&out, &bytes))
+        .map_err(|e| {
+            OverlayWriteError {
+                path: out,
+                detail: format!("{:#}", e.root_cause()),
+            }
+            .into()
+        })
 }
 
 /// Where the overlay of `file` goes: `DIR/<its name without the extension>.png`.
@@ -329,11 +330,41 @@ fn overlay_path(dir: &Path, file: &Path) -> PathBuf {
 /// Fails before any work when two photos would write the same overlay (`a.jpg` and `a.png`),
 /// or an overlay would replace one of the photos (the overlay folder is the photos' folder).
 fn check_overlay_names(dir: &Path, files: &[PathBuf]) -> Result<()> {
+    let stem = |f: &Path| f.file_stem().map(|s| s.to_string_lossy().into_owned());
+    let is_video = |f: &Path| VIDEO_EXTENSIONS.contains(&extension(f).as_str());
+    // A video writes STEM_00001.png, STEM_00002.png, ...: two videos of one stem, or a photo
+    // named like one of those frames, would overwrite each other.
+    let mut videos: std::collections::HashMap<String, &Path> = std::collections::HashMap::new();
+    for file in files.iter().filter(|f| is_video(f)) {
+        let s = stem(file).unwrap_or_default();
+        if let Some(first) = videos.insert(s.clone(), file) {
+            return Err(usage(format!(
+                "--overlay: the videos {} and {} would both write {}/{s}_NNNNN.png; put them in \
+                 separate runs or rename one",
+                first.display(),
+                file.display(),
+                dir.display()
+            )));
+        }
+    }
+    for file in files.iter().filter(|f| !is_video(f)) {
+        let s = stem(file).unwrap_or_default();
+        let frame_of = s
+            .rsplit_once('_')
+            .filter(|(_, n)| n.len() == 5 && n.bytes().all(|b| b.is_ascii_digit()))
+            .and_then(|(v, _)| videos.get(v));
+        if let Some(video) = frame_of {
+            return Err(usage(format!(
+                "--overlay: {} would write {}/{s}.png, the name of a frame of {}; put them in \
+                 separate runs or rename one",
+                file.display(),
+                dir.display(),
+                video.display()
+            )));
+        }
+    }
     let mut seen: std::collections::HashMap<PathBuf, &Path> = std::collections::HashMap::new();
-    let photos = files
-        .iter()
-        .filter(|f| !VIDEO_EXTENSIONS.contains(&extension(f).as_str()));
-    for file in photos {
+    for file in files.iter().filter(|f| !is_video(f)) {
         let out = overlay_path(dir, file);
         if let Some(first) = seen.insert(out.clone(), file) {
             return Err(usage(format!(

@@ -183,6 +183,14 @@ impl ActivationArgs {
     pub(crate) fn apply(&self, base: Activations) -> Result<Activations> {
         activations_from(self, base)
     }
+
+    /// The inputs these options read, as [`outputs::check_distinct`] takes them.
+    pub(crate) fn inputs(&self) -> Vec<(&'static str, &std::path::Path)> {
+        self.activations
+            .iter()
+            .map(|p| ("--activations file", p.as_path()))
+            .collect()
+    }
 }
 
 fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activations> {
@@ -281,6 +289,7 @@ fn sim(args: SimArgs) -> Result<()> {
     }
     let activations = args.activations.apply(Activations::neutral())?;
     check_output_file(&args.output, "glb", "binary glTF")?;
+    outputs::check_distinct(&[("-o", &args.output)], &args.activations.inputs())?;
     let t = Instant::now();
     let (model, params) = load_model(args.subdivision)?;
     eprintln!(

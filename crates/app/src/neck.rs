@@ -258,7 +258,7 @@ fn plot(path: &Path, samples: &[Sample], target: HeadTarget) -> Result<bool> {
         root.present().map_err(|e| err(&e))?;
     }
     let image = image::RgbImage::from_raw(w, h, rgb).context("image buffer")?;
-    // Straight to `path`: the caller gives a staging file (see `crate::outputs::Staged`).
-    image.save_with_format(path, image::ImageFormat::Png)?;
+    let bytes = crate::outputs::png_bytes(image.as_raw(), w, h, image::ExtendedColorType::Rgb8)?;
+    crate::outputs::write_atomically(path, &bytes)?;
     Ok(with_text)
 }

@@ -6,11 +6,69 @@
 //! written, so that a failure at the last one (say a loss plot into a full disk) does not leave
 //! the first ones (the weights) replaced.
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
 use crate::usage;
+
+/// A hidden file beside `output` for this process (`.NAME.myoface-PID-TAG.EXT`), so that two
+/// runs writing the same output do not share one, and a user's own `NAME.partial` is not
+/// taken; the extension stays last, for writers that go by it (ffmpeg). A stale file of that
+/// name (or a link: removing it leaves its target alone) is removed first.
+pub(crate) fn temporary_beside(output: &Path, tag: &str) -> PathBuf {
+    let name = output
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = output
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
+    let pid = std::process::id();
+    let tmp = output.with_file_name(format!(".{name}.myoface-{pid}-{tag}{ext}"));
+    let _ = std::fs::remove_file(&tmp);
+    tmp
+}
+
+/// Writes `bytes` to `path` through a temporary file beside it, created afresh (never through
+/// a link of that name) and synced, so that an existing file is only ever replaced by a
+/// complete one; when any step fails the temporary file is removed and `path` is as it was.
+pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = temporary_beside(path, "partial");
+    let write = || -> std::io::Result<()> {
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        drop(f);
+        std::fs::rename(&tmp, path)
+    };
+    write().map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        anyhow::Error::from(e).context(format!("could not write {}", path.display()))
+    })
+}
+
+/// An 8-bit image (`color` RGB8 or RGBA8) encoded as PNG in memory. Encoding before writing
+/// matters: the `image` crate's own file writer drops the error of its last buffered write, so
+/// a small PNG on a full disk came out cut short with no error.
+pub(crate) fn png_bytes(
+    raw: &[u8],
+    width: u32,
+    height: u32,
+    color: image::ExtendedColorType,
+) -> Result<Vec<u8>> {
+    use image::ImageEncoder;
+    let mut bytes = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut bytes)
+        .write_image(raw, width, height, color)
+        .context("encoding a PNG")?;
+    Ok(bytes)
+}
 
 /// The folder an output goes into (`.` for a bare file name).
 fn folder_of(output: &Path) -> &Path {
@@ -26,6 +84,17 @@ fn folder_of(output: &Path) -> &Path {
 /// a run, and a failure found only then would cost the whole run (a long video's detection, a
 /// training). A usage error, like any other bad argument.
 pub(crate) fn check_output_folder(output: &Path) -> Result<()> {
+    if output
+        .as_os_str()
+        .to_string_lossy()
+        .ends_with(std::path::MAIN_SEPARATOR)
+    {
+        return Err(usage(format!(
+            "{}: ends in {}; give a file name",
+            output.display(),
+            std::path::MAIN_SEPARATOR
+        )));
+    }
     let folder = folder_of(output);
     if !folder.is_dir() {
         return Err(usage(format!(
@@ -43,10 +112,16 @@ pub(crate) fn check_output_folder(output: &Path) -> Result<()> {
     check_writable(output, folder)
 }
 
-/// Whether `folder` takes a new file (for `output`, which names it in the error).
+/// Whether `folder` takes a new file (for `output`, which names it in the error). The probe is
+/// created afresh (a link of its name is removed, never followed).
 fn check_writable(output: &Path, folder: &Path) -> Result<()> {
     let probe = folder.join(format!(".myoface-write-test-{}", std::process::id()));
-    match std::fs::File::create(&probe) {
+    let _ = std::fs::remove_file(&probe);
+    let created = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe);
+    match created {
         Ok(_) => {
             let _ = std::fs::remove_file(&probe);
             Ok(())
@@ -149,24 +224,23 @@ impl Staged {
     /// The file to write instead of `output` (same folder and extension, so that the rename is
     /// atomic and writers that go by the extension still do).
     pub(crate) fn stage(&mut self, output: &Path) -> PathBuf {
-        let name = output
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let ext = output
-            .extension()
-            .map(|e| format!(".{}", e.to_string_lossy()))
-            .unwrap_or_default();
-        let staging = output.with_file_name(format!(".{name}.myoface-staging{ext}"));
+        let staging = temporary_beside(output, "staging");
         self.files.push((staging.clone(), output.to_owned()));
         staging
     }
 
-    /// Renames every staged file to its output.
+    /// Renames every staged file to its output. If one rename fails (an output made
+    /// immutable), the outputs renamed before it stay renamed, the error names the one that
+    /// failed, and the staging files left are removed.
     pub(crate) fn commit(mut self) -> Result<()> {
-        for (staging, output) in std::mem::take(&mut self.files) {
-            std::fs::rename(&staging, &output)
-                .with_context(|| format!("could not write {}", output.display()))?;
+        let files = std::mem::take(&mut self.files);
+        for (k, (staging, output)) in files.iter().enumerate() {
+            if let Err(e) = std::fs::rename(staging, output) {
+                self.files = files[k..].to_vec();
+                return Err(
+                    anyhow::Error::from(e).context(format!("could not write {}", output.display()))
+                );
+            }
         }
         Ok(())
     }
@@ -236,6 +310,49 @@ mod tests {
         assert_eq!(std::fs::read_to_string(&a).unwrap(), "new a");
         assert_eq!(std::fs::read_to_string(&b).unwrap(), "new b");
         assert_eq!(std::fs::read_dir(&d).unwrap().count(), 2);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn a_failed_commit_removes_the_staging_files_left() {
+        let d = scratch("commit");
+        let (a, b) = (d.join("a.csv"), d.join("b.csv"));
+        // b is a folder with a file in it: renaming a file onto it fails.
+        std::fs::create_dir(&b).unwrap();
+        std::fs::write(b.join("keep"), "x").unwrap();
+        let mut staged = Staged::default();
+        std::fs::write(staged.stage(&a), "new a").unwrap();
+        std::fs::write(staged.stage(&b), "new b").unwrap();
+        let err = staged.commit().unwrap_err();
+        assert!(format!("{err}").contains("b.csv"), "{err}");
+        assert_eq!(std::fs::read_to_string(&a).unwrap(), "new a");
+        let mut names: Vec<_> = std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["a.csv", "b.csv"], "no staging file left");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn temporary_files_are_made_afresh_never_through_a_link() {
+        let d = scratch("links");
+        let victim = d.join("victim.txt");
+        std::fs::write(&victim, "precious").unwrap();
+        let out = d.join("out.csv");
+        let tmp = temporary_beside(&out, "partial");
+        std::os::unix::fs::symlink(&victim, &tmp).unwrap();
+        write_atomically(&out, b"result").unwrap();
+        assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious");
+        assert_eq!(std::fs::read_to_string(&out).unwrap(), "result");
+        assert!(!std::fs::symlink_metadata(&out).unwrap().is_symlink());
+        let probe = d.join(format!(".myoface-write-test-{}", std::process::id()));
+        std::os::unix::fs::symlink(&victim, &probe).unwrap();
+        check_output_folder(&d.join("x.glb")).unwrap();
+        assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious");
+        let err = check_output_folder(&d.join("sub/")).unwrap_err();
+        assert!(format!("{err}").contains("give a file name"), "{err}");
         std::fs::remove_dir_all(&d).unwrap();
     }
 

@@ -196,18 +196,12 @@ fn target_activations(args: &RenderArgs) -> Result<Activations> {
     args.activations.apply(base)
 }
 
-/// Writes a PNG through a temporary file, so an existing file is never left half-written.
+/// Writes a PNG through a temporary file (see [`crate::outputs::write_atomically`]), so an
+/// existing file is never left half-written.
 pub fn save_png(image: &RgbaImage, path: &Path) -> Result<()> {
-    let tmp = path.with_extension("png.partial");
-    let written = image
-        .save_with_format(&tmp, image::ImageFormat::Png)
-        .map_err(anyhow::Error::from)
-        .and_then(|()| std::fs::rename(&tmp, path).map_err(anyhow::Error::from));
-    written.map_err(|e| {
-        // The old file stays as it was; the half-written one goes.
-        let _ = std::fs::remove_file(&tmp);
-        e.context(format!("could not write {}", path.display()))
-    })
+    let (w, h) = image.dimensions();
+    let bytes = crate::outputs::png_bytes(image.as_raw(), w, h, image::ExtendedColorType::Rgba8)?;
+    crate::outputs::write_atomically(path, &bytes)
 }
 
 /// The GPU kernel or the CPU twin.
@@ -297,6 +291,11 @@ pub fn run(args: RenderArgs) -> Result<()> {
     } else {
         crate::outputs::check_output_dir(&args.output)?;
     }
+    let mut inputs = args.activations.inputs();
+    if let Some(file) = &args.expression_file {
+        inputs.push(("--expression-file", file));
+    }
+    crate::outputs::check_distinct(&[("-o", &args.output)], &inputs)?;
     let t = Instant::now();
     let (model, params) = load_model(args.subdivision)?;
     let gpu = GpuContext::new().context(
@@ -429,7 +428,7 @@ impl FrameSink {
             .map(str::to_ascii_lowercase);
         match ext {
             Some(e) if VIDEO_EXTENSIONS.contains(&e.as_str()) => {
-                let partial = output.with_extension(format!("partial.{e}"));
+                let partial = crate::outputs::temporary_beside(output, "partial");
                 let child = Command::new("ffmpeg")
                     // -xerror: without it ffmpeg 5.1 exits 0 when it cannot finish the file
                     // (a full disk at the trailer), and the broken file would replace the old.
@@ -530,6 +529,10 @@ fn remove_stale_frames(dir: &Path, frames: usize) -> Result<()> {
     let entries =
         std::fs::read_dir(dir).with_context(|| format!("could not list {}", dir.display()))?;
     for entry in entries.filter_map(|e| e.ok()) {
+        // A folder named like a frame is not one of ours.
+        if entry.file_type().is_ok_and(|t| t.is_dir()) {
+            continue;
+        }
         let name = entry.file_name();
         let index = name
             .to_str()

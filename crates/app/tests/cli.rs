@@ -164,6 +164,26 @@ fn bad_activations_are_usage_errors_and_write_nothing() {
         assert_eq!(o.status.code(), Some(2), "{file}: {}", stderr(&o));
         assert!(stderr(&o).contains(expected), "{file}: {}", stderr(&o));
     }
+    // The output may not be the input it was read from (an input oddly named .glb).
+    let odd = dir.join("activations.glb");
+    std::fs::write(&odd, "{}").unwrap();
+    let o = myoface(
+        &[
+            "sim",
+            "--activations",
+            odd.to_str().unwrap(),
+            "-o",
+            odd.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("is the --activations file"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(std::fs::read_to_string(&odd).unwrap(), "{}");
     // A value that is not a number is named as such (it used to read as NaN).
     let mut values = vec!["0".to_string(); 56];
     values[3] = "\"x\"".into();

@@ -142,6 +142,34 @@ fn outputs_never_replace_inputs_or_an_earlier_csv() {
         "is the input",
     );
     refused(&["detect", "/dev/zero"], "not a regular file");
+    refused(
+        &[
+            "detect",
+            &s(&a_png),
+            "-o",
+            &s(&table),
+            "--overlay",
+            &s(&table),
+        ],
+        "are the same file",
+    );
+    // Videos write STEM_NNNNN.png: two of one stem, or a photo named like their frames.
+    let (v1, v2) = (dir.join("v1"), dir.join("v2"));
+    for v in [&v1, &v2] {
+        std::fs::create_dir(v).unwrap();
+        std::fs::write(v.join("clip.mp4"), b"not really a video").unwrap();
+    }
+    std::fs::write(v1.join("clip_00001.jpg"), b"not a photo").unwrap();
+    let (c1, c2) = (s(&v1.join("clip.mp4")), s(&v2.join("clip.mp4")));
+    refused(
+        &["detect", &c1, &c2, "--overlay", &overlay],
+        "would both write",
+    );
+    let frame = s(&v1.join("clip_00001.jpg"));
+    refused(
+        &["detect", &c1, &frame, "--overlay", &overlay],
+        "the name of a frame of",
+    );
     assert_eq!(std::fs::read(&a_jpg).unwrap(), b"not really a photo");
     assert_eq!(std::fs::read(&a_png).unwrap(), b"not really a photo either");
     assert!(

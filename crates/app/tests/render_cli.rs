@@ -249,6 +249,33 @@ fn bad_options_exit_2_and_keep_the_existing_output() {
         "{err}"
     );
     assert_eq!(std::fs::read(&out).unwrap(), b"previous");
+    // A write that fails (the file-size limit standing in for a full disk) is an error and
+    // leaves the old file: the image crate's file writer used to drop that error for a small
+    // PNG, which then replaced the old one cut short.
+    let r = std::process::Command::new("bash")
+        .arg("-c")
+        .arg(format!(
+            "trap '' XFSZ; ulimit -f 1; exec {} render --cpu --subdivision 0 --width 32 \
+             --height 32 --msaa 1 -o {o}",
+            env!("CARGO_BIN_EXE_myoface")
+        ))
+        .env("WGPU_BACKEND", "vulkan")
+        .env("NODEVICE_SELECT", "1")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("could not write") && err.contains("keep.png"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(&out).unwrap(), b"previous");
+    let left: Vec<_> = std::fs::read_dir(&*dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .filter(|n| n.to_string_lossy().starts_with('.'))
+        .collect();
+    assert!(left.is_empty(), "temporary files left: {left:?}");
     // A folder that takes no file is found before the face is solved.
     let r = myoface(&["render", "-o", "/proc/face.png"]);
     let err = String::from_utf8_lossy(&r.stderr);
