@@ -109,15 +109,13 @@ fn the_sheet_has_a_row_per_expression_and_a_column_per_intensity() {
     assert_eq!((img.width(), img.height()), (4 * 96, 6 * (96 + 14)));
 }
 
-#[test]
-fn a_ramp_writes_png_frames_and_a_video() {
-    let dir = scratch("render", "ramp");
-    let frames = dir.join("frames");
+/// A ramp of `expression` over `duration` at 10 frames per second and 64 x 64 into `output`.
+fn small_ramp(expression: &str, duration: &str, output: &std::path::Path) {
     render(&[
         "--expression",
-        "surprise",
+        expression,
         "--ramp",
-        "200ms",
+        duration,
         "--fps",
         "10",
         "--width",
@@ -125,13 +123,25 @@ fn a_ramp_writes_png_frames_and_a_video() {
         "--height",
         "64",
         "-o",
-        frames.to_str().unwrap(),
+        output.to_str().unwrap(),
     ]);
-    let mut names: Vec<String> = std::fs::read_dir(&frames)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().into_string().unwrap())
-        .collect();
-    names.sort();
+}
+
+#[test]
+fn a_ramp_writes_png_frames_and_a_video() {
+    let dir = scratch("render", "ramp");
+    let frames = dir.join("frames");
+    // Surprise's ramp into `frames`; the folder's names.
+    let ramp_into_frames = |duration: &str| {
+        small_ramp("surprise", duration, &frames);
+        let mut names: Vec<String> = std::fs::read_dir(&frames)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        names.sort();
+        names
+    };
+    let names = ramp_into_frames("200ms");
     assert_eq!(
         names,
         ["frame_00000.png", "frame_00001.png", "frame_00002.png"]
@@ -145,41 +155,12 @@ fn a_ramp_writes_png_frames_and_a_video() {
     );
     // A shorter ramp into the same folder: the longer one's last frame goes, other files stay.
     std::fs::write(frames.join("notes.txt"), "mine").unwrap();
-    render(&[
-        "--expression",
-        "surprise",
-        "--ramp",
-        "100ms",
-        "--fps",
-        "10",
-        "--width",
-        "64",
-        "--height",
-        "64",
-        "-o",
-        frames.to_str().unwrap(),
-    ]);
-    let mut names: Vec<String> = std::fs::read_dir(&frames)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().into_string().unwrap())
-        .collect();
-    names.sort();
-    assert_eq!(names, ["frame_00000.png", "frame_00001.png", "notes.txt"]);
+    assert_eq!(
+        ramp_into_frames("100ms"),
+        ["frame_00000.png", "frame_00001.png", "notes.txt"]
+    );
     let video = dir.join("ramp.mp4");
-    render(&[
-        "--expression",
-        "joy",
-        "--ramp",
-        "0.2s",
-        "--fps",
-        "10",
-        "--width",
-        "64",
-        "--height",
-        "64",
-        "-o",
-        video.to_str().unwrap(),
-    ]);
+    small_ramp("joy", "0.2s", &video);
     let probe = std::process::Command::new("ffprobe")
         .args(["-v", "error", "-count_frames", "-select_streams", "v:0"])
         .args([

@@ -78,6 +78,28 @@ fn train_writes_weights_and_loss_curves() {
     );
 }
 
+/// Runs `myoface train --data DATA -o OUT EXTRA...` and checks that it is refused as bad
+/// usage (exit 2) with every one of `expected` in its message.
+fn refused(data: &std::path::Path, out: &std::path::Path, extra: &[&str], expected: &[&str]) {
+    let args = [
+        &[
+            "train",
+            "--data",
+            data.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ][..],
+        extra,
+    ]
+    .concat();
+    let o = myoface(&args);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {stderr}");
+    for e in expected {
+        assert!(stderr.contains(e), "{args:?}: `{e}` not in {stderr}");
+    }
+}
+
 #[test]
 fn bad_data_is_a_usage_error_and_keeps_existing_weights() {
     let dir = scratch("bad");
@@ -86,16 +108,7 @@ fn bad_data_is_a_usage_error_and_keeps_existing_weights() {
 
     let data = dir.join("missing_column.csv");
     std::fs::write(&data, "AU01,AU02\n1,2\n").unwrap();
-    let o = myoface(&[
-        "train",
-        "--data",
-        data.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-    ]);
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{stderr}");
-    assert!(stderr.contains("no column `AU04`"), "{stderr}");
+    refused(&data, &out, &[], &["no column `AU04`"]);
 
     let data = dir.join("nan.csv");
     write_pairs(&data, 20);
@@ -103,27 +116,13 @@ fn bad_data_is_a_usage_error_and_keeps_existing_weights() {
     let mut lines: Vec<String> = text.lines().map(String::from).collect();
     lines[3] = lines[3].replacen(|c: char| c.is_ascii_digit(), "x", 1);
     std::fs::write(&data, lines.join("\n")).unwrap();
-    let o = myoface(&[
-        "train",
-        "--data",
-        data.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-    ]);
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{stderr}");
-    assert!(stderr.contains("line 4, column `AU01`"), "{stderr}");
-
-    let o = myoface(&[
-        "train",
-        "--data",
-        "/nonexistent.csv",
-        "-o",
-        out.to_str().unwrap(),
-    ]);
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent.csv"));
-    assert_eq!(std::fs::read(&out).unwrap(), b"previous weights");
+    refused(&data, &out, &[], &["line 4, column `AU01`"]);
+    refused(
+        std::path::Path::new("/nonexistent.csv"),
+        &out,
+        &[],
+        &["/nonexistent.csv"],
+    );
 
     // Values off their scale: an AU above 5 (FACS runs 0 to 5), an activation below 0.
     let good = dir.join("good.csv");
@@ -141,53 +140,26 @@ fn bad_data_is_a_usage_error_and_keeps_existing_weights() {
         lines[2] = cells.join(",");
         let data = dir.join("off_scale.csv");
         std::fs::write(&data, lines.join("\n")).unwrap();
-        let o = myoface(&[
-            "train",
-            "--data",
-            data.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-        ]);
-        let stderr = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{stderr}");
-        assert!(
-            stderr.contains(&format!("line 3, column `{}`", header[column])),
-            "{stderr}"
-        );
-        assert!(stderr.contains(expected), "{stderr}");
+        let at = format!("line 3, column `{}`", header[column]);
+        refused(&data, &out, &[], &[&at, expected]);
     }
 
     // A validation share that leaves one pair to train on.
-    let o = myoface(&[
-        "train",
-        "--data",
-        good.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--validation",
-        "0.96",
-    ]);
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains("holds out 19 of the 20 pairs and leaves 1 to train on"),
-        "{stderr}"
+    refused(
+        &good,
+        &out,
+        &["--validation", "0.96"],
+        &["holds out 19 of the 20 pairs and leaves 1 to train on"],
     );
 
     // Outputs that are the same file, or the data: refused before training.
     for (loss_csv, expected) in [(&good, "is the --data file"), (&out, "are the same file")] {
-        let o = myoface(&[
-            "train",
-            "--data",
-            good.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-            "--loss-csv",
-            loss_csv.to_str().unwrap(),
-        ]);
-        let stderr = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{stderr}");
-        assert!(stderr.contains(expected), "{stderr}");
+        refused(
+            &good,
+            &out,
+            &["--loss-csv", loss_csv.to_str().unwrap()],
+            &[expected],
+        );
     }
     assert_eq!(std::fs::read_to_string(&good).unwrap(), text);
     assert_eq!(std::fs::read(&out).unwrap(), b"previous weights");
