@@ -363,6 +363,8 @@ fn check_overlay_names(dir: &Path, files: &[PathBuf]) -> Result<()> {
             )));
         }
     }
+    let inputs: std::collections::HashSet<PathBuf> =
+        files.iter().map(|f| crate::outputs::resolved(f)).collect();
     let mut seen: std::collections::HashMap<PathBuf, &Path> = std::collections::HashMap::new();
     for file in files.iter().filter(|f| !is_video(f)) {
         let out = overlay_path(dir, file);
@@ -375,8 +377,12 @@ fn check_overlay_names(dir: &Path, files: &[PathBuf]) -> Result<()> {
                 out.display()
             )));
         }
-        let inputs: Vec<(&str, &Path)> = files.iter().map(|f| ("input", f.as_path())).collect();
-        crate::outputs::check_distinct(&[("the overlay", &out)], &inputs)?;
+        if inputs.contains(&crate::outputs::resolved(&out)) {
+            return Err(usage(format!(
+                "the overlay {} is the input: writing it would destroy the input",
+                out.display()
+            )));
+        }
     }
     Ok(())
 }

@@ -175,7 +175,7 @@ pub(crate) fn check_output_file(output: &Path, ext: &str, format: &str) -> Resul
 
 /// Where a path leads, for comparing two: the file itself when it exists (links followed),
 /// else its folder's real path joined with its name.
-fn resolved(p: &Path) -> PathBuf {
+pub(crate) fn resolved(p: &Path) -> PathBuf {
     if let Ok(real) = p.canonicalize() {
         return real;
     }

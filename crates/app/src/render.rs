@@ -538,7 +538,7 @@ fn remove_stale_frames(dir: &Path, frames: usize) -> Result<()> {
             .to_str()
             .and_then(|n| n.strip_prefix("frame_"))
             .and_then(|n| n.strip_suffix(".png"))
-            .filter(|n| n.len() == 5)
+            .filter(|n| n.len() == 5 && n.bytes().all(|b| b.is_ascii_digit()))
             .and_then(|n| n.parse::<usize>().ok());
         if index.is_some_and(|i| i >= frames) {
             std::fs::remove_file(entry.path())
