@@ -23,6 +23,7 @@ use crate::{ActivationArgs, load_model, usage};
 pub const SHEET_INTENSITIES: [f32; 3] = [1.0 / 3.0, 2.0 / 3.0, 1.0];
 
 #[derive(clap::Args)]
+#[command(group(clap::ArgGroup::new("chosen_expression").args(["expression", "expression_file"])))]
 pub struct RenderArgs {
     /// One of the six basic expressions: joy, sadness, surprise, fear, anger, disgust. Its
     /// muscle weights (data/expressions/NAME.json) are scaled by --intensity; --activations,
@@ -32,8 +33,9 @@ pub struct RenderArgs {
     /// Your own expression weight file, in the format of data/expressions/*.json.
     #[arg(long, value_name = "FILE.json", conflicts_with = "expression")]
     expression_file: Option<PathBuf>,
-    /// Intensity of the expression in [0, 1].
-    #[arg(long, default_value_t = 1.0)]
+    /// Intensity of the expression in [0, 1] (given alone, with no expression to scale, it is
+    /// refused rather than ignored).
+    #[arg(long, default_value_t = 1.0, requires = "chosen_expression")]
     intensity: f32,
     #[command(flatten)]
     activations: ActivationArgs,
@@ -86,8 +88,8 @@ pub struct RenderArgs {
     /// (.mp4, .mov, .mkv, .webm; needs ffmpeg) or a folder for PNG frames.
     #[arg(long, value_name = "DURATION")]
     ramp: Option<String>,
-    /// Frames per second of a ramp.
-    #[arg(long, default_value_t = 30.0)]
+    /// Frames per second of a ramp (refused without --ramp rather than ignored).
+    #[arg(long, default_value_t = 30.0, requires = "ramp")]
     fps: f32,
     /// Loop subdivision level of the face, 0 to 3 (default 1).
     #[arg(long, value_parser = clap::value_parser!(u32).range(0..=3))]
@@ -410,9 +412,58 @@ fn draw_labels(sheet: &mut RgbaImage, labels: &[(u32, u32, String)], size: u32) 
 
 const VIDEO_EXTENSIONS: [&str; 5] = ["mp4", "mov", "mkv", "webm", "avi"];
 
+/// The file name of a ramp's frame `index`.
+fn frame_name(index: usize) -> String {
+    format!("frame_{index:05}.png")
+}
+
+/// A ramp's PNG frames: written into a hidden folder inside `dir` and moved into `dir` only
+/// when the whole ramp is drawn, so that a ramp that fails leaves the frames of an earlier one
+/// as they were. The hidden folder goes when this is dropped.
+struct FrameFolder {
+    dir: PathBuf,
+    staging: PathBuf,
+}
+
+impl FrameFolder {
+    fn open(dir: &Path) -> Result<Self> {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("could not create the folder {}", dir.display()))?;
+        let staging = dir.join(format!(".myoface-{}-frames", std::process::id()));
+        let _ = std::fs::remove_dir_all(&staging);
+        std::fs::create_dir(&staging)
+            .with_context(|| format!("could not create the folder {}", staging.display()))?;
+        Ok(Self {
+            dir: dir.to_owned(),
+            staging,
+        })
+    }
+
+    /// Moves frames `0..frames` into the folder and removes the ones an earlier, longer ramp
+    /// left beyond them.
+    fn commit(self, frames: usize) -> Result<PathBuf> {
+        for index in 0..frames {
+            let (from, to) = (
+                self.staging.join(frame_name(index)),
+                self.dir.join(frame_name(index)),
+            );
+            std::fs::rename(&from, &to)
+                .with_context(|| format!("could not write {}", to.display()))?;
+        }
+        remove_stale_frames(&self.dir, frames)?;
+        Ok(self.dir.clone())
+    }
+}
+
+impl Drop for FrameFolder {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.staging);
+    }
+}
+
 /// Where ramp frames go: PNG files in a folder, or raw RGBA into an ffmpeg encoder.
 enum FrameSink {
-    Folder(PathBuf),
+    Folder(FrameFolder),
     Video {
         child: std::process::Child,
         path: PathBuf,
@@ -476,17 +527,13 @@ impl FrameSink {
                 output.display(),
                 VIDEO_EXTENSIONS.join(", ")
             ))),
-            None => {
-                std::fs::create_dir_all(output)
-                    .with_context(|| format!("could not create the folder {}", output.display()))?;
-                Ok(Self::Folder(output.to_owned()))
-            }
+            None => Ok(Self::Folder(FrameFolder::open(output)?)),
         }
     }
 
     fn push(&mut self, index: usize, image: &RgbaImage) -> Result<()> {
         match self {
-            Self::Folder(dir) => save_png(image, &dir.join(format!("frame_{index:05}.png"))),
+            Self::Folder(f) => save_png(image, &f.staging.join(frame_name(index))),
             Self::Video { child, .. } => child
                 .stdin
                 .as_mut()
@@ -499,10 +546,7 @@ impl FrameSink {
     /// Closes the sink after `frames` frames (numbered from 0).
     fn finish(self, frames: usize) -> Result<PathBuf> {
         match self {
-            Self::Folder(dir) => {
-                remove_stale_frames(&dir, frames)?;
-                Ok(dir)
-            }
+            Self::Folder(f) => f.commit(frames),
             Self::Video {
                 mut child,
                 path,
@@ -607,6 +651,49 @@ fn ramp(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A ramp's frames replace the folder's only on commit: dropped before (the ramp failed),
+    /// the earlier frames stay and the hidden folder goes; committed, the new ones are in and
+    /// the earlier ramp's extra frames are gone.
+    #[test]
+    fn ramp_frames_replace_the_old_ones_only_when_the_ramp_is_done() {
+        let dir = std::env::temp_dir().join(format!("myoface-frames-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        for i in 0..3 {
+            std::fs::write(dir.join(frame_name(i)), format!("old {i}")).unwrap();
+        }
+        let names = || {
+            let mut n: Vec<String> = std::fs::read_dir(&dir)
+                .unwrap()
+                .map(|e| e.unwrap().file_name().into_string().unwrap())
+                .collect();
+            n.sort();
+            n
+        };
+        let frame = RgbaImage::from_pixel(4, 4, image::Rgba([10, 20, 30, 255]));
+        {
+            let folder = FrameFolder::open(&dir).unwrap();
+            save_png(&frame, &folder.staging.join(frame_name(0))).unwrap();
+            save_png(&frame, &folder.staging.join(frame_name(1))).unwrap();
+            // Dropped: as when the ramp fails at its third frame.
+        }
+        assert_eq!(names(), [frame_name(0), frame_name(1), frame_name(2)]);
+        assert_eq!(
+            std::fs::read_to_string(dir.join(frame_name(0))).unwrap(),
+            "old 0"
+        );
+        let folder = FrameFolder::open(&dir).unwrap();
+        save_png(&frame, &folder.staging.join(frame_name(0))).unwrap();
+        save_png(&frame, &folder.staging.join(frame_name(1))).unwrap();
+        folder.commit(2).unwrap();
+        assert_eq!(names(), [frame_name(0), frame_name(1)]);
+        assert_eq!(
+            image::open(dir.join(frame_name(1))).unwrap().to_rgba8(),
+            frame
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn durations_and_colours_parse() {

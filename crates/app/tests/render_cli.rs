@@ -131,15 +131,19 @@ fn small_ramp(expression: &str, duration: &str, output: &std::path::Path) {
 fn a_ramp_writes_png_frames_and_a_video() {
     let dir = scratch("render", "ramp");
     let frames = dir.join("frames");
-    // Surprise's ramp into `frames`; the folder's names.
-    let ramp_into_frames = |duration: &str| {
-        small_ramp("surprise", duration, &frames);
+    // The folder's names, hidden ones included, sorted.
+    let frame_folder = || {
         let mut names: Vec<String> = std::fs::read_dir(&frames)
             .unwrap()
             .map(|e| e.unwrap().file_name().into_string().unwrap())
             .collect();
         names.sort();
         names
+    };
+    // Surprise's ramp into `frames`; the folder's names.
+    let ramp_into_frames = |duration: &str| {
+        small_ramp("surprise", duration, &frames);
+        frame_folder()
     };
     let names = ramp_into_frames("200ms");
     assert_eq!(
@@ -204,6 +208,9 @@ fn bad_options_exit_2_and_keep_the_existing_output() {
             vec!["--sheet", "--expression", "joy"],
             "cannot be used with",
         ),
+        // Options that would be ignored: an intensity with no expression, a rate with no ramp.
+        (vec!["--intensity", "0.5"], "--expression"),
+        (vec!["--expression", "joy", "--fps", "10"], "--ramp"),
     ] {
         let r = myoface(&[&["render"], &args[..], &["-o", o]].concat());
         let err = String::from_utf8_lossy(&r.stderr);
