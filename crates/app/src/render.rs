@@ -439,6 +439,17 @@ impl FrameFolder {
         })
     }
 
+    /// Writes frame `index` into the hidden folder. Straight, with no temporary file and sync
+    /// of its own, as `save_png` does for a lone image: the hidden folder is the temporary, and
+    /// a write error still fails the ramp.
+    fn write(&self, index: usize, image: &RgbaImage) -> Result<()> {
+        let (w, h) = image.dimensions();
+        let bytes =
+            crate::outputs::png_bytes(image.as_raw(), w, h, image::ExtendedColorType::Rgba8)?;
+        let path = self.staging.join(frame_name(index));
+        std::fs::write(&path, bytes).with_context(|| format!("could not write {}", path.display()))
+    }
+
     /// Moves frames `0..frames` into the folder and removes the ones an earlier, longer ramp
     /// left beyond them.
     fn commit(self, frames: usize) -> Result<PathBuf> {
@@ -533,7 +544,7 @@ impl FrameSink {
 
     fn push(&mut self, index: usize, image: &RgbaImage) -> Result<()> {
         match self {
-            Self::Folder(f) => save_png(image, &f.staging.join(frame_name(index))),
+            Self::Folder(f) => f.write(index, image),
             Self::Video { child, .. } => child
                 .stdin
                 .as_mut()
@@ -674,8 +685,8 @@ mod tests {
         let frame = RgbaImage::from_pixel(4, 4, image::Rgba([10, 20, 30, 255]));
         {
             let folder = FrameFolder::open(&dir).unwrap();
-            save_png(&frame, &folder.staging.join(frame_name(0))).unwrap();
-            save_png(&frame, &folder.staging.join(frame_name(1))).unwrap();
+            folder.write(0, &frame).unwrap();
+            folder.write(1, &frame).unwrap();
             // Dropped: as when the ramp fails at its third frame.
         }
         assert_eq!(names(), [frame_name(0), frame_name(1), frame_name(2)]);
@@ -684,8 +695,8 @@ mod tests {
             "old 0"
         );
         let folder = FrameFolder::open(&dir).unwrap();
-        save_png(&frame, &folder.staging.join(frame_name(0))).unwrap();
-        save_png(&frame, &folder.staging.join(frame_name(1))).unwrap();
+        folder.write(0, &frame).unwrap();
+        folder.write(1, &frame).unwrap();
         folder.commit(2).unwrap();
         assert_eq!(names(), [frame_name(0), frame_name(1)]);
         assert_eq!(
