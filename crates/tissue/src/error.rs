@@ -40,6 +40,9 @@ pub enum TissueError {
     /// The canonical mesh inside the bundle could not be decoded or is not the expected mesh.
     #[error("the canonical face mesh is malformed: {0}")]
     MeshMalformed(String),
+    /// The landmark placement data ([`crate::placement`]) is not a valid placement.
+    #[error("the landmark placement data is malformed: {0}")]
+    PlacementMalformed(String),
     /// A parameter is out of its valid range.
     #[error("invalid parameter {name}: {detail}")]
     InvalidParameter {

@@ -20,7 +20,8 @@
 //! mesh, [`surface`] cuts the mouth and eyes open and subdivides, [`depth`] holds the
 //! soft-tissue depth table, [`model`] builds layers, elements, springs and muscle zones,
 //! [`muscles`] and [`jaw`] define the controls, [`sim`], [`cpu`] and [`gpu`] run it, [`glb`]
-//! exports it, [`rigid`] makes the head, neck, eyes and teeth.
+//! exports it, [`rigid`] makes the head, neck, eyes and teeth, [`placement`] puts the 468
+//! landmarks on the skin where MediaPipe's landmark network reads them.
 
 pub mod assets;
 pub mod canonical;
@@ -35,6 +36,7 @@ pub mod layout;
 pub mod model;
 pub mod muscles;
 pub mod params;
+pub mod placement;
 pub mod prism;
 pub mod rigid;
 pub mod sim;

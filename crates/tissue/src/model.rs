@@ -9,7 +9,7 @@ use std::collections::HashMap;
 
 use glam::Vec3;
 
-use crate::canonical::CanonicalMesh;
+use crate::canonical::{CANONICAL_VERTICES, CanonicalMesh};
 use crate::error::{Result, TissueError};
 use crate::jaw::{JawGeometry, JawPose, RigidMotion, blend, blend_normal};
 use crate::layout::{
@@ -17,6 +17,7 @@ use crate::layout::{
 };
 use crate::muscles::{self, Anchor, Bone, Half, MUSCLE_COUNT, MUSCLES, MuscleShape};
 use crate::params::TissueParams;
+use crate::placement::{LandmarkPlacement, SkinPoint};
 use crate::surface::{Surface, vertex_normals};
 use crate::{depth, landmarks, rigid};
 
@@ -81,8 +82,12 @@ pub struct MuscleGeometry {
 pub struct FaceModel {
     /// Parameters it was built with.
     pub params: TissueParams,
-    /// The skin surface at rest (vertex `i < 468` is landmark `i`).
+    /// The skin surface at rest (vertex `i < 468` is the canonical mesh's vertex `i`).
     pub surface: Surface,
+    /// The 468 landmarks as points of the skin, where MediaPipe's landmark network reads them
+    /// ([`crate::placement`]); vertex `i` itself for landmark `i` when
+    /// [`TissueParams::detector_landmarks`] is false.
+    pub landmarks: Vec<SkinPoint>,
     /// Rest positions of all nodes, mm.
     pub rest: Vec<[f32; 3]>,
     /// Per node records (one extra closing record).
@@ -403,9 +408,17 @@ impl FaceModel {
         let xs = surface.positions.iter().map(|p| p[0]);
         let face_width = xs.clone().fold(f32::MIN, f32::max) - xs.fold(f32::MAX, f32::min);
         let rigid = rigid::RigidParts::build(&surface, &mandible_weight);
+        let landmarks = if params.detector_landmarks {
+            LandmarkPlacement::detector()?.embed(&surface, &mesh.positions)
+        } else {
+            (0..CANONICAL_VERTICES as u32)
+                .map(SkinPoint::vertex)
+                .collect()
+        };
         let bone_normals = vertex_normals(&rest[BONE * v_count..], &surface.triangles);
         Ok(Self {
             params: params.clone(),
+            landmarks,
             surface,
             rest,
             nodes,
@@ -500,6 +513,12 @@ impl FaceModel {
         let mut state: Vec<[f32; 4]> = self.rest.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
         state.extend(std::iter::repeat_n([0.0; 4], self.node_count()));
         state
+    }
+
+    /// The 468 landmarks' positions in a state (skin positions first, as
+    /// [`FaceModel::rest_state`] lays them out), mm.
+    pub fn landmark_positions(&self, state: &[[f32; 4]]) -> Vec<[f32; 3]> {
+        self.landmarks.iter().map(|l| l.at(state)).collect()
     }
 
     /// Signed volumes of all prisms for a state.

@@ -15,6 +15,11 @@ pub struct TissueParams {
     /// expression's equilibrium takes 0.33 to 0.52 s at level 1 on 2 CPU cores today, 190
     /// iterations).
     pub subdivision: u32,
+    /// Whether the model's 468 landmarks ([`crate::FaceModel::landmarks`]) are the points of
+    /// the skin where MediaPipe's landmark network reads them on the model's own neutral renders
+    /// (true), or the canonical mesh's vertices (false); see [`crate::placement`]. Only the
+    /// landmarks change, not the mesh or the simulation. Default true.
+    pub detector_landmarks: bool,
     /// Thickness of the dermis layer as a fraction of the local soft-tissue depth. Default 0.2.
     pub dermis_fraction: f32,
     /// Largest dermis thickness, mm. Default 2.0.
@@ -96,6 +101,7 @@ impl Default for TissueParams {
     fn default() -> Self {
         Self {
             subdivision: 1,
+            detector_landmarks: true,
             dermis_fraction: 0.2,
             dermis_max_mm: 2.0,
             muscle_fraction: 0.3,

@@ -1,0 +1,287 @@
+//! The model's landmarks: the points of its skin where MediaPipe's landmark network reads them.
+//!
+//! The canonical mesh names its vertex `i` after landmark `i`, but MediaPipe's landmark network,
+//! run on a render of that very mesh, reads many landmarks elsewhere on the skin. Over smooth skin
+//! (the upper lid between its margin and the brow, the cheeks, the forehead) nothing in the
+//! picture marks a landmark's spot, and the network puts it where its training faces had it. On
+//! the neutral renders at yaw -30, 0 and +30 degrees it read the landmarks 3.19% to 4.85% of the
+//! inter-ocular distance (IOD) from the canonical vertices, the upper lid's second ring (27 to
+//! 30, 56, 247 and their mirrors) 5 to 9% higher. It reads real faces off the canonical mesh by
+//! much the same field (`tests/render_faces.rs` compares the two).
+//!
+//! So the model's landmark `i` ([`crate::FaceModel::landmarks`]) is a point of the skin, carried
+//! by the triangle it lies in as the face deforms, placed where the network reads landmark `i`
+//! on the model's neutral renders. The mesh is not changed: its vertex `i` stays at the canonical
+//! vertex, and the muscles' attachments, the tissue and the anatomy tests are given at the
+//! vertices. Landmarks of the lid margins, the inner lips and the face's outer edge stay on those
+//! edges. [`crate::TissueParams::detector_landmarks`] set to false makes landmark `i` vertex `i`.
+//!
+//! The placement is data, `data/landmark_placement.json`: each landmark's offset from its
+//! canonical vertex, fitted by `examples/fit_landmark_placement.rs` to MediaPipe's answers on
+//! the three neutral renders alone (the expressions' renders are not used). The points lie on the
+//! first subdivision of the canonical mesh; at each level the landmark is the closest point of
+//! that level's skin.
+
+use std::collections::HashMap;
+
+use glam::Vec3;
+use serde::Deserialize;
+
+use crate::canonical::CANONICAL_VERTICES;
+use crate::error::{Result, TissueError};
+use crate::surface::Surface;
+
+/// The placement built into the crate.
+pub const LANDMARK_PLACEMENT_JSON: &str = include_str!("../../../data/landmark_placement.json");
+
+/// Largest offset a landmark may have from its canonical vertex, mm (the fitted ones are below
+/// 10).
+const MAX_OFFSET_MM: f32 = 20.0;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PlacementFile {
+    #[allow(dead_code)]
+    about: String,
+    offsets_mm: Vec<[f32; 3]>,
+}
+
+/// A point of the skin: barycentric weights on three vertices (one triangle's, or an edge's two
+/// with a zero weight, or one vertex).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SkinPoint {
+    /// Vertex ids.
+    pub vertices: [u32; 3],
+    /// Their weights, summing to 1.
+    pub weights: [f32; 3],
+}
+
+impl SkinPoint {
+    /// The vertex itself.
+    pub fn vertex(v: u32) -> Self {
+        Self {
+            vertices: [v; 3],
+            weights: [1.0, 0.0, 0.0],
+        }
+    }
+
+    /// The point in a tissue state (positions, skin first) or a list of positions.
+    pub fn at<P: AsRef<[f32]>>(&self, positions: &[P]) -> [f32; 3] {
+        let mut p = [0.0f32; 3];
+        for (&v, &w) in self.vertices.iter().zip(&self.weights) {
+            let q = positions[v as usize].as_ref();
+            for k in 0..3 {
+                p[k] += w * q[k];
+            }
+        }
+        p
+    }
+}
+
+/// Each landmark's offset from its canonical vertex.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LandmarkPlacement {
+    /// Offset of landmark `i` from vertex `i` of the canonical mesh (level 0), mm.
+    pub offsets_mm: Vec<[f32; 3]>,
+}
+
+fn malformed(detail: String) -> TissueError {
+    TissueError::PlacementMalformed(detail)
+}
+
+impl LandmarkPlacement {
+    /// The placement built into the crate.
+    pub fn detector() -> Result<Self> {
+        Self::parse(LANDMARK_PLACEMENT_JSON)
+    }
+
+    /// Reads a placement file's text, checking its size and values.
+    pub fn parse(text: &str) -> Result<Self> {
+        let file: PlacementFile =
+            serde_json::from_str(text).map_err(|e| malformed(e.to_string()))?;
+        let n = file.offsets_mm.len();
+        if n != CANONICAL_VERTICES {
+            return Err(malformed(format!(
+                "offsets_mm has {n} entries, expected one per landmark ({CANONICAL_VERTICES})"
+            )));
+        }
+        for (i, o) in file.offsets_mm.iter().enumerate() {
+            let length = Vec3::from(*o).length();
+            if !length.is_finite() || length > MAX_OFFSET_MM {
+                return Err(malformed(format!(
+                    "landmark {i}'s offset {o:?} mm is not a finite offset of at most \
+                     {MAX_OFFSET_MM} mm"
+                )));
+            }
+        }
+        Ok(Self {
+            offsets_mm: file.offsets_mm,
+        })
+    }
+
+    /// The landmarks on a skin surface of any subdivision level, given the canonical vertex
+    /// positions (level 0): each the closest point of the surface to its vertex plus its offset,
+    /// on its own boundary loop for a landmark of one.
+    pub fn embed(&self, surface: &Surface, canonical: &[[f32; 3]]) -> Vec<SkinPoint> {
+        let loop_of: HashMap<u32, usize> = surface
+            .boundary_loops()
+            .iter()
+            .enumerate()
+            .flat_map(|(k, l)| l.iter().map(move |&v| (v, k)))
+            .collect();
+        let mut loop_edges: Vec<Vec<(u32, u32)>> = Vec::new();
+        for (k, l) in surface.boundary_loops().iter().enumerate() {
+            debug_assert_eq!(loop_edges.len(), k);
+            loop_edges.push((0..l.len()).map(|j| (l[j], l[(j + 1) % l.len()])).collect());
+        }
+        let point = |v: u32| Vec3::from(surface.positions[v as usize]);
+        (0..CANONICAL_VERTICES)
+            .map(|i| {
+                let target = Vec3::from(canonical[i]) + Vec3::from(self.offsets_mm[i]);
+                match loop_of.get(&(i as u32)) {
+                    Some(&k) => closest_on_edges(target, &loop_edges[k], point),
+                    None => closest_on_triangles(target, &surface.triangles, point),
+                }
+            })
+            .collect()
+    }
+}
+
+fn closest_on_segment(p: Vec3, a: Vec3, b: Vec3) -> (f32, f32) {
+    let ab = b - a;
+    let t = ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
+    ((p - (a + ab * t)).length_squared(), t)
+}
+
+fn closest_on_edges(p: Vec3, edges: &[(u32, u32)], point: impl Fn(u32) -> Vec3) -> SkinPoint {
+    let mut best = (f32::MAX, SkinPoint::vertex(0));
+    for &(a, b) in edges {
+        let (d, t) = closest_on_segment(p, point(a), point(b));
+        if d < best.0 {
+            best = (
+                d,
+                SkinPoint {
+                    vertices: [a, b, b],
+                    weights: [1.0 - t, t, 0.0],
+                },
+            );
+        }
+    }
+    best.1
+}
+
+fn closest_on_triangles(p: Vec3, triangles: &[[u32; 3]], point: impl Fn(u32) -> Vec3) -> SkinPoint {
+    let mut best = (f32::MAX, SkinPoint::vertex(0));
+    for t in triangles {
+        let [a, b, c] = t.map(&point);
+        // A triangle whose nearest corner is farther than its longest edge beyond the best so
+        // far cannot hold a nearer point.
+        let reach = (b - a).length().max((c - b).length()).max((a - c).length());
+        let near = (p - a).length();
+        if near - reach > best.0.sqrt() {
+            continue;
+        }
+        let n = (b - a).cross(c - a);
+        let nn = n.length_squared();
+        if nn <= 0.0 {
+            continue;
+        }
+        let q = p - n * ((p - a).dot(n) / nn);
+        let share = |x: Vec3, y: Vec3, z: Vec3| (y - x).cross(z - x).dot(n) / nn;
+        let w = [share(q, b, c), share(a, q, c), share(a, b, q)];
+        let candidate = if w.iter().all(|&x| x >= 0.0) {
+            ((p - q).length_squared(), w)
+        } else {
+            // Outside: the nearest point is on an edge.
+            let mut edge = (f32::MAX, [0.0f32; 3]);
+            for (x, y, ix, iy) in [(a, b, 0, 1), (b, c, 1, 2), (c, a, 2, 0)] {
+                let (d, s) = closest_on_segment(p, x, y);
+                if d < edge.0 {
+                    let mut w = [0.0f32; 3];
+                    w[ix] = 1.0 - s;
+                    w[iy] = s;
+                    edge = (d, w);
+                }
+            }
+            edge
+        };
+        if candidate.0 < best.0 {
+            best = (
+                candidate.0,
+                SkinPoint {
+                    vertices: *t,
+                    weights: candidate.1,
+                },
+            );
+        }
+    }
+    best.1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn file(offsets: &[[f32; 3]]) -> String {
+        serde_json::json!({"about": "test", "offsets_mm": offsets}).to_string()
+    }
+
+    fn error_of(text: &str) -> String {
+        LandmarkPlacement::parse(text).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn the_built_in_placement_reads() {
+        let p = LandmarkPlacement::detector().unwrap();
+        assert!(p.offsets_mm.iter().any(|o| Vec3::from(*o).length() > 1.0));
+    }
+
+    #[test]
+    fn a_malformed_file_is_an_error_that_names_the_problem() {
+        let zeros = vec![[0.0f32; 3]; CANONICAL_VERTICES];
+        let truncated = &LANDMARK_PLACEMENT_JSON[..LANDMARK_PLACEMENT_JSON.len() / 2];
+        assert!(
+            error_of(truncated).contains("EOF"),
+            "{}",
+            error_of(truncated)
+        );
+        let short = error_of(&file(&zeros[..467]));
+        assert!(short.contains("offsets_mm has 467 entries"), "{short}");
+        let mut far = zeros.clone();
+        far[12] = [0.0, 1e30, 0.0];
+        let far = error_of(&file(&far));
+        assert!(far.contains("landmark 12's offset"), "{far}");
+        let extra = error_of(r#"{"about": "", "offsets_mm": [], "scale": 2}"#);
+        assert!(extra.contains("unknown field `scale`"), "{extra}");
+    }
+
+    /// A square of two triangles with an open edge: a point above the square lands inside it, a
+    /// boundary landmark on its loop's edges.
+    #[test]
+    fn landmarks_land_on_the_nearest_triangle_or_their_own_edge() {
+        let mut positions = vec![[0.0f32; 3]; CANONICAL_VERTICES];
+        positions[1] = [1.0, 0.0, 0.0];
+        positions[2] = [1.0, 1.0, 0.0];
+        positions[3] = [0.0, 1.0, 0.0];
+        let surface = Surface {
+            uvs: vec![[0.0; 2]; CANONICAL_VERTICES],
+            triangles: vec![[0, 1, 2], [0, 2, 3]],
+            positions,
+        };
+        let inside = closest_on_triangles(Vec3::new(0.8, 0.3, 2.0), &surface.triangles, |v| {
+            Vec3::from(surface.positions[v as usize])
+        });
+        let p = inside.at(&surface.positions);
+        assert!((p[0] - 0.8).abs() < 1e-6 && (p[1] - 0.3).abs() < 1e-6 && p[2] == 0.0);
+        let mut offsets = vec![[0.0f32; 3]; CANONICAL_VERTICES];
+        offsets[0] = [0.4, 0.3, 1.0];
+        let points = LandmarkPlacement {
+            offsets_mm: offsets,
+        }
+        .embed(&surface, &surface.positions);
+        // Vertex 0 is on the square's boundary: its landmark stays on the edges, here the
+        // nearest one, from 0 to 1.
+        let p = points[0].at(&surface.positions);
+        assert!((p[0] - 0.4).abs() < 1e-6 && p[1].abs() < 1e-6, "{p:?}");
+    }
+}

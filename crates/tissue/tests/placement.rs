@@ -1,0 +1,147 @@
+//! The model's landmarks (`myoface_tissue::placement`): points of the skin, on the lid, lip and
+//! outer edges where the landmark is one of an edge's, mirror symmetric, the same at every
+//! subdivision level, and the canonical vertices themselves when the placement is off.
+
+mod common;
+
+use std::collections::HashSet;
+
+use glam::Vec3;
+use myoface_tissue::{FaceModel, TissueParams, landmarks};
+
+fn rest_landmarks(m: &FaceModel) -> Vec<Vec3> {
+    m.landmark_positions(&m.rest_state())
+        .into_iter()
+        .map(Vec3::from)
+        .collect()
+}
+
+#[test]
+fn without_the_placement_the_landmarks_are_the_vertices() {
+    let m = FaceModel::load_default(&TissueParams {
+        detector_landmarks: false,
+        ..TissueParams::default()
+    })
+    .unwrap_or_else(|e| panic!("{e}"));
+    for (i, p) in m.landmark_positions(&m.rest_state()).iter().enumerate() {
+        assert_eq!(*p, m.surface.positions[i], "landmark {i}");
+    }
+}
+
+/// Each landmark is a point of one triangle of the skin, or of one edge of a boundary loop for
+/// the landmarks of the lid margins, the inner lips and the outer edge (which stay on their
+/// loop), weighted by barycentric weights; the landmarks move from the vertices by millimetres.
+#[test]
+fn the_landmarks_lie_on_the_skin_and_edges_keep_theirs() {
+    let m = common::model(TissueParams::default().subdivision);
+    let triangles: HashSet<[u32; 3]> = m
+        .surface
+        .triangles
+        .iter()
+        .map(|t| {
+            let mut s = *t;
+            s.sort_unstable();
+            s
+        })
+        .collect();
+    let loops = m.surface.boundary_loops();
+    let loop_of = |v: u32| loops.iter().position(|l| l.contains(&v));
+    for (i, l) in m.landmarks.iter().enumerate() {
+        let sum: f32 = l.weights.iter().sum();
+        assert!(
+            (sum - 1.0).abs() < 1e-5,
+            "landmark {i}: weights {:?}",
+            l.weights
+        );
+        assert!(
+            l.weights.iter().all(|&w| w >= 0.0),
+            "landmark {i}: {:?}",
+            l.weights
+        );
+        match loop_of(i as u32) {
+            Some(k) => {
+                for (&v, &w) in l.vertices.iter().zip(&l.weights) {
+                    assert!(
+                        w == 0.0 || loop_of(v) == Some(k),
+                        "landmark {i} left its edge: {l:?}"
+                    );
+                }
+            }
+            None => {
+                let mut t = l.vertices;
+                t.sort_unstable();
+                assert!(
+                    triangles.contains(&t),
+                    "landmark {i} is on no triangle: {l:?}"
+                );
+            }
+        }
+    }
+    let moved: Vec<f32> = rest_landmarks(m)
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (*p - Vec3::from(m.surface.positions[i])).length())
+        .collect();
+    let (mean, largest) = (
+        moved.iter().sum::<f32>() / moved.len() as f32,
+        moved.iter().fold(0.0f32, |a, &b| a.max(b)),
+    );
+    println!("landmarks lie {mean:.2} mm from their vertices on average, {largest:.2} mm at most");
+    assert!(mean > 1.0 && largest < 12.0, "{mean} {largest}");
+}
+
+/// The left landmarks are the right ones' mirror images, and those of the midline lie on it, to
+/// within a tenth of a millimetre: a midline landmark's point, set on the midline, can lie a few
+/// hundredths of a millimetre inside the ridge of the nose, and its closest point of the skin is
+/// then on one side of it (0.064 mm at most today).
+#[test]
+fn the_landmarks_are_mirror_symmetric() {
+    let m = common::model(TissueParams::default().subdivision);
+    let asymmetry = |p: &[Vec3]| {
+        (0..p.len())
+            .map(|i| (p[i] - p[m.mirror[i] as usize] * Vec3::new(-1.0, 1.0, 1.0)).length())
+            .fold(0.0f32, f32::max)
+    };
+    let vertices: Vec<Vec3> = m.surface.positions[..468]
+        .iter()
+        .map(|&p| Vec3::from(p))
+        .collect();
+    let (of_vertices, of_landmarks) = (asymmetry(&vertices), asymmetry(&rest_landmarks(m)));
+    println!(
+        "off their mirror images by at most: the vertices {of_vertices:.4} mm, the landmarks \
+         {of_landmarks:.4} mm"
+    );
+    assert!(of_landmarks < 0.1, "{of_landmarks} mm");
+}
+
+/// The placement does not depend on the subdivision level: the landmarks at levels 0 and 2 lie
+/// within a millimetre of those at the default level 1 (each is the closest point of its
+/// level's skin to the same point).
+#[test]
+fn the_landmarks_are_the_same_at_every_level() {
+    let at_default = rest_landmarks(common::model(1));
+    for level in [0, 2] {
+        let p = rest_landmarks(common::model(level));
+        let worst = p
+            .iter()
+            .zip(&at_default)
+            .map(|(a, b)| (*a - *b).length())
+            .fold(0.0f32, f32::max);
+        println!("level {level}: landmarks within {worst:.3} mm of level 1's");
+        assert!(worst < 1.0, "level {level}: {worst} mm");
+    }
+    // The lid margins stay lid margins at every level.
+    let m = common::model(2);
+    let loops = m.surface.boundary_loops();
+    for &i in landmarks::RIGHT_EYE_UPPER
+        .iter()
+        .chain(&landmarks::LEFT_EYE_LOWER)
+    {
+        let own = loops.iter().position(|l| l.contains(&i)).unwrap();
+        let l = m.landmarks[i as usize];
+        assert!(
+            l.vertices.iter().all(|v| loops[own].contains(v)),
+            "landmark {i}: {l:?}"
+        );
+    }
+}
