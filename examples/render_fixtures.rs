@@ -6,6 +6,9 @@
 //! python3 ../shared/tools/mediapipe_oracle.py --task ~/.cache/myoface/assets/face_landmarker.task \
 //!     --out tests/fixtures/render_mediapipe /tmp/renders/*.png
 //! ```
+//!
+//! Beside each `NAME.png` it writes `NAME.landmarks.json`: the model's 468 landmarks
+//! (`FaceModel::landmarks`) projected into the render, in pixels.
 
 #[path = "../tests/support/render_set.rs"]
 mod render_set;
@@ -27,15 +30,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let image = renderer.render_state(&solved.state, solved.jaw, render_set::head(yaw))?;
             let path = dir.join(render_set::file_name(&solved.name, yaw));
             image.save(&path)?;
-            // The model's own vertices 0..468 in pixels, to compare with a detector's landmarks.
-            let projected: Vec<[f32; 2]> = (0..468)
-                .map(|i| {
-                    let p = solved.state[i];
-                    renderer.project(render_set::head(yaw), [p[0], p[1], p[2]])
-                })
+            // The model's own landmarks in pixels, to compare with a detector's.
+            let projected: Vec<[f32; 2]> = model
+                .landmark_positions(&solved.state)
+                .into_iter()
+                .map(|p| renderer.project(render_set::head(yaw), p))
                 .collect();
             std::fs::write(
-                path.with_extension("vertices.json"),
+                path.with_extension("landmarks.json"),
                 serde_json::to_string(&projected)?,
             )?;
             println!("{}", path.display());

@@ -183,7 +183,7 @@ fn snapshots_of_neutral_and_the_six_expressions() {
 
 /// What a detector said about one render.
 struct Reading {
-    /// Landmarks 0..468 in pixels; empty where the reading is of the vertices themselves.
+    /// Landmarks 0..468 in pixels; empty where the reading is of the model's landmarks themselves.
     landmarks_px: Vec<[f32; 2]>,
     blendshapes: HashMap<String, f32>,
 }
@@ -233,16 +233,14 @@ fn the_head_shell_meets_the_forehead_without_a_seam() {
     assert!(seams.is_empty(), "a seam at the forehead: {seams:?}");
 }
 
-/// The model's own vertices 0..468 projected into the render, and the inter-ocular distance
-/// (between the midpoints of each eye's corners), pixels.
+/// The model's own landmarks (`FaceModel::landmarks`) projected into the render, and the
+/// inter-ocular distance (between the midpoints of each eye's corners), pixels.
 fn projected(r: &Renderer, s: &Solved, yaw: f32) -> (Vec<[f32; 2]>, f32) {
-    let p: Vec<[f32; 2]> = (0..468)
-        .map(|i| {
-            r.project(
-                render_set::head(yaw),
-                [s.state[i][0], s.state[i][1], s.state[i][2]],
-            )
-        })
+    let p: Vec<[f32; 2]> = fixture()
+        .model
+        .landmark_positions(&s.state)
+        .into_iter()
+        .map(|q| r.project(render_set::head(yaw), q))
         .collect();
     let mid = |a: usize, b: usize| [(p[a][0] + p[b][0]) / 2.0, (p[a][1] + p[b][1]) / 2.0];
     let (l, rr) = (mid(263, 362), mid(33, 133));
@@ -339,7 +337,7 @@ fn detector_checks(
                 faces.len(),
                 render_set::file_name(&s.name, yaw)
             );
-            // A reading with no landmarks of its own is not compared with the vertices.
+            // A reading with no landmarks of its own is not compared with the model's.
             if !faces[0].landmarks_px.is_empty() {
                 let (model_px, iod) = projected(&r, s, yaw);
                 let e = mean_error_over_iod(&faces[0], &model_px, iod);
@@ -481,8 +479,8 @@ fn iris_landmarks(model: &FaceModel) -> Vec<[f32; 3]> {
     out
 }
 
-/// The blendshape network of the project's detector on the model's own geometry: its vertices
-/// 0..468 and its irises projected into the render, with no image in between. It says whether
+/// The blendshape network of the project's detector on the model's own geometry: its 468
+/// landmarks and its irises projected into the render, with no image in between. It says whether
 /// the face takes the shape of the expression, apart from whether a detector sees that shape
 /// in the pixels.
 fn geometry_readings() -> impl FnMut(&Solved, f32) -> Vec<Reading> {
@@ -515,9 +513,10 @@ fn geometry_readings() -> impl FnMut(&Solved, f32) -> Vec<Reading> {
 }
 
 /// The landmark error that the renders are held to today, a fraction of the inter-ocular
-/// distance. Issue 3 asks for 0.03; the renders measure 0.032 to 0.062 (printed by these tests),
+/// distance. Issue 3 asks for 0.03; at the model's landmarks (`myoface_tissue::placement`) the
+/// detectors' answers lie 0.019 to 0.048 from them (0.032 to 0.062 from the canonical vertices),
 /// so the full criterion is the ignored test below.
-const LANDMARK_GUARD: f32 = 0.07;
+const LANDMARK_GUARD: f32 = 0.055;
 
 /// The renders whose mean landmark error is above `limit`, one line each.
 fn landmark_excess(errors: &[(String, f32)], limit: f32) -> Vec<String> {
@@ -535,10 +534,10 @@ fn landmark_excess(errors: &[(String, f32)], limit: f32) -> Vec<String> {
 }
 
 /// MediaPipe's answers on the renders (`tests/fixtures/render_mediapipe/`): one face in each,
-/// its landmarks within [`LANDMARK_GUARD`] of the vertices, and every blendshape criterion of
+/// its landmarks within [`LANDMARK_GUARD`] of the model's, and every blendshape criterion of
 /// issue 3 met at every yaw.
 #[test]
-fn mediapipe_finds_one_face_near_the_models_vertices() {
+fn mediapipe_finds_one_face_near_the_models_landmarks() {
     let (landmarks, blends) = detector_checks("MediaPipe", mediapipe_readings);
     let bad = landmark_excess(&landmarks, LANDMARK_GUARD);
     assert!(bad.is_empty(), "{}", bad.join("\n"));
@@ -547,44 +546,39 @@ fn mediapipe_finds_one_face_near_the_models_vertices() {
 
 /// The same for the project's detector on renders made now.
 #[test]
-fn own_detector_finds_one_face_near_the_models_vertices_in_fresh_renders() {
+fn own_detector_finds_one_face_near_the_models_landmarks_in_fresh_renders() {
     let (landmarks, blends) = detector_checks("myoface-au", own_readings());
     let bad = landmark_excess(&landmarks, LANDMARK_GUARD);
     assert!(bad.is_empty(), "{}", bad.join("\n"));
     assert!(blends.is_empty(), "{}", blends.join("\n"));
 }
 
-/// The expression whose blendshape criteria the model's own geometry does not meet today: fear,
-/// whose mouthStretch rises only +0.01 from the front and +0.04 at yaw +30 on the vertices (it
-/// meets them at -30). The detectors read +0.08 to +0.11 from the renders.
-fn not_met_by_the_geometry_today(line: &str) -> bool {
-    line.starts_with("fear")
-}
-
 /// The face takes the expressions' shapes: the blendshape network on the model's own projected
-/// vertices meets issue 3's blendshape criteria wherever it did before (disgust included, at
-/// every yaw).
+/// landmarks meets every blendshape criterion of issue 3 at every yaw. (On the canonical
+/// vertices, before the landmark placement, fear's mouthStretch rose only +0.01 from the front
+/// and +0.04 at yaw +30.)
 #[test]
 fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
     let (_, blends) = detector_checks("geometry", geometry_readings());
-    let regressed: Vec<&String> = blends
-        .iter()
-        .filter(|l| !not_met_by_the_geometry_today(l))
-        .collect();
-    assert!(regressed.is_empty(), "{regressed:?}");
+    assert!(blends.is_empty(), "{blends:?}");
 }
 
 /// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector. Not
-/// met yet: the landmarks lie 3.2 to 6.2% of the IOD from the vertices (MediaPipe reads real faces
-/// off its canonical mesh by 4.4% on average; see the test after this one). The blendshape
-/// criteria are met, and the two tests above hold them. Disgust's is the narrowest: its
-/// mouthUpperUp rises +0.065 / +0.044 (left / right) at yaw +30, against +0.061 / +0.128 at -30
-/// and +0.128 / +0.178 from the front, and noseSneer stays at 0.000 everywhere. MediaPipe reads
-/// this face's upper-lip raise less when it turns to +30 than to -30: with the earlier disgust
-/// weights, mirrored left to right, the +30 render read +0.064 / +0.140 and the -30 render
-/// +0.028 / +0.015. MediaPipe reads neither blendshape on the one real disgust photo of
-/// `../shared/golden` either (`45-m7-di-ph.jpg`: noseSneer 0.000 / 0.000, mouthUpperUp
-/// 0.000 / 0.001), while broad smiles that bare the upper teeth read mouthUpperUp at 0.64 to 0.77.
+/// met yet: MediaPipe's landmarks lie 1.86 to 4.78% of the IOD from the model's (3.24% on
+/// average over the 21 renders; the project's detector reads the same to 0.01%). On the neutral
+/// renders (1.86 to 2.67%) what is left is mostly the three views' disagreement: no one point
+/// of the skin per landmark projects onto what MediaPipe reads at yaw -30, 0 and +30 (it reads
+/// the turned head as turned by 25 to 29 degrees). On the expressions the model's deformation
+/// adds to it, most in surprise (4.78% at +30: the forehead slides up as a sheet, where a real
+/// one bunches) and anger (brows and eyes). The blendshape criteria are met, and the tests above
+/// hold them. Disgust's is the narrowest: its mouthUpperUp rises +0.065 / +0.044 (left / right)
+/// at yaw +30, against +0.061 / +0.128 at -30 and +0.128 / +0.178 from the front, and noseSneer
+/// stays at 0.000 everywhere. MediaPipe reads this face's upper-lip raise less when it turns to
+/// +30 than to -30: with the earlier disgust weights, mirrored left to right, the +30 render
+/// read +0.064 / +0.140 and the -30 render +0.028 / +0.015. MediaPipe reads neither blendshape
+/// on the one real disgust photo of `../shared/golden` either (`45-m7-di-ph.jpg`: noseSneer
+/// 0.000 / 0.000, mouthUpperUp 0.000 / 0.001), while broad smiles that bare the upper teeth
+/// read mouthUpperUp at 0.64 to 0.77.
 #[test]
 #[ignore = "issue 3 criterion not met yet: landmark error above 3% of the IOD"]
 fn detector_criteria_of_issue_3_in_full() {
@@ -659,25 +653,30 @@ fn correlation(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
     cov / (var(&a, ma) * var(&b, mb)).sqrt()
 }
 
-/// Why the landmark criterion of issue 3 (3% of the IOD) is not met: MediaPipe does not read real
-/// people as its own canonical mesh either. Its landmarks of the 18 faces in its answers on the
-/// real photos of `../shared/golden`, each face fitted to the canonical mesh by a similarity, lie
-/// off the mesh by a field whose mean over the faces (MediaPipe's offset from its canonical mesh:
-/// brows wider apart, the top of the forehead lower; 11 of the 18 faces smile, mouthSmile 0.32 to
-/// 0.98 on both sides' mean, so about the mouth it is no neutral face's) is 4.4% of the IOD across
-/// the face. The renders are of that mesh, and MediaPipe reads them off the model's vertices by
-/// much the same field. Checked on the frontal renders (the photos are mostly frontal): their
-/// offsets correlate with it (0.68 to 0.88 today) and shrink when it is taken away (from 3.7 -
-/// 5.4% of the IOD, after the similarity fit, to 2.2 - 4.0%). At yaw -30 and +30 the correlation
-/// is 0.45 to 0.69, and printed only.
+/// MediaPipe does not read real people as its own canonical mesh: its landmarks of the 18 faces
+/// in its answers on the real photos of `../shared/golden`, each face fitted to the canonical
+/// mesh by a similarity, lie off the mesh by a field whose mean over the faces (brows wider
+/// apart, the top of the forehead lower; 11 of the 18 faces smile, so about the mouth it is no
+/// neutral face's) is 4.4% of the IOD across the face. The landmark placement
+/// (`myoface_tissue::placement`), fitted to MediaPipe's answers on the neutral renders alone,
+/// moves the model's landmarks from the canonical vertices by a field that correlates with it
+/// (0.72): the placement is MediaPipe's way of reading faces, not an artefact of the renders.
+/// The renders' offsets from the model's landmarks are printed, against the real faces' field
+/// too.
 #[test]
-fn mediapipe_reads_the_renders_off_the_model_as_it_reads_real_faces_off_its_canonical_mesh() {
+fn the_landmark_placement_moves_the_landmarks_as_mediapipe_reads_real_faces() {
     let Some(golden) = shared::shared_with(&["golden"]).map(|d| d.join("golden")) else {
         return;
     };
     let f = fixture();
     let to_f64 = |p: &[f32]| [p[0] as f64, p[1] as f64, p[2] as f64];
     let canonical: Vec<[f64; 3]> = f.model.surface.positions[..468]
+        .iter()
+        .map(|p| to_f64(p))
+        .collect();
+    let placed: Vec<[f64; 3]> = f
+        .model
+        .landmark_positions(&f.model.rest_state())
         .iter()
         .map(|p| to_f64(p))
         .collect();
@@ -706,48 +705,43 @@ fn mediapipe_reads_the_renders_off_the_model_as_it_reads_real_faces_off_its_cano
             std::array::from_fn(|k| real.iter().map(|o| o[i][k]).sum::<f64>() / real.len() as f64)
         })
         .collect();
+    let placement = offsets_from(&canonical, &placed);
+    let r = correlation(&placement, &bias);
     println!(
         "MediaPipe on {} real faces: their mean offset from the canonical mesh is {:.2}% of the \
-         IOD across the face (each face's own: {:.2}% on average)",
+         IOD across the face (each face's own: {:.2}% on average); the placement's is {:.2}%, \
+         correlation {r:.2}",
         real.len(),
         mean_across(&bias) * 100.0,
-        real.iter().map(|o| mean_across(o)).sum::<f64>() / real.len() as f64 * 100.0
+        real.iter().map(|o| mean_across(o)).sum::<f64>() / real.len() as f64 * 100.0,
+        mean_across(&placement) * 100.0,
     );
-    let mut unlike = Vec::new();
     for yaw in render_set::YAWS {
         for s in &f.solved {
-            let vertices: Vec<[f64; 3]> = s.state[..468].iter().map(|p| to_f64(p)).collect();
+            let landmarks: Vec<[f64; 3]> = f
+                .model
+                .landmark_positions(&s.state)
+                .iter()
+                .map(|p| to_f64(p))
+                .collect();
             let offsets = offsets_from(
-                &vertices,
+                &landmarks,
                 &mediapipe_landmarks_3d(&fixture_answer(s, yaw))[0],
             );
-            let rest: Vec<[f64; 3]> = offsets
-                .iter()
-                .zip(&bias)
-                .map(|(o, b)| std::array::from_fn(|k| o[k] - b[k]))
-                .collect();
-            let (off, left, r) = (
-                mean_across(&offsets),
-                mean_across(&rest),
-                correlation(&offsets, &bias),
-            );
             println!(
-                "MediaPipe: {} yaw {yaw:+}: {:.2}% of the IOD off the vertices after a similarity \
-                 fit, {:.2}% once the real faces' offset is taken away (correlation {r:.2})",
+                "MediaPipe: {} yaw {yaw:+}: {:.2}% of the IOD off the model's landmarks after a \
+                 similarity fit (correlation with the real faces' offset {:.2})",
                 s.name,
-                off * 100.0,
-                left * 100.0
+                mean_across(&offsets) * 100.0,
+                correlation(&offsets, &bias)
             );
-            if yaw == 0.0 && !(r >= 0.5 && left < off) {
-                unlike.push(format!(
-                    "{} yaw 0: correlation {r:.2}, {off:.4} -> {left:.4}",
-                    s.name
-                ));
-            }
         }
     }
-    assert!(unlike.is_empty(), "read unlike a real face: {unlike:?}");
+    assert!(r >= PLACEMENT_CORRELATION, "correlation {r:.3}");
 }
+
+/// The least correlation of the placement's field with the real faces' (0.72 measured).
+const PLACEMENT_CORRELATION: f64 = 0.5;
 
 #[test]
 fn bad_states_options_and_poses_are_errors_that_name_the_problem() {
