@@ -21,7 +21,10 @@ pub enum Expression {
     Joy,
     /// AU 1 + 4 + 15.
     Sadness,
-    /// AU 1 + 2 + 5 + 26.
+    /// AU 1 + 2 + 5 + 26, the jaw dropped to 0.4 of its range. At 0.6, MediaPipe's landmarks of
+    /// the open-mouthed renders lay further from the model's (their mean over the 21 detector
+    /// renders was 3.24% of the IOD, at 0.4 3.18%), while it reads jawOpen 0.36 to 0.49 at 0.4
+    /// (goal 0.2) and browInnerUp 0.62 to 0.77 (goal 0.4).
     Surprise,
     /// AU 1 + 2 + 4 + 5 + 7 + 20 + 26. Besides the muscles of those units, the weight set pulls
     /// depressor labii inferioris (the lower lip follows the dropping jaw) and buccinator (AU
@@ -243,7 +246,7 @@ mod tests {
         for k in i {
             assert!((a.get(k) - 0.5).abs() < 1e-6);
         }
-        assert!((a.jaw().rotation - 0.3).abs() < 1e-6);
+        assert!((a.jaw().rotation - 0.2).abs() < 1e-6);
         assert_eq!(a.jaw().slide, 0.5);
     }
 }
