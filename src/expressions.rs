@@ -36,7 +36,12 @@ pub enum Expression {
     /// head shell met the face along its surface (5b1b602), after which MediaPipe read it below
     /// +0.05 at yaw -30 and 0; at 0.25 the mouth stretches wider and opens less.
     Fear,
-    /// AU 4 + 5 + 7 + 23.
+    /// AU 4 + 5 + 7 + 23: the brows drawn down and together, the upper lid raised (levator
+    /// palpebrae superioris) against the lids' tightening, so that the eyes glare. Without the
+    /// lid raiser and with the upper lid's orbicularis at 0.7 the eyes closed to slits, which
+    /// MediaPipe read 3.0 to 4.4% of the IOD off the model's landmarks; with it, and the upper
+    /// lid's orbicularis at 0.3, 2.6 to 3.7%, and browDown rises +0.092 to +0.097 (goal +0.05;
+    /// +0.07 to +0.10 before).
     Anger,
     /// AU 9 + 10 + 15 + 17 (design section 5), and AU 16 (depressor labii inferioris), which the
     /// common table of the basic emotions' units (EMFACS, as the FACS article on Wikipedia gives

@@ -514,7 +514,7 @@ fn geometry_readings() -> impl FnMut(&Solved, f32) -> Vec<Reading> {
 
 /// The landmark error that the renders are held to today, a fraction of the inter-ocular
 /// distance. Issue 3 asks for 0.03; at the model's landmarks (`myoface_tissue::placement`) the
-/// detectors' answers lie 0.019 to 0.044 from them (0.032 to 0.062 from the canonical vertices),
+/// detectors' answers lie 0.019 to 0.043 from them (0.032 to 0.062 from the canonical vertices),
 /// so the full criterion is the ignored test below.
 const LANDMARK_GUARD: f32 = 0.055;
 
@@ -564,13 +564,13 @@ fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
 }
 
 /// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector. Not
-/// met yet: MediaPipe's landmarks lie 1.86 to 4.39% of the IOD from the model's (3.18% on
+/// met yet: MediaPipe's landmarks lie 1.86 to 4.28% of the IOD from the model's (3.10% on
 /// average over the 21 renders; the project's detector reads the same to 0.01%). On the neutral
 /// renders (1.86 to 2.67%) what is left is mostly the three views' disagreement: no one point
 /// of the skin per landmark projects onto what MediaPipe reads at yaw -30, 0 and +30 (it reads
 /// the turned head as turned by 25 to 30 degrees). On the expressions the model's deformation
-/// adds to it, most in anger (4.39% at -30: brows and eyes) and surprise (4.28% at +30: the
-/// forehead slides up as a sheet, where a real one bunches). The blendshape criteria are met, and the tests above
+/// adds to it, most in surprise (4.28% at +30: the forehead slides up as a sheet, where a real
+/// one bunches) and disgust (3.87% at -30). The blendshape criteria are met, and the tests above
 /// hold them. Disgust's is the narrowest: its mouthUpperUp rises +0.065 / +0.044 (left / right)
 /// at yaw +30, against +0.061 / +0.128 at -30 and +0.128 / +0.178 from the front, and noseSneer
 /// stays at 0.000 everywhere. MediaPipe reads this face's upper-lip raise less when it turns to
