@@ -21,12 +21,10 @@
 #[path = "../tests/support/render_set.rs"]
 mod render_set;
 
-use std::collections::HashMap;
-
 use glam::{Mat3, Vec2, Vec3};
 use myoface::tissue::canonical::{CANONICAL_VERTICES, CanonicalMesh};
 use myoface::tissue::landmarks;
-use myoface::tissue::placement::LandmarkPlacement;
+use myoface::tissue::placement::{LandmarkPlacement, SkinLocator};
 use myoface::tissue::surface::Surface;
 use myoface::{FaceModel, GpuContext, TissueParams};
 
@@ -38,85 +36,6 @@ use myoface::{FaceModel, GpuContext, TissueParams};
 /// together.
 const EDGE_STIFFNESS: f32 = 0.1;
 const N: usize = CANONICAL_VERTICES;
-
-/// The closest point to `p` on a segment.
-fn on_segment(p: Vec3, a: Vec3, b: Vec3) -> Vec3 {
-    let ab = b - a;
-    a + ab * ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0)
-}
-
-/// The closest point to `p` on triangle `abc`.
-fn on_triangle(p: Vec3, [a, b, c]: [Vec3; 3]) -> Vec3 {
-    let n = (b - a).cross(c - a);
-    let q = p - n * ((p - a).dot(n) / n.length_squared());
-    let inside = [(a, b), (b, c), (c, a)]
-        .iter()
-        .all(|&(x, y)| (y - x).cross(q - x).dot(n) >= 0.0);
-    if inside {
-        return q;
-    }
-    [(a, b), (b, c), (c, a)]
-        .iter()
-        .map(|&(x, y)| on_segment(p, x, y))
-        .min_by(|u, v| {
-            (p - *u)
-                .length_squared()
-                .total_cmp(&(p - *v).length_squared())
-        })
-        .unwrap_or(a)
-}
-
-/// The canonical skin at level 1, and which boundary loop each of its vertices is on.
-struct Skin {
-    surface: Surface,
-    loops: Vec<Vec<u32>>,
-    loop_of: HashMap<u32, usize>,
-}
-
-impl Skin {
-    fn new(surface: Surface) -> Self {
-        let loops = surface.boundary_loops();
-        let loop_of = loops
-            .iter()
-            .enumerate()
-            .flat_map(|(k, l)| l.iter().map(move |&v| (v, k)))
-            .collect();
-        Self {
-            surface,
-            loops,
-            loop_of,
-        }
-    }
-
-    fn point(&self, v: u32) -> Vec3 {
-        Vec3::from(self.surface.positions[v as usize])
-    }
-
-    /// The closest point of the skin to `p`; for landmark `i` of a boundary loop, of that loop.
-    fn snap(&self, i: usize, p: Vec3) -> Vec3 {
-        let nearest = |a: Vec3, b: Vec3| {
-            if (p - a).length_squared() <= (p - b).length_squared() {
-                a
-            } else {
-                b
-            }
-        };
-        match self.loop_of.get(&(i as u32)) {
-            Some(&k) => {
-                let l = &self.loops[k];
-                (0..l.len())
-                    .map(|j| on_segment(p, self.point(l[j]), self.point(l[(j + 1) % l.len()])))
-                    .fold(self.point(l[0]), nearest)
-            }
-            None => self
-                .surface
-                .triangles
-                .iter()
-                .map(|t| on_triangle(p, t.map(|v| self.point(v))))
-                .fold(self.point(i as u32), nearest),
-        }
-    }
-}
 
 /// MediaPipe's 468 landmarks of one render, in pixels.
 fn read_landmarks(dir: &str, name: &str) -> Result<Vec<Vec2>, Box<dyn std::error::Error>> {
@@ -157,8 +76,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .collect::<Result<_, Box<dyn std::error::Error>>>()?;
 
     let level0 = Surface::from_canonical(&mesh);
-    let skin = Skin::new(level0.subdivide());
-    let canonical: Vec<Vec3> = (0..N).map(|i| skin.point(i as u32)).collect();
+    let level1 = level0.subdivide();
+    let skin = SkinLocator::new(&level1);
+    let canonical: Vec<Vec3> = (0..N).map(|i| Vec3::from(level1.positions[i])).collect();
     let mirror: Vec<usize> = landmarks::mirror_map(&mesh.positions, 0.05)
         .into_iter()
         .enumerate()
@@ -215,7 +135,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .map(|&j| before[j] + canonical[i] - canonical[j])
                 .sum();
             let want = (seen[i] + pull * k) / (1.0 + k * neighbours[i].len() as f32);
-            place[i] = skin.snap(i, want);
+            place[i] = Vec3::from(skin.locate(i as u32, want).at(&level1.positions));
         }
     }
     let place = symmetric(&place);

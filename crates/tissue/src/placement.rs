@@ -123,27 +123,54 @@ impl LandmarkPlacement {
     /// positions (level 0): each the closest point of the surface to its vertex plus its offset,
     /// on its own boundary loop for a landmark of one.
     pub fn embed(&self, surface: &Surface, canonical: &[[f32; 3]]) -> Vec<SkinPoint> {
-        let loop_of: HashMap<u32, usize> = surface
-            .boundary_loops()
+        let locator = SkinLocator::new(surface);
+        (0..CANONICAL_VERTICES)
+            .map(|i| {
+                locator.locate(
+                    i as u32,
+                    Vec3::from(canonical[i]) + Vec3::from(self.offsets_mm[i]),
+                )
+            })
+            .collect()
+    }
+}
+
+/// Finds the closest points of a skin surface: for a landmark of a boundary loop (the lid
+/// margins, the inner lips, the outer edge) the closest point of that loop.
+pub struct SkinLocator<'a> {
+    surface: &'a Surface,
+    /// Per boundary vertex, its loop's edges.
+    loop_of: HashMap<u32, usize>,
+    loop_edges: Vec<Vec<(u32, u32)>>,
+}
+
+impl<'a> SkinLocator<'a> {
+    /// Indexes a surface's boundary loops.
+    pub fn new(surface: &'a Surface) -> Self {
+        let loops = surface.boundary_loops();
+        let loop_of = loops
             .iter()
             .enumerate()
             .flat_map(|(k, l)| l.iter().map(move |&v| (v, k)))
             .collect();
-        let mut loop_edges: Vec<Vec<(u32, u32)>> = Vec::new();
-        for (k, l) in surface.boundary_loops().iter().enumerate() {
-            debug_assert_eq!(loop_edges.len(), k);
-            loop_edges.push((0..l.len()).map(|j| (l[j], l[(j + 1) % l.len()])).collect());
+        let loop_edges = loops
+            .iter()
+            .map(|l| (0..l.len()).map(|j| (l[j], l[(j + 1) % l.len()])).collect())
+            .collect();
+        Self {
+            surface,
+            loop_of,
+            loop_edges,
         }
-        let point = |v: u32| Vec3::from(surface.positions[v as usize]);
-        (0..CANONICAL_VERTICES)
-            .map(|i| {
-                let target = Vec3::from(canonical[i]) + Vec3::from(self.offsets_mm[i]);
-                match loop_of.get(&(i as u32)) {
-                    Some(&k) => closest_on_edges(target, &loop_edges[k], point),
-                    None => closest_on_triangles(target, &surface.triangles, point),
-                }
-            })
-            .collect()
+    }
+
+    /// The closest point to `p` of the skin, or of vertex `v`'s boundary loop if it is on one.
+    pub fn locate(&self, v: u32, p: Vec3) -> SkinPoint {
+        let point = |k: u32| Vec3::from(self.surface.positions[k as usize]);
+        match self.loop_of.get(&v) {
+            Some(&k) => closest_on_edges(p, &self.loop_edges[k], point),
+            None => closest_on_triangles(p, &self.surface.triangles, point),
+        }
     }
 }
 
