@@ -34,7 +34,10 @@ pub enum Expression {
     /// followed the jaw (what they had read before was that line, left standing in front of the
     /// opened face); at 0.4 the corners moved 2.5 mm outward and mouthStretch rose, until the
     /// head shell met the face along its surface (5b1b602), after which MediaPipe read it below
-    /// +0.05 at yaw -30 and 0; at 0.25 the mouth stretches wider and opens less.
+    /// +0.05 at yaw -30 and 0; at 0.25 the mouth stretches wider and opens less. At 0.15 (the
+    /// weight now) MediaPipe reads mouthStretch rise +0.158, +0.143 and +0.079 at yaw -30, 0 and
+    /// +30 (at 0.25: +0.107, +0.077 and +0.085), and its landmarks of the fear renders lie
+    /// nearer the model's: the mean over the 21 detector renders fell from 3.10% to 3.06%.
     Fear,
     /// AU 4 + 5 + 7 + 23: the brows drawn down and together, the upper lid raised (levator
     /// palpebrae superioris) against the lids' tightening, so that the eyes glare. Without the

@@ -564,7 +564,7 @@ fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
 }
 
 /// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector. Not
-/// met yet: MediaPipe's landmarks lie 1.86 to 4.28% of the IOD from the model's (3.10% on
+/// met yet: MediaPipe's landmarks lie 1.86 to 4.28% of the IOD from the model's (3.06% on
 /// average over the 21 renders; the project's detector reads the same to 0.01%). On the neutral
 /// renders (1.86 to 2.67%) what is left is mostly the three views' disagreement: no one point
 /// of the skin per landmark projects onto what MediaPipe reads at yaw -30, 0 and +30 (it reads
