@@ -1,6 +1,6 @@
-//! glTF 2.0 binary (`.glb`) export of the deformed face with normals and UVs, and the rigid
-//! parts. glTF's unit is the metre, so millimetres are scaled by 1/1000; +y is up and the face
-//! looks down +z, as glTF expects.
+//! glTF 2.0 binary (`.glb`) export of the deformed face with normals and UVs, the rigid parts,
+//! and the model's 468 landmarks as points. glTF's unit is the metre, so millimetres are scaled
+//! by 1/1000; +y is up and the face looks down +z, as glTF expects.
 
 use std::path::Path;
 
@@ -13,6 +13,11 @@ use crate::surface::vertex_normals;
 
 /// Name of the skin's mesh and node in the exported file.
 pub const FACE_NODE: &str = "face";
+
+/// Name of the landmarks' mesh and node: the model's 468 landmarks
+/// ([`FaceModel::landmarks`]) in the deformed state, one point each (a `POINTS` primitive), in
+/// landmark order, so that a tool can compare them with a detector's landmarks of a photo.
+pub const LANDMARKS_NODE: &str = "landmarks";
 
 /// Roughness of the skin's material, the face's and that of the head shell and neck.
 const SKIN_ROUGHNESS: f64 = 0.55;
@@ -136,6 +141,16 @@ pub fn to_glb(model: &FaceModel, state: &[[f32; 4]], jaw: JawPose) -> Result<Vec
         }]}));
         nodes.push(json!({"name": part.name, "mesh": meshes.len() - 1}));
     }
+    let landmarks: Vec<[f32; 3]> = model
+        .landmark_positions(state)
+        .into_iter()
+        .map(to_m)
+        .collect();
+    let pos = b.vec3(&landmarks, true);
+    meshes.push(json!({"name": LANDMARKS_NODE, "primitives": [{
+        "attributes": {"POSITION": pos}, "mode": 0
+    }]}));
+    nodes.push(json!({"name": LANDMARKS_NODE, "mesh": meshes.len() - 1}));
     while !b.bin.len().is_multiple_of(4) {
         b.bin.push(0);
     }

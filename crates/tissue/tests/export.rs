@@ -69,9 +69,31 @@ fn glb_loads_with_the_models_counts_and_bounds() {
     for name in ["head", "neck"] {
         assert_eq!(roughness(name), roughness(glb::FACE_NODE), "{name}");
     }
+    // The landmarks, as points where the model has them.
+    let points = doc
+        .meshes()
+        .find(|m| m.name() == Some(glb::LANDMARKS_NODE))
+        .and_then(|m| m.primitives().next())
+        .expect("a landmarks mesh");
+    assert_eq!(points.mode(), gltf::mesh::Mode::Points);
+    let read: Vec<[f32; 3]> = points
+        .reader(|b| Some(&buffers[b.index()]))
+        .read_positions()
+        .unwrap()
+        .collect();
+    let expected = model.landmark_positions(&state);
+    assert_eq!(read.len(), 468);
+    for (r, e) in read.iter().zip(&expected) {
+        for k in 0..3 {
+            assert!((r[k] - e[k] * 1e-3).abs() < 1e-7, "{r:?} against {e:?} mm");
+        }
+    }
     // No mesh has a triangle without area (validators flag them, and they shade nothing).
     for mesh in doc.meshes() {
-        for prim in mesh.primitives() {
+        for prim in mesh
+            .primitives()
+            .filter(|p| p.mode() == gltf::mesh::Mode::Triangles)
+        {
             let reader = prim.reader(|b| Some(&buffers[b.index()]));
             let p: Vec<glam::Vec3> = reader
                 .read_positions()
