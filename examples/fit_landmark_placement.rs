@@ -113,16 +113,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let seen = symmetric(&seen);
 
-    let mut neighbours: Vec<Vec<usize>> = vec![Vec::new(); N];
-    for t in &level0.triangles {
-        for k in 0..3 {
-            let (a, b) = (t[k] as usize, t[(k + 1) % 3] as usize);
-            if !neighbours[a].contains(&b) {
-                neighbours[a].push(b);
-                neighbours[b].push(a);
-            }
-        }
-    }
+    let neighbours = level0.neighbours();
     // Jacobi iterations of the pull toward the points against the edges, each step back onto
     // the skin.
     let k = EDGE_STIFFNESS;
@@ -132,7 +123,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for i in 0..N {
             let pull: Vec3 = neighbours[i]
                 .iter()
-                .map(|&j| before[j] + canonical[i] - canonical[j])
+                .map(|&j| before[j as usize] + canonical[i] - canonical[j as usize])
                 .sum();
             let want = (seen[i] + pull * k) / (1.0 + k * neighbours[i].len() as f32);
             place[i] = Vec3::from(skin.locate(i as u32, want).at(&level1.positions));

@@ -559,7 +559,7 @@ const MANDIBLE_SMOOTHING: u32 = 3;
 /// upper lip stays on the skull and the lower lip on the mandible while the transition spreads
 /// around the mouth corners and over the cheeks.
 fn smooth_on_surface(surface: &Surface, mut field: Vec<f32>, iterations: u32) -> Vec<f32> {
-    let neighbours = surface_neighbours(surface);
+    let neighbours = surface.neighbours();
     for _ in 0..iterations {
         field = (0..field.len())
             .map(|v| {
@@ -571,20 +571,6 @@ fn smooth_on_surface(surface: &Surface, mut field: Vec<f32>, iterations: u32) ->
     field
 }
 
-fn surface_neighbours(surface: &Surface) -> Vec<Vec<u32>> {
-    let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); surface.vertex_count()];
-    for t in &surface.triangles {
-        for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            if !neighbours[a as usize].contains(&b) {
-                neighbours[a as usize].push(b);
-                neighbours[b as usize].push(a);
-            }
-        }
-    }
-    neighbours
-}
-
 /// Vertex normals averaged with their neighbours' `iterations` times: the directions in which the
 /// inner surfaces are offset. Smoothing keeps tight creases (the mouth corners, the alar
 /// grooves) from folding the inner surfaces over themselves.
@@ -594,7 +580,7 @@ fn smoothed_normals(surface: &Surface, iterations: u32) -> Vec<[f32; 3]> {
         .into_iter()
         .map(Vec3::from)
         .collect();
-    let neighbours = surface_neighbours(surface);
+    let neighbours = surface.neighbours();
     for _ in 0..iterations {
         normals = (0..normals.len())
             .map(|v| {

@@ -174,6 +174,21 @@ impl Surface {
         }
     }
 
+    /// Each vertex's neighbours: the vertices it shares an edge with.
+    pub fn neighbours(&self) -> Vec<Vec<u32>> {
+        let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); self.vertex_count()];
+        for t in &self.triangles {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                if !neighbours[a as usize].contains(&b) {
+                    neighbours[a as usize].push(b);
+                    neighbours[b as usize].push(a);
+                }
+            }
+        }
+        neighbours
+    }
+
     /// Area-weighted vertex normals (unit, pointing out of the face).
     pub fn vertex_normals(&self) -> Vec<[f32; 3]> {
         vertex_normals(&self.positions, &self.triangles)
