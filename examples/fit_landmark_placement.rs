@@ -13,8 +13,8 @@
 //! projection). Then the landmarks are placed on the canonical skin (its first Loop subdivision,
 //! the default level) as near those points as a stiffness on the mesh's edges lets them: an
 //! edge between two landmarks resists a change of the vector between them, so that the noise
-//! of single readings does not scatter neighbours. Landmarks of the lid margins, the inner lips
-//! and the outer edge stay on their edge. The result is made mirror symmetric and written as
+//! of single readings does not scatter neighbours. Landmarks of the lid margins and the inner
+//! lips stay on their margin; those of the outer edge may move inward onto the skin. The result is made mirror symmetric and written as
 //! offsets from the canonical vertices. The renders do not depend on the placement, so one run
 //! is the whole fit.
 
@@ -30,8 +30,8 @@ use myoface::{FaceModel, GpuContext, TissueParams};
 
 /// Stiffness of the edges between landmarks against the pull toward the triangulated points,
 /// relative to that pull. The fit's own figures for the neutral renders' mean landmark error
-/// (frontal; -30 and +30) are 2.24% (3.28, 3.16) of the IOD at 1, 1.99% (2.86, 2.80) at 0.3,
-/// 1.86% (2.67, 2.62) at 0.1 and 1.80% (2.60, 2.53) at 0.001, against 3.19% (4.85, 4.50) at the
+/// (frontal; -30 and +30) are 2.17% (3.21, 3.09) of the IOD at 1, 1.91% (2.77, 2.72) at 0.3,
+/// 1.77% (2.57, 2.53) at 0.1 and 1.71% (2.50, 2.44) at 0.001, against 3.19% (4.85, 4.50) at the
 /// canonical vertices. 0.1 is about as close as no stiffness at all, with neighbours still held
 /// together.
 const EDGE_STIFFNESS: f32 = 0.1;

@@ -189,7 +189,7 @@ struct Reading {
 }
 
 /// The head shell is shaded as the face's skin where it meets the face: across the join at the
-/// top of the forehead (landmarks 10, 109, 338, 67 and 297, the edge of the face mesh, which face
+/// top of the forehead (vertices 10, 109, 338, 67 and 297, on the edge of the face mesh, which face
 /// the camera), each frontal detector render changes by at most 6 levels (of 255, any channel)
 /// from 2 pixels inside the face to 2 pixels outside it. The skin changes by 1 or 2 over as many
 /// pixels there. When the shell had half the skin's diffuse wrap, none of its subsurface tint and
@@ -204,8 +204,14 @@ fn the_head_shell_meets_the_forehead_without_a_seam() {
         let image = r
             .render_state(&s.state, s.jaw, render_set::head(0.0))
             .unwrap();
-        let (px, _) = projected(&r, s, 0.0);
-        // Outward from the nose tip (landmark 1), across the edge.
+        // The skin's vertices (the skin layer's nodes come first in the state), not the
+        // landmarks, which may lie inside the edge.
+        let vertex = |v: usize| {
+            let p = s.state[v];
+            r.project(render_set::head(0.0), [p[0], p[1], p[2]])
+        };
+        let px: Vec<[f32; 2]> = (0..468).map(vertex).collect();
+        // Outward from the nose tip (vertex 1), across the edge.
         let centre = px[1];
         for id in [10, 109, 338, 67, 297] {
             let p = px[id];
@@ -221,10 +227,10 @@ fn the_head_shell_meets_the_forehead_without_a_seam() {
                 .map(|k| inside[k].abs_diff(outside[k]))
                 .max()
                 .unwrap();
-            println!("{}: landmark {id}: {step} levels across the join", s.name);
+            println!("{}: vertex {id}: {step} levels across the join", s.name);
             if step > 6 {
                 seams.push(format!(
-                    "{} landmark {id}: {inside:?} inside, {outside:?} outside",
+                    "{} vertex {id}: {inside:?} inside, {outside:?} outside",
                     s.name
                 ));
             }
@@ -564,13 +570,13 @@ fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
 }
 
 /// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector. Not
-/// met yet: MediaPipe's landmarks lie 1.86 to 4.28% of the IOD from the model's (3.06% on
-/// average over the 21 renders; the project's detector reads the same to 0.01%). On the neutral
-/// renders (1.86 to 2.67%) what is left is mostly the three views' disagreement: no one point
+/// met yet: MediaPipe's landmarks lie 1.77 to 4.17% of the IOD from the model's (2.97% on
+/// average over the 21 renders, 10 of them above 3%; the project's detector reads the same to
+/// 0.01%). On the neutral renders (1.77 to 2.57%) what is left is mostly the three views' disagreement: no one point
 /// of the skin per landmark projects onto what MediaPipe reads at yaw -30, 0 and +30 (it reads
 /// the turned head as turned by 25 to 30 degrees). On the expressions the model's deformation
-/// adds to it, most in surprise (4.28% at +30: the forehead slides up as a sheet, where a real
-/// one bunches) and disgust (3.87% at -30). The blendshape criteria are met, and the tests above
+/// adds to it, most in surprise (4.17% at +30: the forehead slides up as a sheet, where a real
+/// one bunches) and disgust (3.75% at -30). The blendshape criteria are met, and the tests above
 /// hold them. Disgust's is the narrowest: its mouthUpperUp rises +0.065 / +0.044 (left / right)
 /// at yaw +30, against +0.061 / +0.128 at -30 and +0.128 / +0.178 from the front, and noseSneer
 /// stays at 0.000 everywhere. MediaPipe reads this face's upper-lip raise less when it turns to
@@ -660,7 +666,7 @@ fn correlation(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
 /// neutral face's) is 4.4% of the IOD across the face. The landmark placement
 /// (`myoface_tissue::placement`), fitted to MediaPipe's answers on the neutral renders alone,
 /// moves the model's landmarks from the canonical vertices by a field that correlates with it
-/// (0.72): the placement is MediaPipe's way of reading faces, not an artefact of the renders.
+/// (0.71): the placement is MediaPipe's way of reading faces, not an artefact of the renders.
 /// The renders' offsets from the model's landmarks are printed, against the real faces' field
 /// too.
 #[test]
@@ -740,7 +746,7 @@ fn the_landmark_placement_moves_the_landmarks_as_mediapipe_reads_real_faces() {
     assert!(r >= PLACEMENT_CORRELATION, "correlation {r:.3}");
 }
 
-/// The least correlation of the placement's field with the real faces' (0.72 measured).
+/// The least correlation of the placement's field with the real faces' (0.71 measured).
 const PLACEMENT_CORRELATION: f64 = 0.5;
 
 #[test]

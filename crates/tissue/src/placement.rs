@@ -13,8 +13,11 @@
 //! by the triangle it lies in as the face deforms, placed where the network reads landmark `i`
 //! on the model's neutral renders. The mesh is not changed: its vertex `i` stays at the canonical
 //! vertex, and the muscles' attachments, the tissue and the anatomy tests are given at the
-//! vertices. Landmarks of the lid margins, the inner lips and the face's outer edge stay on those
-//! edges. [`crate::TissueParams::detector_landmarks`] set to false makes landmark `i` vertex `i`.
+//! vertices. Landmarks of the lid margins and the inner lips stay on those edges, which the
+//! picture marks. Those of the face's outer edge may move inward onto the skin: the edge is only
+//! where the canonical mesh was cut, and on the frontal neutral render the network read the top
+//! of the forehead (10, 109, 338) 12% of the IOD lower than that edge.
+//! [`crate::TissueParams::detector_landmarks`] set to false makes landmark `i` vertex `i`.
 //!
 //! The placement is data, `data/landmark_placement.json`: each landmark's offset from its
 //! canonical vertex, fitted by `examples/fit_landmark_placement.rs` to MediaPipe's answers on
@@ -121,7 +124,7 @@ impl LandmarkPlacement {
 
     /// The landmarks on a skin surface of any subdivision level, given the canonical vertex
     /// positions (level 0): each the closest point of the surface to its vertex plus its offset,
-    /// on its own boundary loop for a landmark of one.
+    /// on its own margin for a landmark of a lid margin or the inner lips.
     pub fn embed(&self, surface: &Surface, canonical: &[[f32; 3]]) -> Vec<SkinPoint> {
         let locator = SkinLocator::new(surface);
         (0..CANONICAL_VERTICES)
@@ -135,19 +138,28 @@ impl LandmarkPlacement {
     }
 }
 
-/// Finds the closest points of a skin surface: for a landmark of a boundary loop (the lid
-/// margins, the inner lips, the outer edge) the closest point of that loop.
+/// Finds the closest points of a skin surface: for a landmark of an opening's margin (the lid
+/// margins, the inner lips) the closest point of that margin.
 pub struct SkinLocator<'a> {
     surface: &'a Surface,
-    /// Per boundary vertex, its loop's edges.
+    /// Per vertex of an opening's margin, its margin's index in `loop_edges`.
     loop_of: HashMap<u32, usize>,
     loop_edges: Vec<Vec<(u32, u32)>>,
 }
 
 impl<'a> SkinLocator<'a> {
-    /// Indexes a surface's boundary loops.
+    /// Indexes the margins of a surface's openings: its boundary loops through the contours of
+    /// [`crate::landmarks::openings`]. The outer edge is not one of them.
     pub fn new(surface: &'a Surface) -> Self {
-        let loops = surface.boundary_loops();
+        let contours: Vec<u32> = crate::landmarks::openings()
+            .iter()
+            .flat_map(|(upper, lower)| upper.iter().chain(lower.iter()).copied())
+            .collect();
+        let loops: Vec<Vec<u32>> = surface
+            .boundary_loops()
+            .into_iter()
+            .filter(|l| l.iter().any(|v| contours.contains(v)))
+            .collect();
         let loop_of = loops
             .iter()
             .enumerate()
@@ -164,7 +176,7 @@ impl<'a> SkinLocator<'a> {
         }
     }
 
-    /// The closest point to `p` of the skin, or of vertex `v`'s boundary loop if it is on one.
+    /// The closest point to `p` of the skin, or of vertex `v`'s margin if it is on one.
     pub fn locate(&self, v: u32, p: Vec3) -> SkinPoint {
         let point = |k: u32| Vec3::from(self.surface.positions[k as usize]);
         match self.loop_of.get(&v) {
@@ -282,17 +294,28 @@ mod tests {
         assert!(extra.contains("unknown field `scale`"), "{extra}");
     }
 
-    /// A square of two triangles with an open edge: a point above the square lands inside it, a
-    /// boundary landmark on its loop's edges.
+    /// Two squares of two triangles each: a point above a square lands inside it. The first
+    /// square's edge runs through vertex 33, a lid margin's, and so is the margin of an opening:
+    /// landmark 33 stays on its edges. The second's edge is an outer edge, and its landmark 40
+    /// moves inside.
     #[test]
-    fn landmarks_land_on_the_nearest_triangle_or_their_own_edge() {
+    fn landmarks_land_on_the_nearest_triangle_or_their_own_margin() {
         let mut positions = vec![[0.0f32; 3]; CANONICAL_VERTICES];
-        positions[1] = [1.0, 0.0, 0.0];
-        positions[2] = [1.0, 1.0, 0.0];
-        positions[3] = [0.0, 1.0, 0.0];
+        for (v, p) in [
+            (33, [0.0, 0.0, 0.0]),
+            (1, [1.0, 0.0, 0.0]),
+            (2, [1.0, 1.0, 0.0]),
+            (3, [0.0, 1.0, 0.0]),
+            (40, [5.0, 0.0, 0.0]),
+            (41, [6.0, 0.0, 0.0]),
+            (42, [6.0, 1.0, 0.0]),
+            (43, [5.0, 1.0, 0.0]),
+        ] {
+            positions[v] = p;
+        }
         let surface = Surface {
             uvs: vec![[0.0; 2]; CANONICAL_VERTICES],
-            triangles: vec![[0, 1, 2], [0, 2, 3]],
+            triangles: vec![[33, 1, 2], [33, 2, 3], [40, 41, 42], [40, 42, 43]],
             positions,
         };
         let inside = closest_on_triangles(Vec3::new(0.8, 0.3, 2.0), &surface.triangles, |v| {
@@ -301,14 +324,20 @@ mod tests {
         let p = inside.at(&surface.positions);
         assert!((p[0] - 0.8).abs() < 1e-6 && (p[1] - 0.3).abs() < 1e-6 && p[2] == 0.0);
         let mut offsets = vec![[0.0f32; 3]; CANONICAL_VERTICES];
-        offsets[0] = [0.4, 0.3, 1.0];
+        offsets[33] = [0.4, 0.3, 1.0];
+        offsets[40] = [0.4, 0.3, 1.0];
         let points = LandmarkPlacement {
             offsets_mm: offsets,
         }
         .embed(&surface, &surface.positions);
-        // Vertex 0 is on the square's boundary: its landmark stays on the edges, here the
-        // nearest one, from 0 to 1.
-        let p = points[0].at(&surface.positions);
+        // On the margin's nearest edge, from 33 to 1.
+        let p = points[33].at(&surface.positions);
         assert!((p[0] - 0.4).abs() < 1e-6 && p[1].abs() < 1e-6, "{p:?}");
+        // Inside its square.
+        let p = points[40].at(&surface.positions);
+        assert!(
+            (p[0] - 5.4).abs() < 1e-6 && (p[1] - 0.3).abs() < 1e-6,
+            "{p:?}"
+        );
     }
 }

@@ -1,5 +1,5 @@
-//! The model's landmarks (`myoface_tissue::placement`): points of the skin, on the lid, lip and
-//! outer edges where the landmark is one of an edge's, mirror symmetric, the same at every
+//! The model's landmarks (`myoface_tissue::placement`): points of the skin, on the lid and lip
+//! margins where the landmark is one of a margin's, mirror symmetric, the same at every
 //! subdivision level, and the canonical vertices themselves when the placement is off.
 
 mod common;
@@ -28,9 +28,10 @@ fn without_the_placement_the_landmarks_are_the_vertices() {
     }
 }
 
-/// Each landmark is a point of one triangle of the skin, or of one edge of a boundary loop for
-/// the landmarks of the lid margins, the inner lips and the outer edge (which stay on their
-/// loop), weighted by barycentric weights; the landmarks move from the vertices by millimetres.
+/// Each landmark is a point of one triangle of the skin, or of one edge of its margin for the
+/// landmarks of the lid margins and the inner lips (which stay on their margin), weighted by
+/// barycentric weights; the landmarks move from the vertices by millimetres. Those of the outer
+/// edge may leave it, and the top of the forehead (10) does.
 #[test]
 fn the_landmarks_lie_on_the_skin_and_edges_keep_theirs() {
     let m = common::model(TissueParams::default().subdivision);
@@ -44,8 +45,23 @@ fn the_landmarks_lie_on_the_skin_and_edges_keep_theirs() {
             s
         })
         .collect();
-    let loops = m.surface.boundary_loops();
+    let contours: Vec<u32> = landmarks::openings()
+        .iter()
+        .flat_map(|(upper, lower)| upper.iter().chain(lower.iter()).copied())
+        .collect();
+    let loops: Vec<Vec<u32>> = m
+        .surface
+        .boundary_loops()
+        .into_iter()
+        .filter(|l| l.iter().any(|v| contours.contains(v)))
+        .collect();
+    assert_eq!(loops.len(), 3, "the mouth and the two eyes");
     let loop_of = |v: u32| loops.iter().position(|l| l.contains(&v));
+    let forehead = m.landmarks[10];
+    assert!(
+        forehead.weights.iter().filter(|&&w| w > 0.0).count() == 3,
+        "landmark 10 stayed on the outer edge: {forehead:?}"
+    );
     for (i, l) in m.landmarks.iter().enumerate() {
         let sum: f32 = l.weights.iter().sum();
         assert!(
