@@ -10,13 +10,17 @@
 //!
 //! Only `neutral_yaw-30`, `neutral_yaw+0` and `neutral_yaw+30` are read. Each landmark's 3-D
 //! point is triangulated from the three views (least squares through the renderer's own
-//! projection). Then the landmarks are placed on the canonical skin (its first Loop subdivision,
-//! the default level) as near those points as a stiffness on the mesh's edges lets them: an
-//! edge between two landmarks resists a change of the vector between them, so that the noise
-//! of single readings does not scatter neighbours. Landmarks of the lid margins and the inner
-//! lips stay on their margin; those of the outer edge may move inward onto the skin. The result is made mirror symmetric and written as
-//! offsets from the canonical vertices. The renders do not depend on the placement, so one run
-//! is the whole fit.
+//! projection) and made mirror symmetric. The landmark is that point, carried by the triangle of
+//! the canonical skin (its first Loop subdivision, the default level) closest to it
+//! ([`SkinLocator::attach`]); a landmark of the lid margins or the inner lips is the closest
+//! point of its margin instead. The result is written as offsets from the canonical vertices.
+//! The renders do not depend on the placement, so one run is the whole fit.
+//!
+//! No smoothing: an earlier fit held neighbouring landmarks together by a stiffness on the mesh's
+//! edges, against the noise of single readings. The expressions' renders, which the fit does not
+//! read, were read the closer the weaker it was: the mean landmark error over the 21 detector
+//! renders was 3.05% of the IOD at a stiffness of 1 (relative to the pull toward the points),
+//! 2.70% at 0.3, 2.53% at 0.1, 2.48% at 0.03 and 2.46% at 0.001, as without it.
 
 #[path = "../tests/support/render_set.rs"]
 mod render_set;
@@ -28,13 +32,6 @@ use myoface::tissue::placement::{LandmarkPlacement, SkinLocator};
 use myoface::tissue::surface::Surface;
 use myoface::{FaceModel, GpuContext, TissueParams};
 
-/// Stiffness of the edges between landmarks against the pull toward the triangulated points,
-/// relative to that pull. The fit's own figures for the neutral renders' mean landmark error
-/// (frontal; -30 and +30) are 2.17% (3.21, 3.09) of the IOD at 1, 1.91% (2.77, 2.72) at 0.3,
-/// 1.77% (2.57, 2.53) at 0.1 and 1.71% (2.50, 2.44) at 0.001, against 3.19% (4.85, 4.50) at the
-/// canonical vertices. 0.1 is about as close as no stiffness at all, with neighbours still held
-/// together.
-const EDGE_STIFFNESS: f32 = 0.1;
 const N: usize = CANONICAL_VERTICES;
 
 /// MediaPipe's 468 landmarks of one render, in pixels.
@@ -113,22 +110,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let seen = symmetric(&seen);
 
-    let neighbours = level0.neighbours();
-    // Jacobi iterations of the pull toward the points against the edges, each step back onto
-    // the skin.
-    let k = EDGE_STIFFNESS;
-    let mut place = canonical.clone();
-    for _ in 0..300 {
-        let before = place.clone();
-        for i in 0..N {
-            let pull: Vec3 = neighbours[i]
-                .iter()
-                .map(|&j| before[j as usize] + canonical[i] - canonical[j as usize])
-                .sum();
-            let want = (seen[i] + pull * k) / (1.0 + k * neighbours[i].len() as f32);
-            place[i] = Vec3::from(skin.locate(i as u32, want).at(&level1.positions));
-        }
-    }
+    // Each landmark carried by the skin where it was seen (on its margin for one of a margin).
+    let place: Vec<Vec3> = (0..N)
+        .map(|i| Vec3::from(skin.attach(i as u32, seen[i]).at(&level1.positions)))
+        .collect();
     let place = symmetric(&place);
     let offsets: Vec<[f32; 3]> = (0..N)
         .map(|i| {

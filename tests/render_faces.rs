@@ -520,9 +520,9 @@ fn geometry_readings() -> impl FnMut(&Solved, f32) -> Vec<Reading> {
 
 /// The landmark error that the renders are held to today, a fraction of the inter-ocular
 /// distance. Issue 3 asks for 0.03; at the model's landmarks (`myoface_tissue::placement`) the
-/// detectors' answers lie 0.019 to 0.043 from them (0.032 to 0.062 from the canonical vertices),
-/// so the full criterion is the ignored test below.
-const LANDMARK_GUARD: f32 = 0.055;
+/// detectors' answers lie 0.0155 to 0.0348 from them (0.032 to 0.062 from the canonical
+/// vertices), so the full criterion is the ignored test below.
+const LANDMARK_GUARD: f32 = 0.04;
 
 /// The renders whose mean landmark error is above `limit`, one line each.
 fn landmark_excess(errors: &[(String, f32)], limit: f32) -> Vec<String> {
@@ -570,13 +570,13 @@ fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
 }
 
 /// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector. Not
-/// met yet: MediaPipe's landmarks lie 1.77 to 4.17% of the IOD from the model's (2.97% on
-/// average over the 21 renders, 10 of them above 3%; the project's detector reads the same to
-/// 0.01%). On the neutral renders (1.77 to 2.57%) what is left is mostly the three views' disagreement: no one point
-/// of the skin per landmark projects onto what MediaPipe reads at yaw -30, 0 and +30 (it reads
-/// the turned head as turned by 25 to 30 degrees). On the expressions the model's deformation
-/// adds to it, most in surprise (4.17% at +30: the forehead slides up as a sheet, where a real
-/// one bunches) and disgust (3.75% at -30). The blendshape criteria are met, and the tests above
+/// met yet: MediaPipe's landmarks lie 1.55 to 3.48% of the IOD from the model's (2.46% on
+/// average over the 21 renders, 3 of them above 3%: surprise at +30, 3.48%, anger and disgust
+/// at -30, 3.26 and 3.15%; the project's detector reads the same to 0.01%). On the neutral
+/// renders (1.55 to 1.84%) what is left is the three views' disagreement: no one point per
+/// landmark projects onto what MediaPipe reads at yaw -30, 0 and +30 (it reads the turned head
+/// as turned by 25 to 30 degrees). On the expressions the model's deformation adds to it, most
+/// in surprise (the forehead slides up as a sheet, where a real one bunches). The blendshape criteria are met, and the tests above
 /// hold them. Disgust's is the narrowest: its mouthUpperUp rises +0.065 / +0.044 (left / right)
 /// at yaw +30, against +0.061 / +0.128 at -30 and +0.128 / +0.178 from the front, and noseSneer
 /// stays at 0.000 everywhere. MediaPipe reads this face's upper-lip raise less when it turns to
@@ -666,7 +666,7 @@ fn correlation(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
 /// neutral face's) is 4.4% of the IOD across the face. The landmark placement
 /// (`myoface_tissue::placement`), fitted to MediaPipe's answers on the neutral renders alone,
 /// moves the model's landmarks from the canonical vertices by a field that correlates with it
-/// (0.71): the placement is MediaPipe's way of reading faces, not an artefact of the renders.
+/// (0.66): the placement is MediaPipe's way of reading faces, not an artefact of the renders.
 /// The renders' offsets from the model's landmarks are printed, against the real faces' field
 /// too.
 #[test]
@@ -746,7 +746,7 @@ fn the_landmark_placement_moves_the_landmarks_as_mediapipe_reads_real_faces() {
     assert!(r >= PLACEMENT_CORRELATION, "correlation {r:.3}");
 }
 
-/// The least correlation of the placement's field with the real faces' (0.71 measured).
+/// The least correlation of the placement's field with the real faces' (0.66 measured).
 const PLACEMENT_CORRELATION: f64 = 0.5;
 
 #[test]

@@ -21,7 +21,7 @@
 //! soft-tissue depth table, [`model`] builds layers, elements, springs and muscle zones,
 //! [`muscles`] and [`jaw`] define the controls, [`sim`], [`cpu`] and [`gpu`] run it, [`glb`]
 //! exports it, [`rigid`] makes the head, neck, eyes and teeth, [`placement`] puts the 468
-//! landmarks on the skin where MediaPipe's landmark network reads them.
+//! landmarks, carried by the skin, where MediaPipe's landmark network reads them.
 
 pub mod assets;
 pub mod canonical;

@@ -84,7 +84,7 @@ pub struct FaceModel {
     pub params: TissueParams,
     /// The skin surface at rest (vertex `i < 468` is the canonical mesh's vertex `i`).
     pub surface: Surface,
-    /// The 468 landmarks as points of the skin, where MediaPipe's landmark network reads them
+    /// The 468 landmarks as points carried by the skin, where MediaPipe's landmark network reads them
     /// ([`crate::placement`]); vertex `i` itself for landmark `i` when
     /// [`TissueParams::detector_landmarks`] is false.
     pub landmarks: Vec<SkinPoint>,

@@ -1,4 +1,5 @@
-//! The model's landmarks: the points of its skin where MediaPipe's landmark network reads them.
+//! The model's landmarks: the points, carried by its skin, where MediaPipe's landmark network
+//! reads them.
 //!
 //! The canonical mesh names its vertex `i` after landmark `i`, but MediaPipe's landmark network,
 //! run on a render of that very mesh, reads many landmarks elsewhere on the skin. Over smooth skin
@@ -9,21 +10,27 @@
 //! 30, 56, 247 and their mirrors) 5 to 9% higher. It reads real faces off the canonical mesh by
 //! much the same field (`tests/render_faces.rs` compares the two).
 //!
-//! So the model's landmark `i` ([`crate::FaceModel::landmarks`]) is a point of the skin, carried
-//! by the triangle it lies in as the face deforms, placed where the network reads landmark `i`
-//! on the model's neutral renders. The mesh is not changed: its vertex `i` stays at the canonical
+//! So the model's landmark `i` ([`crate::FaceModel::landmarks`]) is the point where the network
+//! reads landmark `i` on the model's neutral renders, triangulated from the three views, and
+//! carried by the skin's triangle nearest to it as the face deforms ([`SkinPoint`]: barycentric
+//! weights and a height along the triangle's normal). The points lie 0.99 mm off the skin on
+//! average and 3.6 mm at most: the network's readings of the three views do not meet on the
+//! skin (it reads the turned head as turned by 25 to 30 degrees, not 30). Held to the skin, the
+//! best points lie 1.71% (frontal), 2.50% (-30) and 2.44% (+30) of the IOD from its readings;
+//! off it, 1.55, 1.65 and 1.84%. The mesh is not changed: its vertex `i` stays at the canonical
 //! vertex, and the muscles' attachments, the tissue and the anatomy tests are given at the
 //! vertices. Landmarks of the lid margins and the inner lips stay on those edges, which the
-//! picture marks. Those of the face's outer edge may move inward onto the skin: the edge is only
-//! where the canonical mesh was cut, and on the frontal neutral render the network read the top
-//! of the forehead (10, 109, 338) 12% of the IOD lower than that edge.
-//! [`crate::TissueParams::detector_landmarks`] set to false makes landmark `i` vertex `i`.
+//! picture marks. Those of the face's outer edge do not: the edge is only where the canonical
+//! mesh was cut, and on the frontal neutral render the network read the top of the forehead
+//! (10, 109, 338) 12% of the IOD lower than that edge, and the face's outline on the turned
+//! renders beyond it. [`crate::TissueParams::detector_landmarks`] set to false makes landmark
+//! `i` vertex `i`.
 //!
 //! The placement is data, `data/landmark_placement.json`: each landmark's offset from its
 //! canonical vertex, fitted by `examples/fit_landmark_placement.rs` to MediaPipe's answers on
-//! the three neutral renders alone (the expressions' renders are not used). The points lie on the
-//! first subdivision of the canonical mesh; at each level the landmark is the closest point of
-//! that level's skin.
+//! the three neutral renders alone (the expressions' renders are not used). At each subdivision
+//! level the landmark is carried by that level's triangle nearest to the point
+//! ([`SkinLocator::attach`]), so at rest it is the same point at every level.
 
 use std::collections::HashMap;
 
@@ -49,14 +56,17 @@ struct PlacementFile {
     offsets_mm: Vec<[f32; 3]>,
 }
 
-/// A point of the skin: barycentric weights on three vertices (one triangle's, or an edge's two
-/// with a zero weight, or one vertex).
+/// A point carried by the skin: barycentric weights on three vertices (one triangle's, or an
+/// edge's two with a zero weight, or one vertex), and a height above that triangle.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SkinPoint {
     /// Vertex ids.
     pub vertices: [u32; 3],
     /// Their weights, summing to 1.
     pub weights: [f32; 3],
+    /// Distance from the skin along the unit normal of the triangle of `vertices` (as
+    /// `(v1 - v0) x (v2 - v0)` orients it), mm; 0 for a point of an edge or a vertex.
+    pub height_mm: f32,
 }
 
 impl SkinPoint {
@@ -65,19 +75,25 @@ impl SkinPoint {
         Self {
             vertices: [v; 3],
             weights: [1.0, 0.0, 0.0],
+            height_mm: 0.0,
         }
     }
 
     /// The point in a tissue state (positions, skin first) or a list of positions.
     pub fn at<P: AsRef<[f32]>>(&self, positions: &[P]) -> [f32; 3] {
-        let mut p = [0.0f32; 3];
-        for (&v, &w) in self.vertices.iter().zip(&self.weights) {
-            let q = positions[v as usize].as_ref();
-            for k in 0..3 {
-                p[k] += w * q[k];
-            }
+        let corner = |k: usize| {
+            let q = positions[self.vertices[k] as usize].as_ref();
+            Vec3::new(q[0], q[1], q[2])
+        };
+        let mut p = Vec3::ZERO;
+        for (k, &w) in self.weights.iter().enumerate() {
+            p += corner(k) * w;
         }
-        p
+        if self.height_mm != 0.0 {
+            let normal = (corner(1) - corner(0)).cross(corner(2) - corner(0));
+            p += normal.normalize_or_zero() * self.height_mm;
+        }
+        p.to_array()
     }
 }
 
@@ -123,13 +139,14 @@ impl LandmarkPlacement {
     }
 
     /// The landmarks on a skin surface of any subdivision level, given the canonical vertex
-    /// positions (level 0): each the closest point of the surface to its vertex plus its offset,
-    /// on its own margin for a landmark of a lid margin or the inner lips.
+    /// positions (level 0): each its vertex plus its offset, carried by the closest triangle of
+    /// the surface ([`SkinLocator::attach`]); the closest point of its own margin for a landmark
+    /// of a lid margin or the inner lips.
     pub fn embed(&self, surface: &Surface, canonical: &[[f32; 3]]) -> Vec<SkinPoint> {
         let locator = SkinLocator::new(surface);
         (0..CANONICAL_VERTICES)
             .map(|i| {
-                locator.locate(
+                locator.attach(
                     i as u32,
                     Vec3::from(canonical[i]) + Vec3::from(self.offsets_mm[i]),
                 )
@@ -184,6 +201,34 @@ impl<'a> SkinLocator<'a> {
             None => closest_on_triangles(p, &self.surface.triangles, point),
         }
     }
+
+    /// `p` itself, carried by the skin's triangle closest to it: its height above the plane of
+    /// that triangle, and the barycentric weights of its foot in that plane. Where the closest
+    /// point of the skin is on the triangle's edge (above a ridge), the foot lies a little outside
+    /// the triangle and one weight is a little negative. A landmark of a margin is the closest
+    /// point of its margin instead, at no height.
+    pub fn attach(&self, v: u32, p: Vec3) -> SkinPoint {
+        let q = self.locate(v, p);
+        if self.loop_of.contains_key(&v) {
+            return q;
+        }
+        let [a, b, c] = q
+            .vertices
+            .map(|k| Vec3::from(self.surface.positions[k as usize]));
+        let n = (b - a).cross(c - a);
+        let nn = n.length_squared();
+        if nn <= 0.0 {
+            return q;
+        }
+        let height = (p - a).dot(n) / nn.sqrt();
+        let foot = p - n * ((p - a).dot(n) / nn);
+        let share = |x: Vec3, y: Vec3, z: Vec3| (y - x).cross(z - x).dot(n) / nn;
+        SkinPoint {
+            vertices: q.vertices,
+            weights: [share(foot, b, c), share(a, foot, c), share(a, b, foot)],
+            height_mm: height,
+        }
+    }
 }
 
 fn closest_on_segment(p: Vec3, a: Vec3, b: Vec3) -> (f32, f32) {
@@ -202,6 +247,7 @@ fn closest_on_edges(p: Vec3, edges: &[(u32, u32)], point: impl Fn(u32) -> Vec3) 
                 SkinPoint {
                     vertices: [a, b, b],
                     weights: [1.0 - t, t, 0.0],
+                    height_mm: 0.0,
                 },
             );
         }
@@ -250,6 +296,7 @@ fn closest_on_triangles(p: Vec3, triangles: &[[u32; 3]], point: impl Fn(u32) -> 
                 SkinPoint {
                     vertices: *t,
                     weights: candidate.1,
+                    height_mm: 0.0,
                 },
             );
         }

@@ -1,5 +1,5 @@
-//! The model's landmarks (`myoface_tissue::placement`): points of the skin, on the lid and lip
-//! margins where the landmark is one of a margin's, mirror symmetric, the same at every
+//! The model's landmarks (`myoface_tissue::placement`): points carried by the skin's triangles,
+//! on the lid and lip margins where the landmark is one of a margin's, mirror symmetric, the same at every
 //! subdivision level, and the canonical vertices themselves when the placement is off.
 
 mod common;
@@ -28,10 +28,12 @@ fn without_the_placement_the_landmarks_are_the_vertices() {
     }
 }
 
-/// Each landmark is a point of one triangle of the skin, or of one edge of its margin for the
-/// landmarks of the lid margins and the inner lips (which stay on their margin), weighted by
-/// barycentric weights; the landmarks move from the vertices by millimetres. Those of the outer
-/// edge may leave it, and the top of the forehead (10) does.
+/// Each landmark is carried by one triangle of the skin: barycentric weights summing to 1 (a
+/// foot above a ridge or beyond the outer edge lies outside its triangle, by less than the
+/// triangle's size) and a height of at most 5 mm. The landmarks of the lid margins and the inner
+/// lips are points of one edge of their margin, at no height. The landmarks move from the
+/// vertices by millimetres; those of the outer edge may leave it, and the top of the forehead
+/// (10) does.
 #[test]
 fn the_landmarks_lie_on_the_skin_and_edges_keep_theirs() {
     let m = common::model(TissueParams::default().subdivision);
@@ -62,6 +64,12 @@ fn the_landmarks_lie_on_the_skin_and_edges_keep_theirs() {
         forehead.weights.iter().filter(|&&w| w > 0.0).count() == 3,
         "landmark 10 stayed on the outer edge: {forehead:?}"
     );
+    let least_weight = m
+        .landmarks
+        .iter()
+        .flat_map(|l| l.weights)
+        .fold(f32::MAX, f32::min);
+    println!("the least barycentric weight: {least_weight:.3}");
     for (i, l) in m.landmarks.iter().enumerate() {
         let sum: f32 = l.weights.iter().sum();
         assert!(
@@ -69,13 +77,15 @@ fn the_landmarks_lie_on_the_skin_and_edges_keep_theirs() {
             "landmark {i}: weights {:?}",
             l.weights
         );
+        // The foot of a point above a ridge lies a little outside its triangle.
         assert!(
-            l.weights.iter().all(|&w| w >= 0.0),
+            l.weights.iter().all(|&w| w >= -1.0),
             "landmark {i}: {:?}",
             l.weights
         );
         match loop_of(i as u32) {
             Some(k) => {
+                assert_eq!(l.height_mm, 0.0, "landmark {i} left its margin: {l:?}");
                 for (&v, &w) in l.vertices.iter().zip(&l.weights) {
                     assert!(
                         w == 0.0 || loop_of(v) == Some(k),
@@ -93,6 +103,17 @@ fn the_landmarks_lie_on_the_skin_and_edges_keep_theirs() {
             }
         }
     }
+    let heights: Vec<f32> = m.landmarks.iter().map(|l| l.height_mm.abs()).collect();
+    let highest = heights.iter().fold(0.0f32, |a, &b| a.max(b));
+    println!(
+        "landmarks lie {:.2} mm off the skin on average, {highest:.2} mm at most",
+        heights.iter().sum::<f32>() / heights.len() as f32,
+    );
+    assert!(highest < 5.0, "a landmark {highest} mm off the skin");
+    moved_by_millimetres(m);
+}
+
+fn moved_by_millimetres(m: &FaceModel) {
     let moved: Vec<f32> = rest_landmarks(m)
         .iter()
         .enumerate()
@@ -107,9 +128,8 @@ fn the_landmarks_lie_on_the_skin_and_edges_keep_theirs() {
 }
 
 /// The left landmarks are the right ones' mirror images, and those of the midline lie on it, to
-/// within a tenth of a millimetre: a midline landmark's point, set on the midline, can lie a few
-/// hundredths of a millimetre inside the ridge of the nose, and its closest point of the skin is
-/// then on one side of it (0.064 mm at most today).
+/// within a tenth of a millimetre (0.0000 mm today: the fitted points are mirror symmetric, and
+/// a landmark is its point wherever the triangle that carries it is).
 #[test]
 fn the_landmarks_are_mirror_symmetric() {
     let m = common::model(TissueParams::default().subdivision);
@@ -131,8 +151,9 @@ fn the_landmarks_are_mirror_symmetric() {
 }
 
 /// The placement does not depend on the subdivision level: the landmarks at levels 0 and 2 lie
-/// within a millimetre of those at the default level 1 (each is the closest point of its
-/// level's skin to the same point).
+/// within half a millimetre of those at the default level 1. Each is the same point, carried by
+/// its level's nearest triangle, except those of the margins, each the closest point of its
+/// level's margin (0.34 and 0.27 mm apart at most today).
 #[test]
 fn the_landmarks_are_the_same_at_every_level() {
     let at_default = rest_landmarks(common::model(1));
@@ -144,7 +165,7 @@ fn the_landmarks_are_the_same_at_every_level() {
             .map(|(a, b)| (*a - *b).length())
             .fold(0.0f32, f32::max);
         println!("level {level}: landmarks within {worst:.3} mm of level 1's");
-        assert!(worst < 1.0, "level {level}: {worst} mm");
+        assert!(worst < 0.5, "level {level}: {worst} mm");
     }
     // The lid margins stay lid margins at every level.
     let m = common::model(2);
