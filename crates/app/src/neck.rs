@@ -1,7 +1,6 @@
 //! `myoface neck`: turns the head to a target with the neuromuscular neck and writes the time
 //! series (and a plot of it).
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
@@ -172,17 +171,7 @@ fn write_csv(path: &Path, samples: &[Sample], joints: &[&str], muscles: &[&str])
         }
         text.push('\n');
     }
-    let tmp = path.with_extension("csv.partial");
-    let write = || -> std::io::Result<()> {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(text.as_bytes())?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    };
-    write().map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        anyhow::Error::from(e)
-    })
+    crate::outputs::write_atomically(path, text.as_bytes())
 }
 
 /// Head yaw, pitch and roll against time, with the target as dashed lines, drawn into `path`.

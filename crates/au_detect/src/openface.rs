@@ -151,16 +151,28 @@ pub fn write_csv(path: &Path, rows: &[AuFrame]) -> Result<(), CsvError> {
         path: path.to_owned(),
         detail: e.to_string(),
     };
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".partial");
-    let tmp = PathBuf::from(tmp);
-    // On failure the half-written file goes; an existing file stays as it was.
-    std::fs::write(&tmp, to_csv(rows))
-        .and_then(|()| std::fs::rename(&tmp, path))
-        .map_err(|e| {
-            let _ = std::fs::remove_file(&tmp);
-            io(e)
-        })
+    write_replacing(path, to_csv(rows).as_bytes()).map_err(io)
+}
+
+/// Writes `bytes` to `path` through a temporary file beside it, of a fresh name and created new
+/// (never a file of the user's nor a link), synced and then renamed over `path`: an existing
+/// file is replaced whole or not at all, and a failed write leaves no temporary file behind.
+fn write_replacing(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write;
+    let folder = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(".myoface-").suffix(".partial");
+    // The permissions of a file made by `File::create` (tempfile's own are the owner's only).
+    #[cfg(unix)]
+    builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666));
+    let mut file = builder.tempfile_in(folder)?;
+    file.write_all(bytes)?;
+    file.as_file().sync_all()?;
+    file.persist(path).map_err(|e| e.error)?;
+    Ok(())
 }
 
 fn read_text(path: &Path) -> Result<String, CsvError> {
@@ -315,9 +327,21 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("myoface-csv-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("aus.csv");
+        // A file of the user's named like a temporary stays as it was.
+        let theirs = dir.join("aus.csv.partial");
+        std::fs::write(&theirs, "the user's notes").unwrap();
         write_csv(&path, &[a.clone(), b.clone()]).unwrap();
         let back = read_csv(&path).unwrap();
         assert_eq!(back, vec![a, b]);
+        assert_eq!(
+            std::fs::read_to_string(&theirs).unwrap(),
+            "the user's notes"
+        );
+        assert_eq!(
+            std::fs::read_dir(&dir).unwrap().count(),
+            2,
+            "a temporary file was left"
+        );
         std::fs::remove_dir_all(&dir).ok();
     }
 

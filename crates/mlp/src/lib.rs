@@ -24,6 +24,7 @@
 //! visible to whoever evaluates it.
 
 mod error;
+mod files;
 mod kernel;
 mod network;
 mod normalize;

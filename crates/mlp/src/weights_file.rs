@@ -18,7 +18,6 @@
 //! data is not 4-byte aligned in memory reads correctly.
 
 use std::collections::HashMap;
-use std::io::Write;
 use std::path::Path;
 
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
@@ -84,19 +83,7 @@ impl Network {
             path: path.to_owned(),
             source,
         };
-        let tmp = path.with_extension("safetensors.partial");
-        let write = || -> std::io::Result<()> {
-            let mut f = std::fs::File::create(&tmp)?;
-            f.write_all(&self.to_safetensors())?;
-            f.sync_all()?;
-            drop(f);
-            std::fs::rename(&tmp, path)
-        };
-        // On failure the half-written file goes; an existing file stays as it was.
-        write().map_err(|e| {
-            let _ = std::fs::remove_file(&tmp);
-            io(e)
-        })
+        crate::files::write_replacing(path, &self.to_safetensors()).map_err(io)
     }
 
     /// Reads a network from a weight file.

@@ -113,3 +113,37 @@ fn glb_loads_with_the_models_counts_and_bounds() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Writing the `.glb` goes through a temporary file of a fresh name: a file of the user's named
+/// like the old temporary (`face.glb.partial`) stays as it was, nothing else is left beside
+/// the output, and the output has the permissions of a file made by `File::create`.
+#[test]
+fn writing_a_glb_leaves_the_files_beside_it_alone() {
+    let model = common::model(1);
+    let dir = std::env::temp_dir().join(format!("myoface-export-beside-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let theirs = dir.join("face.glb.partial");
+    std::fs::write(&theirs, "the user's notes").unwrap();
+    let reference = dir.join("reference");
+    std::fs::File::create(&reference).unwrap();
+    let path = dir.join("face.glb");
+    for _ in 0..2 {
+        // Once new, once replacing.
+        glb::write_glb(model, &model.rest_state(), Default::default(), &path).unwrap();
+    }
+    assert_eq!(
+        std::fs::read_to_string(&theirs).unwrap(),
+        "the user's notes"
+    );
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["face.glb", "face.glb.partial", "reference"]);
+    let mode = |p: &std::path::Path| std::fs::metadata(p).unwrap().permissions();
+    assert_eq!(mode(&path), mode(&reference));
+    gltf::import(&path).expect("gltf can import the file");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

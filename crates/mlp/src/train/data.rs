@@ -189,12 +189,11 @@ impl Dataset {
 
     /// Writes the pairs as CSV (AU columns `AU01`.., then the outputs), through a temporary file.
     pub fn write_csv(&self, path: &Path) -> Result<(), DataError> {
-        let tmp = path.with_extension("csv.partial");
         let csv_err = |source| DataError::Csv {
             path: path.to_owned(),
             source,
         };
-        let mut w = csv::Writer::from_path(&tmp).map_err(csv_err)?;
+        let mut w = csv::Writer::from_writer(Vec::new());
         w.write_record(
             AU_NAMES
                 .iter()
@@ -210,12 +209,11 @@ impl Dataset {
             w.write_record(a.iter().chain(t).map(|v| v.to_string()))
                 .map_err(csv_err)?;
         }
-        w.flush().map_err(|source| DataError::Io {
+        let bytes = w.into_inner().map_err(|e| DataError::Io {
             path: path.to_owned(),
-            source,
+            source: e.into_error(),
         })?;
-        drop(w);
-        std::fs::rename(&tmp, path).map_err(|source| DataError::Io {
+        crate::files::write_replacing(path, &bytes).map_err(|source| DataError::Io {
             path: path.to_owned(),
             source,
         })

@@ -195,13 +195,5 @@ fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), PlotError> {
         path: path.to_owned(),
         detail: e.to_string(),
     };
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".partial");
-    let tmp = PathBuf::from(tmp);
-    std::fs::write(&tmp, bytes)
-        .and_then(|()| std::fs::rename(&tmp, path))
-        .map_err(|e| {
-            let _ = std::fs::remove_file(&tmp);
-            err(e)
-        })
+    crate::files::write_replacing(path, bytes).map_err(err)
 }

@@ -1,0 +1,58 @@
+//! Writing output files.
+
+use std::path::Path;
+
+/// Writes `bytes` to `path` through a temporary file beside it, of a fresh name and created new
+/// (never a file of the user's nor a link), synced and then renamed over `path`: an existing
+/// file is replaced whole or not at all, and a failed write leaves no temporary file behind.
+pub(crate) fn write_replacing(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write;
+    let folder = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(".myoface-").suffix(".partial");
+    // The permissions of a file made by `File::create` (tempfile's own are the owner's only).
+    #[cfg(unix)]
+    builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666));
+    let mut file = builder.tempfile_in(folder)?;
+    file.write_all(bytes)?;
+    file.as_file().sync_all()?;
+    file.persist(path).map_err(|e| e.error)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A file of the user's named like a temporary (`out.csv.partial`) stays as it was, nothing
+    /// else is left beside the output, and the output has the permissions of a file made by
+    /// `File::create`. Every writer of the crate goes through here.
+    #[test]
+    fn writing_replaces_the_output_and_leaves_the_files_beside_it_alone() {
+        let dir = std::env::temp_dir().join(format!("myoface-mlp-files-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let theirs = dir.join("out.csv.partial");
+        std::fs::write(&theirs, "the user's notes").unwrap();
+        let reference = dir.join("reference");
+        std::fs::File::create(&reference).unwrap();
+        let path = dir.join("out.csv");
+        write_replacing(&path, b"first").unwrap();
+        write_replacing(&path, b"second").unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"second");
+        assert_eq!(
+            std::fs::read_to_string(&theirs).unwrap(),
+            "the user's notes"
+        );
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 3);
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions();
+        assert_eq!(mode(&path), mode(&reference));
+        // Into a folder that is not there: an error, and nothing made.
+        let missing = dir.join("no such folder").join("out.csv");
+        assert!(write_replacing(&missing, b"x").is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
