@@ -210,11 +210,10 @@ fn the_head_shell_meets_the_forehead_without_a_seam() {
             let p = s.state[v];
             r.project(render_set::head(0.0), [p[0], p[1], p[2]])
         };
-        let px: Vec<[f32; 2]> = (0..468).map(vertex).collect();
         // Outward from the nose tip (vertex 1), across the edge.
-        let centre = px[1];
+        let centre = vertex(1);
         for id in [10, 109, 338, 67, 297] {
-            let p = px[id];
+            let p = vertex(id);
             let (dx, dy) = (p[0] - centre[0], p[1] - centre[1]);
             let len = dx.hypot(dy);
             let at = |t: f32| {

@@ -164,19 +164,24 @@ pub struct SkinLocator<'a> {
     loop_edges: Vec<Vec<(u32, u32)>>,
 }
 
+/// The margins of a surface's openings (the mouth and the two eyes): its boundary loops through
+/// the contours of [`crate::landmarks::openings`]. The outer edge is not one of them.
+pub fn opening_margins(surface: &Surface) -> Vec<Vec<u32>> {
+    let contours: Vec<u32> = crate::landmarks::openings()
+        .iter()
+        .flat_map(|(upper, lower)| upper.iter().chain(lower.iter()).copied())
+        .collect();
+    surface
+        .boundary_loops()
+        .into_iter()
+        .filter(|l| l.iter().any(|v| contours.contains(v)))
+        .collect()
+}
+
 impl<'a> SkinLocator<'a> {
-    /// Indexes the margins of a surface's openings: its boundary loops through the contours of
-    /// [`crate::landmarks::openings`]. The outer edge is not one of them.
+    /// Indexes the margins of a surface's openings ([`opening_margins`]).
     pub fn new(surface: &'a Surface) -> Self {
-        let contours: Vec<u32> = crate::landmarks::openings()
-            .iter()
-            .flat_map(|(upper, lower)| upper.iter().chain(lower.iter()).copied())
-            .collect();
-        let loops: Vec<Vec<u32>> = surface
-            .boundary_loops()
-            .into_iter()
-            .filter(|l| l.iter().any(|v| contours.contains(v)))
-            .collect();
+        let loops = opening_margins(surface);
         let loop_of = loops
             .iter()
             .enumerate()
@@ -220,13 +225,13 @@ impl<'a> SkinLocator<'a> {
         if nn <= 0.0 {
             return q;
         }
-        let height = (p - a).dot(n) / nn.sqrt();
-        let foot = p - n * ((p - a).dot(n) / nn);
+        let along = (p - a).dot(n) / nn;
+        let foot = p - n * along;
         let share = |x: Vec3, y: Vec3, z: Vec3| (y - x).cross(z - x).dot(n) / nn;
         SkinPoint {
             vertices: q.vertices,
             weights: [share(foot, b, c), share(a, foot, c), share(a, b, foot)],
-            height_mm: height,
+            height_mm: along * nn.sqrt(),
         }
     }
 }

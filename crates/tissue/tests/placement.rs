@@ -1,12 +1,13 @@
 //! The model's landmarks (`myoface_tissue::placement`): points carried by the skin's triangles,
-//! on the lid and lip margins where the landmark is one of a margin's, mirror symmetric, the same at every
-//! subdivision level, and the canonical vertices themselves when the placement is off.
+//! on the lid and lip margins where the landmark is one of a margin's, mirror symmetric, the same
+//! at every subdivision level, and the canonical vertices themselves when the placement is off.
 
 mod common;
 
 use std::collections::HashSet;
 
 use glam::Vec3;
+use myoface_tissue::placement::opening_margins;
 use myoface_tissue::{FaceModel, TissueParams, landmarks};
 
 fn rest_landmarks(m: &FaceModel) -> Vec<Vec3> {
@@ -35,7 +36,7 @@ fn without_the_placement_the_landmarks_are_the_vertices() {
 /// vertices by millimetres; those of the outer edge may leave it, and the top of the forehead
 /// (10) does.
 #[test]
-fn the_landmarks_lie_on_the_skin_and_edges_keep_theirs() {
+fn the_landmarks_are_carried_by_the_skin_and_margins_keep_theirs() {
     let m = common::model(TissueParams::default().subdivision);
     let triangles: HashSet<[u32; 3]> = m
         .surface
@@ -47,16 +48,7 @@ fn the_landmarks_lie_on_the_skin_and_edges_keep_theirs() {
             s
         })
         .collect();
-    let contours: Vec<u32> = landmarks::openings()
-        .iter()
-        .flat_map(|(upper, lower)| upper.iter().chain(lower.iter()).copied())
-        .collect();
-    let loops: Vec<Vec<u32>> = m
-        .surface
-        .boundary_loops()
-        .into_iter()
-        .filter(|l| l.iter().any(|v| contours.contains(v)))
-        .collect();
+    let loops = opening_margins(&m.surface);
     assert_eq!(loops.len(), 3, "the mouth and the two eyes");
     let loop_of = |v: u32| loops.iter().position(|l| l.contains(&v));
     let forehead = m.landmarks[10];
@@ -110,10 +102,6 @@ fn the_landmarks_lie_on_the_skin_and_edges_keep_theirs() {
         heights.iter().sum::<f32>() / heights.len() as f32,
     );
     assert!(highest < 5.0, "a landmark {highest} mm off the skin");
-    moved_by_millimetres(m);
-}
-
-fn moved_by_millimetres(m: &FaceModel) {
     let moved: Vec<f32> = rest_landmarks(m)
         .iter()
         .enumerate()
