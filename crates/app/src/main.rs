@@ -3,6 +3,7 @@
 //! Exit codes: 0 ok, 1 the work failed, 2 bad usage (including invalid activation values).
 
 mod detect;
+mod interrupt;
 mod neck;
 mod outputs;
 mod render;
@@ -128,6 +129,7 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
+    interrupt::install();
     let result = match cli.command {
         Command::Sim(args) => sim(args),
         Command::Train(args) => train::run(args),
@@ -141,6 +143,8 @@ fn main() -> ExitCode {
             eprintln!("error: {e:#}");
             if e.downcast_ref::<UsageError>().is_some() {
                 ExitCode::from(2)
+            } else if e.downcast_ref::<interrupt::Interrupted>().is_some() {
+                ExitCode::from(130)
             } else {
                 ExitCode::FAILURE
             }

@@ -320,7 +320,16 @@ pub fn run(args: RenderArgs) -> Result<()> {
     }
     let target = target.expect("set unless --sheet");
     if let Some(ms) = ramp_ms {
-        return ramp(&mut scene, &target, head, ms, args.fps, &args.output);
+        // The frames take long: the first Ctrl-C stops them tidily (see `interrupt`).
+        let _checking = crate::interrupt::Checking::begin();
+        return crate::interrupt::or_interrupted(ramp(
+            &mut scene,
+            &target,
+            head,
+            ms,
+            args.fps,
+            &args.output,
+        ));
     }
     let t = Instant::now();
     scene.solve(&target)?;
@@ -475,11 +484,27 @@ impl Drop for FrameFolder {
 /// Where ramp frames go: PNG files in a folder, or raw RGBA into an ffmpeg encoder.
 enum FrameSink {
     Folder(FrameFolder),
-    Video {
-        child: std::process::Child,
-        path: PathBuf,
-        partial: PathBuf,
-    },
+    Video(VideoSink),
+}
+
+/// ffmpeg encoding into a hidden file beside the video, renamed over it by [`FrameSink::finish`].
+struct VideoSink {
+    /// None once finished.
+    child: Option<std::process::Child>,
+    path: PathBuf,
+    partial: PathBuf,
+}
+
+impl Drop for VideoSink {
+    /// A ramp that stops before the end (an error, Ctrl-C) stops ffmpeg, which would otherwise
+    /// finish the partial file once its input closes, and removes that file.
+    fn drop(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            let _ = child.kill();
+            let _ = child.wait();
+            let _ = std::fs::remove_file(&self.partial);
+        }
+    }
 }
 
 impl FrameSink {
@@ -527,11 +552,11 @@ impl FrameSink {
                         "could not start ffmpeg to write the video; install it (Debian: apt-get \
                          install ffmpeg) or give a folder for PNG frames",
                     )?;
-                Ok(Self::Video {
-                    child,
+                Ok(Self::Video(VideoSink {
+                    child: Some(child),
                     path: output.to_owned(),
                     partial,
-                })
+                }))
             }
             Some(e) => Err(usage(format!(
                 "--ramp -o {}: `.{e}` is not a video type ({}); give a folder for PNG frames",
@@ -545,10 +570,11 @@ impl FrameSink {
     fn push(&mut self, index: usize, image: &RgbaImage) -> Result<()> {
         match self {
             Self::Folder(f) => f.write(index, image),
-            Self::Video { child, .. } => child
-                .stdin
+            Self::Video(v) => v
+                .child
                 .as_mut()
-                .expect("stdin is piped")
+                .and_then(|c| c.stdin.as_mut())
+                .expect("stdin is piped until the end")
                 .write_all(image.as_raw())
                 .context("ffmpeg stopped taking frames"),
         }
@@ -558,20 +584,17 @@ impl FrameSink {
     fn finish(self, frames: usize) -> Result<PathBuf> {
         match self {
             Self::Folder(f) => f.commit(frames),
-            Self::Video {
-                mut child,
-                path,
-                partial,
-            } => {
+            Self::Video(mut v) => {
+                let mut child = v.child.take().expect("not finished yet");
                 drop(child.stdin.take());
                 let status = child.wait().context("waiting for ffmpeg")?;
                 if !status.success() {
-                    let _ = std::fs::remove_file(&partial);
-                    bail!("ffmpeg failed ({status}) writing {}", path.display());
+                    let _ = std::fs::remove_file(&v.partial);
+                    bail!("ffmpeg failed ({status}) writing {}", v.path.display());
                 }
-                std::fs::rename(&partial, &path)
-                    .with_context(|| format!("could not write {}", path.display()))?;
-                Ok(path)
+                std::fs::rename(&v.partial, &v.path)
+                    .with_context(|| format!("could not write {}", v.path.display()))?;
+                Ok(v.path.clone())
             }
         }
     }
@@ -635,6 +658,7 @@ fn ramp(
     let neutral = Activations::neutral();
     let mut done_ms = 0.0f32;
     for k in 1..=frames {
+        crate::interrupt::check()?;
         let t_ms = k as f32 * 1000.0 / fps;
         let s = smoothstep(t_ms / (0.5 * duration_ms));
         let values: Vec<f32> = neutral

@@ -180,6 +180,70 @@ fn a_ramp_writes_png_frames_and_a_video() {
     assert_eq!(text.trim(), "64,64,3", "ffprobe says {text}");
 }
 
+/// Ctrl-C during a long ramp (SIGINT to the process, as a terminal sends it): the ramp stops
+/// before its next frame with exit code 130 and says so; the hidden folder of frames, or ffmpeg
+/// and its partial video, are gone; the folder's own file and an older video are as they were.
+#[test]
+fn a_ramp_stopped_by_ctrl_c_exits_130_and_leaves_the_output_as_it_was() {
+    let dir = scratch("render", "interrupt");
+    let frames = dir.join("frames");
+    std::fs::create_dir(&frames).unwrap();
+    std::fs::write(frames.join("notes.txt"), "mine").unwrap();
+    let video = dir.join("ramp.mp4");
+    std::fs::write(&video, "an older video").unwrap();
+    let hidden = |folder: &std::path::Path| -> Vec<String> {
+        std::fs::read_dir(folder)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .filter(|n| n.starts_with('.'))
+            .collect()
+    };
+    let pairs: [(&std::path::Path, &std::path::Path); 2] = [(&frames, &frames), (&video, &dir)];
+    for (output, folder) in pairs {
+        let child = std::process::Command::new(env!("CARGO_BIN_EXE_myoface"))
+            .args([
+                "render",
+                "--expression",
+                "joy",
+                "--ramp",
+                "60s",
+                "--fps",
+                "10",
+            ])
+            .args(["--width", "64", "--height", "64", "-o"])
+            .arg(output)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Until the ramp has begun its frames (its hidden temporary is there).
+        let start = std::time::Instant::now();
+        while hidden(folder).is_empty() {
+            assert!(start.elapsed().as_secs() < 120, "the ramp did not start");
+            std::thread::sleep(std::time::Duration::from_millis(100));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(500));
+        // The shell's own `kill` (procps's may not be installed).
+        let kill = std::process::Command::new("sh")
+            .args(["-c", &format!("kill -INT {}", child.id())])
+            .status()
+            .unwrap();
+        assert!(kill.success());
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(130), "{stderr}");
+        assert!(stderr.contains("interrupted by Ctrl-C"), "{stderr}");
+        assert!(
+            hidden(folder).is_empty(),
+            "left behind: {:?}",
+            hidden(folder)
+        );
+    }
+    let names: Vec<_> = std::fs::read_dir(&frames).unwrap().collect();
+    assert_eq!(names.len(), 1, "only notes.txt stays in the frames folder");
+    assert_eq!(std::fs::read_to_string(&video).unwrap(), "an older video");
+}
+
 #[test]
 fn bad_options_exit_2_and_keep_the_existing_output() {
     let dir = scratch("render", "bad");
