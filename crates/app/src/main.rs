@@ -178,6 +178,27 @@ pub(crate) fn check_input_file(path: &std::path::Path, what: &str) -> Result<()>
     }
 }
 
+/// The most a small JSON input (an activation vector, an expression's weights: a few hundred
+/// bytes) may hold, bytes: anything larger is another file given by mistake, refused before it
+/// is read into memory.
+pub(crate) const SMALL_INPUT_MAX_BYTES: u64 = 1 << 20;
+
+/// [`check_input_file`], and at most [`SMALL_INPUT_MAX_BYTES`] long.
+pub(crate) fn check_small_input_file(path: &std::path::Path, what: &str) -> Result<()> {
+    check_input_file(path, what)?;
+    let len = std::fs::metadata(path)
+        .with_context(|| format!("could not read {what} {}", path.display()))?
+        .len();
+    if len > SMALL_INPUT_MAX_BYTES {
+        return Err(usage(format!(
+            "{what} {}: {len} bytes, more than the {SMALL_INPUT_MAX_BYTES} such a file may \
+             hold; is it the right file?",
+            path.display()
+        )));
+    }
+    Ok(())
+}
+
 pub(crate) fn usage(e: impl std::fmt::Display) -> anyhow::Error {
     UsageError(e.to_string()).into()
 }
@@ -200,7 +221,7 @@ impl ActivationArgs {
 fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activations> {
     let mut a = base;
     if let Some(path) = &args.activations {
-        check_input_file(path, "--activations")?;
+        check_small_input_file(path, "--activations")?;
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("could not read the activations file {}", path.display()))?;
         let json: serde_json::Value = serde_json::from_str(&text)

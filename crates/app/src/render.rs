@@ -174,7 +174,7 @@ fn options(args: &RenderArgs) -> Result<RenderOptions> {
 
 fn weights(args: &RenderArgs) -> Result<Option<ExpressionWeights>> {
     if let Some(path) = &args.expression_file {
-        crate::check_input_file(path, "--expression-file")?;
+        crate::check_small_input_file(path, "--expression-file")?;
         return Ok(Some(ExpressionWeights::load(path).map_err(usage)?));
     }
     args.expression

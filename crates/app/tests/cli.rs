@@ -155,10 +155,20 @@ fn bad_activations_are_usage_errors_and_write_nothing() {
         "{}",
         stderr(&o)
     );
-    // A missing file and a device are refused before reading (/dev/zero would fill memory).
+    // A missing file, a device and a file far too large for an activation vector are refused
+    // before reading (/dev/zero would fill memory).
+    let large = dir.join("large.json");
+    std::fs::File::create(&large)
+        .unwrap()
+        .set_len(2 << 20)
+        .unwrap();
     for (file, expected) in [
         ("/dev/zero", "not a regular file"),
         ("/nonexistent.json", "no such file"),
+        (
+            large.to_str().unwrap(),
+            "2097152 bytes, more than the 1048576",
+        ),
     ] {
         let o = myoface(&["sim", "--activations", file, "-o", o_str], &[]);
         assert_eq!(o.status.code(), Some(2), "{file}: {}", stderr(&o));
