@@ -79,8 +79,10 @@ fn folder_of(output: &Path) -> &Path {
 }
 
 /// Fails before any work when an output cannot be written: its folder does not exist, it is
-/// a folder itself, or its folder does not take a new file (tried by creating an empty one and
-/// removing it: permissions, a read-only mount, `/proc`). The outputs are written at the end of
+/// a folder itself, it is a read-only file (the way a user keeps a file from being replaced; a
+/// rename over it would replace it all the same, even for someone who may not write it), or
+/// its folder does not take a new file (tried by creating an empty one and removing it:
+/// permissions, a read-only mount, `/proc`). The outputs are written at the end of
 /// a run, and a failure found only then would cost the whole run (a long video's detection, a
 /// training). A usage error, like any other bad argument.
 pub(crate) fn check_output_folder(output: &Path) -> Result<()> {
@@ -106,6 +108,13 @@ pub(crate) fn check_output_folder(output: &Path) -> Result<()> {
     if output.is_dir() {
         return Err(usage(format!(
             "{}: is a folder; give a file name",
+            output.display()
+        )));
+    }
+    // The link itself for a link, which a rename replaces and its target keeps.
+    if std::fs::symlink_metadata(output).is_ok_and(|m| m.permissions().readonly()) {
+        return Err(usage(format!(
+            "{}: is read-only; make it writable to have it replaced, or give another name",
             output.display()
         )));
     }

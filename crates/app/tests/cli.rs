@@ -174,6 +174,16 @@ fn bad_activations_are_usage_errors_and_write_nothing() {
         assert_eq!(o.status.code(), Some(2), "{file}: {}", stderr(&o));
         assert!(stderr(&o).contains(expected), "{file}: {}", stderr(&o));
     }
+    // A read-only output is kept as it is, and said to be.
+    let kept = dir.join("kept.glb");
+    std::fs::write(&kept, "mine").unwrap();
+    let mut readonly = std::fs::metadata(&kept).unwrap().permissions();
+    readonly.set_readonly(true);
+    std::fs::set_permissions(&kept, readonly).unwrap();
+    let o = myoface(&["sim", "-o", kept.to_str().unwrap()], &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("is read-only"), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(&kept).unwrap(), "mine");
     // The output may not be the input it was read from (an input oddly named .glb).
     let odd = dir.join("activations.glb");
     std::fs::write(&odd, "{}").unwrap();
