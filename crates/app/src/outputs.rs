@@ -4,7 +4,8 @@
 //! Each writer already writes through a temporary file and renames it; a command with several
 //! outputs also stages them (each to a hidden file beside it) and renames them only once all are
 //! written, so that a failure at the last one (say a loss plot into a full disk) does not leave
-//! the first ones (the weights) replaced.
+//! the first ones (the weights) replaced; should one of those renames fail, the ones before it
+//! are put back.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -239,19 +240,44 @@ impl Staged {
     }
 
     /// Renames every staged file to its output. If one rename fails (an output made
-    /// immutable), the outputs renamed before it stay renamed, the error names the one that
-    /// failed, and the staging files left are removed.
+    /// immutable), the outputs renamed before it are put back as they were (each existing one
+    /// was first hard-linked to a hidden backup beside it; one that was not there is removed),
+    /// the error names the one that failed, and the staging files left are removed. Where the
+    /// file system makes no hard links, an output replaced before the failure stays replaced.
     pub(crate) fn commit(mut self) -> Result<()> {
         let files = std::mem::take(&mut self.files);
+        // Per output: whether it was there, and its backup if one could be made.
+        let backups: Vec<(bool, Option<PathBuf>)> = files
+            .iter()
+            .map(|(_, output)| {
+                let existed = std::fs::symlink_metadata(output).is_ok();
+                let backup = temporary_beside(output, "backup");
+                let made = existed && std::fs::hard_link(output, &backup).is_ok();
+                (existed, made.then_some(backup))
+            })
+            .collect();
+        let mut result = Ok(());
         for (k, (staging, output)) in files.iter().enumerate() {
             if let Err(e) = std::fs::rename(staging, output) {
+                for ((_, done), (existed, backup)) in files[..k].iter().zip(&backups) {
+                    let _ = match (existed, backup) {
+                        (_, Some(b)) => std::fs::rename(b, done),
+                        (false, None) => std::fs::remove_file(done),
+                        (true, None) => Ok(()),
+                    };
+                }
                 self.files = files[k..].to_vec();
-                return Err(
-                    anyhow::Error::from(e).context(format!("could not write {}", output.display()))
-                );
+                result = Err(anyhow::Error::from(e).context(format!(
+                    "could not write {} (the outputs before it are as they were)",
+                    output.display()
+                )));
+                break;
             }
         }
-        Ok(())
+        for b in backups.iter().filter_map(|(_, b)| b.as_ref()) {
+            let _ = std::fs::remove_file(b);
+        }
+        result
     }
 }
 
@@ -323,24 +349,27 @@ mod tests {
     }
 
     #[test]
-    fn a_failed_commit_removes_the_staging_files_left() {
+    fn a_failed_commit_puts_the_outputs_back_and_removes_its_files() {
         let d = scratch("commit");
-        let (a, b) = (d.join("a.csv"), d.join("b.csv"));
+        let (a, new, b) = (d.join("a.csv"), d.join("new.csv"), d.join("b.csv"));
+        std::fs::write(&a, "old a").unwrap();
         // b is a folder with a file in it: renaming a file onto it fails.
         std::fs::create_dir(&b).unwrap();
         std::fs::write(b.join("keep"), "x").unwrap();
         let mut staged = Staged::default();
         std::fs::write(staged.stage(&a), "new a").unwrap();
+        std::fs::write(staged.stage(&new), "new").unwrap();
         std::fs::write(staged.stage(&b), "new b").unwrap();
         let err = staged.commit().unwrap_err();
         assert!(format!("{err}").contains("b.csv"), "{err}");
-        assert_eq!(std::fs::read_to_string(&a).unwrap(), "new a");
+        // The outputs written before the failure are put back: a as it was, new not there.
+        assert_eq!(std::fs::read_to_string(&a).unwrap(), "old a");
         let mut names: Vec<_> = std::fs::read_dir(&d)
             .unwrap()
             .map(|e| e.unwrap().file_name().into_string().unwrap())
             .collect();
         names.sort();
-        assert_eq!(names, ["a.csv", "b.csv"], "no staging file left");
+        assert_eq!(names, ["a.csv", "b.csv"], "no staging or backup file left");
         std::fs::remove_dir_all(&d).unwrap();
     }
 
