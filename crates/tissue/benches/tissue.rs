@@ -1,8 +1,10 @@
 //! Throughput of the tissue step: the CPU twin on one thread, on all threads, and the WGSL
 //! kernel, at subdivision levels 1 to 3, in spring evaluations per second (each spring is
 //! evaluated once from each of its two nodes); then the time from rest to equilibrium of a joy
-//! expression (AU6 + AU12) at the default level, on the GPU and on the CPU twin, and how far
-//! the default tolerance stops from a solve to a hundredth of it (on the twin).
+//! expression (AU6 + AU12) at the default level, on the GPU and on the CPU twin: a light one
+//! (zygomaticus major 0.8, orbicularis oculi's orbital part 0.5) and the app's own
+//! (`data/expressions/joy.json`, seven muscle pairs and the jaw); and how far the default
+//! tolerance stops from a solve to a hundredth of it (the light joy, on the twin).
 //!
 //! Goals (issue 2): on lavapipe the GPU kernel at least matches the CPU twin on all threads;
 //! a new expression's equilibrium in at most 100 ms at the default level.
@@ -19,10 +21,28 @@ use myoface_tissue::{
 /// Steps per measured batch (one GPU submission, one read-back).
 const BATCH: u32 = 20;
 
+/// The light joy: zygomaticus major 0.8 and the orbital orbicularis oculi 0.5.
 fn joy() -> Activations {
     let mut a = Activations::neutral();
     a.set("zygomaticus_major", 0.8).unwrap();
     a.set("orbicularis_oculi_orbital", 0.5).unwrap();
+    a
+}
+
+/// The app's joy, `data/expressions/joy.json`, at full intensity (the root crate reads the same
+/// file into its `Expression::Joy`).
+fn builtin_joy() -> Activations {
+    let text = include_str!("../../../data/expressions/joy.json");
+    let file: serde_json::Value = serde_json::from_str(text).expect("the joy file is JSON");
+    let mut a = Activations::neutral();
+    for (name, w) in file["muscles"].as_object().expect("a muscles object") {
+        a.set(name, w.as_f64().expect("a weight") as f32).unwrap();
+    }
+    a.set(
+        "jaw_rotation",
+        file["jaw_rotation"].as_f64().unwrap_or(0.0) as f32,
+    )
+    .unwrap();
     a
 }
 
@@ -147,23 +167,26 @@ fn main() {
     let params = TissueParams::default();
     let model = FaceModel::load_default(&params).expect("model");
     let report = |name: &str, sim: &mut dyn Simulator| {
-        let rest = model.rest_state();
-        let mut times = Vec::new();
-        let mut its = 0;
-        for _ in 0..3 {
-            sim.set_activations(&Activations::neutral()).unwrap();
-            sim.set_state(&rest).unwrap();
-            let t = Instant::now();
-            let eq = solve_equilibrium(sim, &joy()).unwrap();
-            times.push(t.elapsed());
-            its = eq.iterations;
-            assert!(eq.converged);
+        for (which, target) in [("light joy", joy()), ("the app's joy", builtin_joy())] {
+            let rest = model.rest_state();
+            let mut times = Vec::new();
+            let mut its = 0;
+            for _ in 0..3 {
+                sim.set_activations(&Activations::neutral()).unwrap();
+                sim.set_state(&rest).unwrap();
+                let t = Instant::now();
+                let eq = solve_equilibrium(sim, &target).unwrap();
+                times.push(t.elapsed());
+                its = eq.iterations;
+                assert!(eq.converged);
+            }
+            times.sort();
+            println!(
+                "{which} from rest to equilibrium, level {} on {name}: {:.0} ms (median of 3, {its} iterations; goal 100 ms)",
+                params.subdivision,
+                times[1].as_secs_f64() * 1e3
+            );
         }
-        times.sort();
-        println!(
-            "joy from rest to equilibrium, level {} on {name}: {:.0?} (median of 3, {its} iterations; goal 100 ms)",
-            params.subdivision, times[1]
-        );
     };
     if let Some(g) = &gpu {
         report("GPU", &mut GpuSim::new(g, &model).unwrap());
