@@ -7,7 +7,6 @@
 //! the first ones (the weights) replaced; should one of those renames fail, the ones before it
 //! are put back.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
@@ -33,25 +32,10 @@ pub(crate) fn temporary_beside(output: &Path, tag: &str) -> PathBuf {
     tmp
 }
 
-/// Writes `bytes` to `path` through a temporary file beside it, created afresh (never through
-/// a link of that name) and synced, so that an existing file is only ever replaced by a
-/// complete one; when any step fails the temporary file is removed and `path` is as it was.
+/// Writes `bytes` to `path` with [`myoface_files::write_replacing`], naming `path` in the error.
 pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = temporary_beside(path, "partial");
-    let write = || -> std::io::Result<()> {
-        let mut f = std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        drop(f);
-        std::fs::rename(&tmp, path)
-    };
-    write().map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        anyhow::Error::from(e).context(format!("could not write {}", path.display()))
-    })
+    myoface_files::write_replacing(path, bytes)
+        .with_context(|| format!("could not write {}", path.display()))
 }
 
 /// An 8-bit image (`color` RGB8 or RGBA8) encoded as PNG in memory. Encoding before writing

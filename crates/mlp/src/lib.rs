@@ -24,7 +24,6 @@
 //! visible to whoever evaluates it.
 
 mod error;
-mod files;
 mod kernel;
 mod network;
 mod normalize;

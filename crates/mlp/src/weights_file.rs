@@ -83,7 +83,7 @@ impl Network {
             path: path.to_owned(),
             source,
         };
-        crate::files::write_replacing(path, &self.to_safetensors()).map_err(io)
+        myoface_files::write_replacing(path, &self.to_safetensors()).map_err(io)
     }
 
     /// Reads a network from a weight file.

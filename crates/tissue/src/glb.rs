@@ -188,29 +188,8 @@ pub fn to_glb(model: &FaceModel, state: &[[f32; 4]], jaw: JawPose) -> Result<Vec
 /// half-written.
 pub fn write_glb(model: &FaceModel, state: &[[f32; 4]], jaw: JawPose, path: &Path) -> Result<()> {
     let bytes = to_glb(model, state, jaw)?;
-    write_replacing(path, &bytes).map_err(|e| TissueError::Export {
+    myoface_files::write_replacing(path, &bytes).map_err(|e| TissueError::Export {
         path: path.to_owned(),
         detail: e.to_string(),
     })
-}
-
-/// Writes `bytes` to `path` through a temporary file beside it, of a fresh name and created new
-/// (never a file of the user's nor a link), synced and then renamed over `path`: an existing
-/// file is replaced whole or not at all, and a failed write leaves no temporary file behind.
-fn write_replacing(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    use std::io::Write;
-    let folder = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let mut builder = tempfile::Builder::new();
-    builder.prefix(".myoface-").suffix(".partial");
-    // The permissions of a file made by `File::create` (tempfile's own are the owner's only).
-    #[cfg(unix)]
-    builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666));
-    let mut file = builder.tempfile_in(folder)?;
-    file.write_all(bytes)?;
-    file.as_file().sync_all()?;
-    file.persist(path).map_err(|e| e.error)?;
-    Ok(())
 }

@@ -213,7 +213,7 @@ impl Dataset {
             path: path.to_owned(),
             source: e.into_error(),
         })?;
-        crate::files::write_replacing(path, &bytes).map_err(|source| DataError::Io {
+        myoface_files::write_replacing(path, &bytes).map_err(|source| DataError::Io {
             path: path.to_owned(),
             source,
         })

@@ -195,5 +195,5 @@ fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), PlotError> {
         path: path.to_owned(),
         detail: e.to_string(),
     };
-    crate::files::write_replacing(path, bytes).map_err(err)
+    myoface_files::write_replacing(path, bytes).map_err(err)
 }

@@ -1,11 +1,13 @@
-//! Writing output files.
+//! Output files, for every crate of the workspace: each is written to a temporary file of a
+//! fresh name beside it and renamed into place, so that an existing file is replaced whole or
+//! not at all and no file of the user's is touched on the way.
 
 use std::path::Path;
 
 /// Writes `bytes` to `path` through a temporary file beside it, of a fresh name and created new
 /// (never a file of the user's nor a link), synced and then renamed over `path`: an existing
 /// file is replaced whole or not at all, and a failed write leaves no temporary file behind.
-pub(crate) fn write_replacing(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+pub fn write_replacing(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     use std::io::Write;
     let folder = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
@@ -29,7 +31,7 @@ mod tests {
 
     /// A file of the user's named like a temporary (`out.csv.partial`) stays as it was, nothing
     /// else is left beside the output, and the output has the permissions of a file made by
-    /// `File::create`. Every writer of the crate goes through here.
+    /// `File::create`. Every writer of the workspace goes through here.
     #[test]
     fn writing_replaces_the_output_and_leaves_the_files_beside_it_alone() {
         let dir = std::env::temp_dir().join(format!("myoface-mlp-files-{}", std::process::id()));
