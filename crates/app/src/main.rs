@@ -1,6 +1,7 @@
 //! The `myoface` command-line program.
 //!
-//! Exit codes: 0 ok, 1 the work failed, 2 bad usage (including invalid activation values).
+//! Exit codes: 0 ok, 1 the work failed, 2 bad usage (including invalid activation values), 130
+//! stopped by Ctrl-C (see `interrupt`).
 
 mod detect;
 mod interrupt;
