@@ -43,8 +43,11 @@ pub enum Expression {
     /// palpebrae superioris) against the lids' tightening, so that the eyes glare. Without the
     /// lid raiser and with the upper lid's orbicularis at 0.7 the eyes closed to slits, which
     /// MediaPipe read 3.0 to 4.4% of the IOD off the model's landmarks; with it, and the upper
-    /// lid's orbicularis at 0.3, 2.6 to 3.7%, and browDown rises +0.092 to +0.097 (goal +0.05;
-    /// +0.07 to +0.10 before).
+    /// lid's orbicularis at 0.3, 2.6 to 3.7%. The brow lowerers (corrugator, depressor
+    /// supercilii, procerus) pull at 0.7: at 1.0 the inner brows came down about 8 mm where
+    /// MediaPipe read 3 to 4, and its landmarks lay 2.36, 2.90 and 3.26% of the IOD from the
+    /// model's at yaw 0, +30 and -30; at 0.7 2.04, 2.77 and 2.87%, with browDown rising +0.072
+    /// to +0.104 (goal +0.05). At 0.5 it rose only +0.040 to +0.053 at -30.
     Anger,
     /// AU 9 + 10 + 15 + 17 (design section 5), and AU 16 (depressor labii inferioris), which the
     /// common table of the basic emotions' units (EMFACS, as the FACS article on Wikipedia gives
@@ -52,12 +55,14 @@ pub enum Expression {
     /// upper teeth show. Mentalis (AU 17), which lifts the lower lip against it, pulls at
     /// 0.3, and orbicularis oculi's orbital part (AU 6, not one of disgust's units) not at all.
     /// With AU 17 at 0.6, AU 6 at 0.4 and no AU 16, MediaPipe read mouthUpperUp at yaw +30 only
-    /// +0.03 above neutral; with these weights +0.065 (+0.05 is the goal). The margin is small
-    /// in some directions: with one weight changed at a time, mentalis 0.15 or 0.45, depressor
-    /// anguli oris or labii inferioris 0.8 or 0.9, procerus 0.4 or 0.8, corrugator 0.15, nasalis
-    /// or zygomaticus minor 0.8, or orbicularis oculi 0.1 still read +0.051 to +0.074 there;
-    /// corrugator 0 or 0.5, levator labii superioris 0.8 or its alaeque nasi part 0.8 read
-    /// +0.041 to +0.049.
+    /// +0.03 above neutral. Levator labii superioris alaeque nasi pulls at 0.6 and nasalis not at
+    /// all: with both at 1.0 the nose's sides and the upper lip rose 8 to 9% of the IOD above
+    /// where MediaPipe read them, and its landmarks lay 2.97, 2.62 and 3.15% from the model's at
+    /// yaw 0, +30 and -30; now 2.75, 2.34 and 2.90%, and mouthUpperUp rises +0.066 at +30
+    /// (+0.065 before; +0.05 is the goal). The margin is small: nasalis 0.3 to 1.0 with the
+    /// alaeque nasi part at 0.6 read +0.050 to +0.058 there, the alaeque nasi part 0.8 with
+    /// nasalis 1.0 +0.049, levator labii superioris 0.8 or zygomaticus minor 0.7 (with nasalis
+    /// 0.3) +0.053 and +0.052.
     Disgust,
 }
 

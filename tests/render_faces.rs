@@ -569,15 +569,15 @@ fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
 }
 
 /// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector. Not
-/// met yet: MediaPipe's landmarks lie 1.55 to 3.48% of the IOD from the model's (2.46% on
-/// average over the 21 renders, 3 of them above 3%: surprise at +30, 3.48%, anger and disgust
-/// at -30, 3.26 and 3.15%; the project's detector reads the same to 0.01%). On the neutral
+/// met yet: MediaPipe's landmarks lie 1.55 to 3.48% of the IOD from the model's (2.39% on
+/// average over the 21 renders, one of them above 3%: surprise at +30, 3.48%; the project's
+/// detector reads the same to 0.01%). On the neutral
 /// renders (1.55 to 1.84%) what is left is the three views' disagreement: no one point per
 /// landmark projects onto what MediaPipe reads at yaw -30, 0 and +30 (it reads the turned head
 /// as turned by 25 to 30 degrees). On the expressions the model's deformation adds to it, most
 /// in surprise (the forehead slides up as a sheet, where a real one bunches). The blendshape criteria are met, and the tests above
-/// hold them. Disgust's is the narrowest: its mouthUpperUp rises +0.065 / +0.044 (left / right)
-/// at yaw +30, against +0.061 / +0.128 at -30 and +0.128 / +0.178 from the front, and noseSneer
+/// hold them. Disgust's is the narrowest: its mouthUpperUp rises +0.066 / +0.042 (left / right)
+/// at yaw +30, against +0.076 / +0.159 at -30 and +0.120 / +0.174 from the front, and noseSneer
 /// stays at 0.000 everywhere. MediaPipe reads this face's upper-lip raise less when it turns to
 /// +30 than to -30: with the earlier disgust weights, mirrored left to right, the +30 render
 /// read +0.064 / +0.140 and the -30 render +0.028 / +0.015. MediaPipe reads neither blendshape
