@@ -21,23 +21,32 @@ pub enum Expression {
     Joy,
     /// AU 1 + 4 + 15.
     Sadness,
-    /// AU 1 + 2 + 5 + 26, the jaw dropped to 0.4 of its range. At 0.6, MediaPipe's landmarks of
-    /// the open-mouthed renders lay further from the model's (their mean over the 21 detector
-    /// renders was 3.24% of the IOD, at 0.4 3.18%), while it reads jawOpen 0.36 to 0.49 at 0.4
-    /// (goal 0.2) and browInnerUp 0.62 to 0.77 (goal 0.4).
+    /// AU 1 + 2 + 5 + 26: the frontalis and the lid raiser at 0.6, the jaw dropped to 0.25 of
+    /// its range. MediaPipe reads this face's brow raise and opened jaw as smaller than the
+    /// model's, and most at yaw +30, where it puts the near side's jaw line and the chin lower
+    /// and further round: with the frontalis and the lid raiser at 1.0 and the jaw at 0.4 its
+    /// landmarks lay 3.48% of the IOD from the model's there (2.01% from the front, 2.77% at
+    /// -30). With these weights (and the jaw's hinge of [`myoface_tissue::jaw::JawGeometry`])
+    /// 2.69%, 1.95% and 2.42%; it reads jawOpen 0.23 at +30, 0.33 at -30 and 0.38 from the
+    /// front (goal 0.2), and browInnerUp 0.48 to 0.69 (goal 0.4). With the earlier hinge and
+    /// the jaw at 0.2 it read jawOpen 0.14 at +30.
     Surprise,
     /// AU 1 + 2 + 4 + 5 + 7 + 20 + 26. Besides the muscles of those units, the weight set pulls
     /// depressor labii inferioris (the lower lip follows the dropping jaw) and buccinator (AU
     /// 14), whose sideways pull on the mouth corners adds to risorius and platysma. The jaw opens
-    /// to 0.25: at 0.8 the lips, stretched open, drew the mouth corners 1 mm inward whatever the
+    /// to 0.1: at 0.8 the lips, stretched open, drew the mouth corners 1 mm inward whatever the
     /// lip stretchers did, and the detectors read no mouthStretch once the head shell's jaw line
     /// followed the jaw (what they had read before was that line, left standing in front of the
     /// opened face); at 0.4 the corners moved 2.5 mm outward and mouthStretch rose, until the
     /// head shell met the face along its surface (5b1b602), after which MediaPipe read it below
-    /// +0.05 at yaw -30 and 0; at 0.25 the mouth stretches wider and opens less. At 0.15 (the
-    /// weight now) MediaPipe reads mouthStretch rise +0.158, +0.143 and +0.079 at yaw -30, 0 and
-    /// +30 (at 0.25: +0.107, +0.077 and +0.085), and its landmarks of the fear renders lie
-    /// nearer the model's: the mean over the 21 detector renders fell from 3.10% to 3.06%.
+    /// +0.05 at yaw -30 and 0; at 0.25 the mouth stretches wider and opens less. At 0.15, with
+    /// the hinge of then, MediaPipe read mouthStretch rise +0.158, +0.143 and +0.079 at yaw -30, 0 and
+    /// +30 (at 0.25: +0.107, +0.077 and +0.085), and its landmarks of the fear renders lay
+    /// nearer the model's: the mean over the 21 detector renders fell from 3.10% to 3.06%. With
+    /// the jaw's lower hinge of today, at 0.15 it read +0.144, +0.114 and +0.080, and the
+    /// blendshape network on the model's own landmarks read mouthStretch rise +0.049 from the
+    /// front (goal +0.05); at 0.1 (the weight now) MediaPipe reads +0.119, +0.103 and +0.095,
+    /// and its landmarks lie 2.72, 2.00 and 2.39% of the IOD from the model's.
     Fear,
     /// AU 4 + 5 + 7 + 23: the brows drawn down and together, the upper lid raised (levator
     /// palpebrae superioris) against the lids' tightening, so that the eyes glare. Without the
@@ -254,12 +263,20 @@ mod tests {
 
     #[test]
     fn intensity_scales_the_weights() {
-        let a = Expression::Surprise.weights().activations(0.5).unwrap();
-        let i = Activations::indices_of("frontalis_medial").unwrap();
-        for k in i {
-            assert!((a.get(k) - 0.5).abs() < 1e-6);
+        let w = Expression::Surprise.weights();
+        let a = w.activations(0.5).unwrap();
+        let frontalis = w
+            .muscles
+            .iter()
+            .find(|(name, _)| name == "frontalis_medial")
+            .map(|&(_, v)| v)
+            .unwrap();
+        assert!(frontalis > 0.0);
+        for k in Activations::indices_of("frontalis_medial").unwrap() {
+            assert!((a.get(k) - 0.5 * frontalis).abs() < 1e-6);
         }
-        assert!((a.jaw().rotation - 0.2).abs() < 1e-6);
+        assert!(w.jaw_rotation > 0.0);
+        assert!((a.jaw().rotation - 0.5 * w.jaw_rotation).abs() < 1e-6);
         assert_eq!(a.jaw().slide, 0.5);
     }
 }

@@ -517,11 +517,15 @@ fn geometry_readings() -> impl FnMut(&Solved, f32) -> Vec<Reading> {
     }
 }
 
-/// The landmark error that the renders are held to today, a fraction of the inter-ocular
-/// distance. Issue 3 asks for 0.03; at the model's landmarks (`myoface_tissue::placement`) the
-/// detectors' answers lie 0.0155 to 0.0348 from them (0.032 to 0.062 from the canonical
-/// vertices), so the full criterion is the ignored test below.
-const LANDMARK_GUARD: f32 = 0.04;
+/// Issue 3's landmark criterion: the mean distance from a detector's landmarks to the model's
+/// (`myoface_tissue::placement`), a fraction of the inter-ocular distance (IOD), in each render.
+/// MediaPipe's answers lie 0.0155 to 0.0290 from them (0.0233 on average over the 21 renders;
+/// the project's detector reads the same to 0.0001). On the neutral renders (1.55 to 1.84%)
+/// what is left is the three views' disagreement: no one point per landmark projects onto what
+/// MediaPipe reads at yaw -30, 0 and +30 (it reads the turned head as turned by 25 to 30
+/// degrees). On the expressions the model's deformation adds to it; the closest are disgust at
+/// -30 (2.90%), anger at -30 (2.87%) and +30 (2.77%), and fear at -30 (2.72%).
+const LANDMARK_LIMIT: f32 = 0.03;
 
 /// The renders whose mean landmark error is above `limit`, one line each.
 fn landmark_excess(errors: &[(String, f32)], limit: f32) -> Vec<String> {
@@ -539,12 +543,20 @@ fn landmark_excess(errors: &[(String, f32)], limit: f32) -> Vec<String> {
 }
 
 /// MediaPipe's answers on the renders (`tests/fixtures/render_mediapipe/`): one face in each,
-/// its landmarks within [`LANDMARK_GUARD`] of the model's, and every blendshape criterion of
-/// issue 3 met at every yaw.
+/// its landmarks within [`LANDMARK_LIMIT`] of the model's, and every blendshape criterion of
+/// issue 3 met at every yaw. The narrowest margins are at yaw +30: joy's mouthSmileRight 0.44
+/// (goal 0.4), surprise's jawOpen 0.23 (goal 0.2), and disgust's mouthUpperUp, which rises
+/// +0.066 / +0.042 (left / right; goal +0.05) against +0.076 / +0.159 at -30 and +0.120 /
+/// +0.174 from the front, while noseSneer stays at 0.000 everywhere. MediaPipe reads this
+/// face's upper-lip raise less when it turns to +30 than to -30: with earlier disgust weights,
+/// mirrored left to right, the +30 render read +0.064 / +0.140 and the -30 render +0.028 /
+/// +0.015. It reads neither blendshape on the one real disgust photo of `../shared/golden`
+/// either (`45-m7-di-ph.jpg`: noseSneer 0.000 / 0.000, mouthUpperUp 0.000 / 0.001), while
+/// broad smiles that bare the upper teeth read mouthUpperUp at 0.64 to 0.77.
 #[test]
 fn mediapipe_finds_one_face_near_the_models_landmarks() {
     let (landmarks, blends) = detector_checks("MediaPipe", mediapipe_readings);
-    let bad = landmark_excess(&landmarks, LANDMARK_GUARD);
+    let bad = landmark_excess(&landmarks, LANDMARK_LIMIT);
     assert!(bad.is_empty(), "{}", bad.join("\n"));
     assert!(blends.is_empty(), "{}", blends.join("\n"));
 }
@@ -553,7 +565,7 @@ fn mediapipe_finds_one_face_near_the_models_landmarks() {
 #[test]
 fn own_detector_finds_one_face_near_the_models_landmarks_in_fresh_renders() {
     let (landmarks, blends) = detector_checks("myoface-au", own_readings());
-    let bad = landmark_excess(&landmarks, LANDMARK_GUARD);
+    let bad = landmark_excess(&landmarks, LANDMARK_LIMIT);
     assert!(bad.is_empty(), "{}", bad.join("\n"));
     assert!(blends.is_empty(), "{}", blends.join("\n"));
 }
@@ -566,38 +578,6 @@ fn own_detector_finds_one_face_near_the_models_landmarks_in_fresh_renders() {
 fn the_blendshape_network_reads_the_expressions_from_the_models_own_geometry() {
     let (_, blends) = detector_checks("geometry", geometry_readings());
     assert!(blends.is_empty(), "{blends:?}");
-}
-
-/// Issue 3's detector criteria in full, on MediaPipe's answers and on the project's detector. Not
-/// met yet: MediaPipe's landmarks lie 1.55 to 3.48% of the IOD from the model's (2.39% on
-/// average over the 21 renders, one of them above 3%: surprise at +30, 3.48%; the project's
-/// detector reads the same to 0.01%). On the neutral
-/// renders (1.55 to 1.84%) what is left is the three views' disagreement: no one point per
-/// landmark projects onto what MediaPipe reads at yaw -30, 0 and +30 (it reads the turned head
-/// as turned by 25 to 30 degrees). On the expressions the model's deformation adds to it, most
-/// in surprise (the forehead slides up as a sheet, where a real one bunches). The blendshape criteria are met, and the tests above
-/// hold them. Disgust's is the narrowest: its mouthUpperUp rises +0.066 / +0.042 (left / right)
-/// at yaw +30, against +0.076 / +0.159 at -30 and +0.120 / +0.174 from the front, and noseSneer
-/// stays at 0.000 everywhere. MediaPipe reads this face's upper-lip raise less when it turns to
-/// +30 than to -30: with the earlier disgust weights, mirrored left to right, the +30 render
-/// read +0.064 / +0.140 and the -30 render +0.028 / +0.015. MediaPipe reads neither blendshape
-/// on the one real disgust photo of `../shared/golden` either (`45-m7-di-ph.jpg`: noseSneer
-/// 0.000 / 0.000, mouthUpperUp 0.000 / 0.001), while broad smiles that bare the upper teeth
-/// read mouthUpperUp at 0.64 to 0.77.
-#[test]
-#[ignore = "issue 3 criterion not met yet: landmark error above 3% of the IOD"]
-fn detector_criteria_of_issue_3_in_full() {
-    for (who, (landmarks, blends)) in [
-        (
-            "MediaPipe",
-            detector_checks("MediaPipe", mediapipe_readings),
-        ),
-        ("myoface-au", detector_checks("myoface-au", own_readings())),
-    ] {
-        let bad = landmark_excess(&landmarks, 0.03);
-        assert!(bad.is_empty(), "{who}: {}", bad.join("\n"));
-        assert!(blends.is_empty(), "{who}: {}", blends.join("\n"));
-    }
 }
 
 /// MediaPipe's landmarks 0..468 of every face in one of its answers (the oracle's JSON) in 3D,

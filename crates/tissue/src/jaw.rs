@@ -1,5 +1,6 @@
-//! The jaw: a hinge about the temporomandibular axis, protrusion and lateral deviation, and which
-//! part of the skull surface moves with it.
+//! The jaw: an opening about a hinge axis (the effective centre of the temporomandibular
+//! joints' rotation and glide), protrusion and lateral deviation, and which part of the skull
+//! surface moves with it.
 
 use glam::{Mat3, Vec3};
 
@@ -28,7 +29,11 @@ impl Default for JawPose {
 /// Where the jaw hinges and how far it moves.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct JawGeometry {
-    /// A point on the hinge axis (between the condyles), mm. The axis is the x axis through it.
+    /// A point on the hinge axis, mm. The axis is the x axis through it. This is the effective
+    /// centre of the mandible's opening, which lies below and behind the condyles: as the jaw
+    /// opens the condyles also glide forward and down, and a rotation with such a glide is a
+    /// rotation about a lower, further-back point. Default `[0, -20, -45]`
+    /// ([`JawGeometry::for_canonical`]).
     pub hinge: [f32; 3],
     /// Opening angle at rotation 1, degrees. Default 26.
     pub max_rotation_deg: f32,
@@ -60,11 +65,19 @@ impl RigidMotion {
 }
 
 impl JawGeometry {
-    /// The default hinge for the canonical face: between the condyles, 5 mm below the
-    /// eye-to-nose-base midline and 35 mm behind the face's outline at the ears.
+    /// The default jaw of the canonical face. The hinge lies 27 mm below and 21 mm behind the
+    /// face's outline at the ears (landmarks 234 and 454, at y 6.7 and z -23.8 mm), 23 mm below
+    /// the eye-to-nose-base midline. It was chosen by the face detector's renders
+    /// (`tests/render_faces.rs`): with the hinge at `[0, -5, -35]`, about where the condyles
+    /// are, MediaPipe read the opened jaw's line and chin up to 11% of the inter-ocular
+    /// distance lower than the model's at yaw +30, and its landmarks of the surprise render
+    /// (the weights of `data/expressions/surprise.json`) lay 3.04% of the IOD from the model's
+    /// there; at `[0, -20, -45]` 2.69%. The lower hinge also moves the line below which the
+    /// skull surface follows the mandible ([`JawGeometry::mandible_weight`]) down behind the
+    /// mouth: with the old line and the new hinge, 2.91%.
     pub fn for_canonical(mouth_corner: [f32; 3]) -> Self {
         Self {
-            hinge: [0.0, -5.0, -35.0],
+            hinge: [0.0, -20.0, -45.0],
             max_rotation_deg: 26.0,
             max_slide_mm: 6.0,
             max_twist_deg: 8.0,
