@@ -40,13 +40,13 @@ pub enum Expression {
     /// opened face); at 0.4 the corners moved 2.5 mm outward and mouthStretch rose, until the
     /// head shell met the face along its surface (5b1b602), after which MediaPipe read it below
     /// +0.05 at yaw -30 and 0; at 0.25 the mouth stretches wider and opens less. At 0.15, with
-    /// the hinge of then, MediaPipe read mouthStretch rise +0.158, +0.143 and +0.079 at yaw -30, 0 and
-    /// +30 (at 0.25: +0.107, +0.077 and +0.085), and its landmarks of the fear renders lay
-    /// nearer the model's: the mean over the 21 detector renders fell from 3.10% to 3.06%. With
-    /// the jaw's lower hinge of today, at 0.15 it read +0.144, +0.114 and +0.080, and the
-    /// blendshape network on the model's own landmarks read mouthStretch rise +0.049 from the
-    /// front (goal +0.05); at 0.1 (the weight now) MediaPipe reads +0.119, +0.103 and +0.095,
-    /// and its landmarks lie 2.72, 2.00 and 2.39% of the IOD from the model's.
+    /// the hinge of then, MediaPipe read mouthStretch rise +0.158, +0.143 and +0.079 at yaw
+    /// -30, 0 and +30 (at 0.25: +0.107, +0.077 and +0.085), and its landmarks of the fear
+    /// renders lay nearer the model's: the mean over the 21 detector renders fell from 3.10% to
+    /// 3.06%. With the jaw's lower hinge of today, at 0.15 it read +0.144, +0.114 and +0.080,
+    /// and the blendshape network on the model's own landmarks read mouthStretch rise +0.049
+    /// from the front (goal +0.05); at 0.1 (the weight now) MediaPipe reads +0.119, +0.103 and
+    /// +0.095, and its landmarks lie 2.72, 2.00 and 2.39% of the IOD from the model's.
     Fear,
     /// AU 4 + 5 + 7 + 23: the brows drawn down and together, the upper lid raised (levator
     /// palpebrae superioris) against the lids' tightening, so that the eyes glare. Without the
