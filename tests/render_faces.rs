@@ -527,16 +527,16 @@ fn geometry_readings() -> impl FnMut(&Solved, f32) -> Vec<Reading> {
 /// -30 (2.90%), anger at -30 (2.87%) and +30 (2.77%), and fear at -30 (2.72%).
 const LANDMARK_LIMIT: f32 = 0.03;
 
-/// The renders whose mean landmark error is above `limit`, one line each.
-fn landmark_excess(errors: &[(String, f32)], limit: f32) -> Vec<String> {
+/// The renders whose mean landmark error is above [`LANDMARK_LIMIT`], one line each.
+fn landmark_excess(errors: &[(String, f32)]) -> Vec<String> {
     errors
         .iter()
-        .filter(|(_, e)| *e > limit)
+        .filter(|(_, e)| *e > LANDMARK_LIMIT)
         .map(|(name, e)| {
             format!(
                 "{name}: mean landmark error {:.2}% of the IOD (limit {:.0}%)",
                 e * 100.0,
-                limit * 100.0
+                LANDMARK_LIMIT * 100.0
             )
         })
         .collect()
@@ -556,7 +556,7 @@ fn landmark_excess(errors: &[(String, f32)], limit: f32) -> Vec<String> {
 #[test]
 fn mediapipe_finds_one_face_near_the_models_landmarks() {
     let (landmarks, blends) = detector_checks("MediaPipe", mediapipe_readings);
-    let bad = landmark_excess(&landmarks, LANDMARK_LIMIT);
+    let bad = landmark_excess(&landmarks);
     assert!(bad.is_empty(), "{}", bad.join("\n"));
     assert!(blends.is_empty(), "{}", blends.join("\n"));
 }
@@ -565,7 +565,7 @@ fn mediapipe_finds_one_face_near_the_models_landmarks() {
 #[test]
 fn own_detector_finds_one_face_near_the_models_landmarks_in_fresh_renders() {
     let (landmarks, blends) = detector_checks("myoface-au", own_readings());
-    let bad = landmark_excess(&landmarks, LANDMARK_LIMIT);
+    let bad = landmark_excess(&landmarks);
     assert!(bad.is_empty(), "{}", bad.join("\n"));
     assert!(blends.is_empty(), "{}", blends.join("\n"));
 }
