@@ -26,10 +26,10 @@ pub enum Expression {
     /// model's, and most at yaw +30, where it puts the near side's jaw line and the chin lower
     /// and further round: with the frontalis and the lid raiser at 1.0 and the jaw at 0.4 its
     /// landmarks lay 3.48% of the IOD from the model's there (2.01% from the front, 2.77% at
-    /// -30). With these weights (and the jaw's hinge of [`myoface_tissue::jaw::JawGeometry`])
-    /// 2.69%, 1.95% and 2.42%; it reads jawOpen 0.23 at +30, 0.33 at -30 and 0.38 from the
-    /// front (goal 0.2), and browInnerUp 0.48 to 0.69 (goal 0.4). With the earlier hinge and
-    /// the jaw at 0.2 it read jawOpen 0.14 at +30.
+    /// -30). With these weights (and the jaw's glide of [`myoface_tissue::jaw::JawGeometry`])
+    /// 2.86%, 1.92% and 2.40%; it reads jawOpen 0.22 at +30, 0.32 at -30 and 0.37 from the
+    /// front (goal 0.2), and browInnerUp 0.48 to 0.68 (goal 0.4). With a pure hinge at the
+    /// condyles and the jaw at 0.2 it read jawOpen 0.14 at +30.
     Surprise,
     /// AU 1 + 2 + 4 + 5 + 7 + 20 + 26. Besides the muscles of those units, the weight set pulls
     /// depressor labii inferioris (the lower lip follows the dropping jaw) and buccinator (AU
@@ -43,10 +43,11 @@ pub enum Expression {
     /// the hinge of then, MediaPipe read mouthStretch rise +0.158, +0.143 and +0.079 at yaw
     /// -30, 0 and +30 (at 0.25: +0.107, +0.077 and +0.085), and its landmarks of the fear
     /// renders lay nearer the model's: the mean over the 21 detector renders fell from 3.10% to
-    /// 3.06%. With the jaw's lower hinge of today, at 0.15 it read +0.144, +0.114 and +0.080,
-    /// and the blendshape network on the model's own landmarks read mouthStretch rise +0.049
-    /// from the front (goal +0.05); at 0.1 (the weight now) MediaPipe reads +0.119, +0.103 and
-    /// +0.095, and its landmarks lie 2.72, 2.00 and 2.39% of the IOD from the model's.
+    /// 3.06%. With a lower hinge (the jaw's glide of today moves it the same way), at 0.15 it
+    /// read +0.144, +0.114 and +0.080, and the blendshape network on the model's own landmarks
+    /// read mouthStretch rise +0.049 from the front (goal +0.05); at 0.1 (the weight now)
+    /// MediaPipe reads +0.128, +0.104 and +0.097, and its landmarks lie 2.70, 2.01 and 2.38% of
+    /// the IOD from the model's.
     Fear,
     /// AU 4 + 5 + 7 + 23: the brows drawn down and together, the upper lid raised (levator
     /// palpebrae superioris) against the lids' tightening, so that the eyes glare. Without the

@@ -1,6 +1,5 @@
-//! The jaw: an opening about a hinge axis (the effective centre of the temporomandibular
-//! joints' rotation and glide), protrusion and lateral deviation, and which part of the skull
-//! surface moves with it.
+//! The jaw: a hinge about the temporomandibular axis with the condyles' glide, protrusion and
+//! lateral deviation, and which part of the skull surface moves with it.
 
 use glam::{Mat3, Vec3};
 
@@ -29,12 +28,13 @@ impl Default for JawPose {
 /// Where the jaw hinges and how far it moves.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct JawGeometry {
-    /// A point on the hinge axis, mm. The axis is the x axis through it. This is the effective
-    /// centre of the mandible's opening, which lies below and behind the condyles: as the jaw
-    /// opens the condyles also glide forward and down, and a rotation with such a glide is a
-    /// rotation about a lower, further-back point. Default `[0, -20, -45]`
-    /// ([`JawGeometry::for_canonical`]).
+    /// A point on the hinge axis (between the condyles), mm. The axis is the x axis through it.
+    /// Default `[0, -5, -35]`.
     pub hinge: [f32; 3],
+    /// How far the condyles glide per degree of opening, forward and down, mm per degree: as
+    /// the jaw opens they slide down the articular eminence's slope. Default `[0.26, 0.17]`, a
+    /// slope of 34 degrees and 6.8 mm of glide at full opening ([`JawGeometry::for_canonical`]).
+    pub glide_mm_per_deg: [f32; 2],
     /// Opening angle at rotation 1, degrees. Default 26.
     pub max_rotation_deg: f32,
     /// Protrusion at slide 0 or 1, mm. Default 6.
@@ -42,8 +42,11 @@ pub struct JawGeometry {
     /// Lateral turn at twist 0 or 1, degrees. Default 8.
     pub max_twist_deg: f32,
     /// Height of the inner-lip corners, mm: the mandible starts below it in front and below the
-    /// line from it to the hinge further back.
+    /// line from it to [`JawGeometry::region_back`] further back.
     pub mouth_corner: [f32; 3],
+    /// The back end of the line below which the skull surface moves with the mandible, mm
+    /// (only its y and z count): over the ramus, below the ear. Default `[0, -20, -45]`.
+    pub region_back: [f32; 3],
     /// Width of the blend from skull to mandible, centred on the line, mm. Default 6.
     pub blend_mm: f32,
 }
@@ -65,23 +68,26 @@ impl RigidMotion {
 }
 
 impl JawGeometry {
-    /// The default jaw of the canonical face. The hinge lies 27 mm below and 21 mm behind the
-    /// face's outline at the ears (landmarks 234 and 454, at y 6.7 and z -23.8 mm), 23 mm below
-    /// the eye-to-nose-base midline. It was chosen by the face detector's renders
-    /// (`tests/render_faces.rs`): with the hinge at `[0, -5, -35]`, about where the condyles
-    /// are, MediaPipe read the opened jaw's line and chin up to 11% of the inter-ocular
+    /// The default jaw of the canonical face. The hinge lies between the condyles, 12 mm below
+    /// and 11 mm behind the face's outline at the ears (landmarks 234 and 454, at y 6.7 and z
+    /// -23.8 mm). The glide and the region's back end were chosen by the face detector's
+    /// renders (`tests/render_faces.rs`). With a pure hinge and the region's line ending at
+    /// the hinge, MediaPipe read the opened jaw's line and chin up to 11% of the inter-ocular
     /// distance lower than the model's at yaw +30, and its landmarks of the surprise render
     /// (the weights of `data/expressions/surprise.json`) lay 3.04% of the IOD from the model's
-    /// there; at `[0, -20, -45]` 2.69%. The lower hinge also moves the line below which the
-    /// skull surface follows the mandible ([`JawGeometry::mandible_weight`]) down behind the
-    /// mouth: with the old line and the new hinge, 2.91%.
+    /// there. A rotation about a point 15 mm lower and 10 mm further back (the same as this
+    /// glide, to first order) gave 2.91%, and with the region's line ending at that point too,
+    /// 2.69%. This glide and region give 2.86% (the detector moves by tenths of a percent
+    /// for changes of a tenth of a millimetre: the two motions differ by 0.1 mm here).
     pub fn for_canonical(mouth_corner: [f32; 3]) -> Self {
         Self {
-            hinge: [0.0, -20.0, -45.0],
+            hinge: [0.0, -5.0, -35.0],
+            glide_mm_per_deg: [0.26, 0.17],
             max_rotation_deg: 26.0,
             max_slide_mm: 6.0,
             max_twist_deg: 8.0,
             mouth_corner,
+            region_back: [0.0, -20.0, -45.0],
             blend_mm: 6.0,
         }
     }
@@ -89,9 +95,11 @@ impl JawGeometry {
     /// The motion of the mandible for a pose.
     pub fn motion(&self, pose: JawPose) -> RigidMotion {
         let h = Vec3::from(self.hinge);
-        let open = Mat3::from_rotation_x(
-            pose.rotation.clamp(0.0, 1.0) * self.max_rotation_deg.to_radians(),
-        );
+        let open_deg = pose.rotation.clamp(0.0, 1.0) * self.max_rotation_deg;
+        let open = Mat3::from_rotation_x(open_deg.to_radians());
+        // The eminence is the skull's: the glide does not turn with the twist.
+        let [forward, down] = self.glide_mm_per_deg;
+        let glide = Vec3::new(0.0, -down, forward) * open_deg;
         let twist = Mat3::from_rotation_y(
             (pose.twist.clamp(0.0, 1.0) - 0.5) * 2.0 * self.max_twist_deg.to_radians(),
         );
@@ -99,14 +107,14 @@ impl JawGeometry {
         let rotation = twist * open;
         RigidMotion {
             rotation,
-            translation: h - rotation * h + slide,
+            translation: h - rotation * h + slide + glide,
         }
     }
 
     /// How much a rest point belongs to the mandible, 0 to 1.
     pub fn mandible_weight(&self, p: [f32; 3]) -> f32 {
         let c = self.mouth_corner;
-        let h = self.hinge;
+        let h = self.region_back;
         let line_y = if p[2] >= c[2] {
             c[1]
         } else {
