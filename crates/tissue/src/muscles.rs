@@ -672,3 +672,71 @@ fn check_value(i: usize, v: f32) -> Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Design section 5's table of muscles, row by row, with the action units each produces
+    /// (the lid raiser's "5 (its relaxation: 43, 45)" is AU 5: 43 and 45 are its absence).
+    const DESIGN_TABLE: [(&str, &[u32]); MUSCLE_PAIRS] = [
+        ("frontalis_medial", &[1]),
+        ("frontalis_lateral", &[2]),
+        ("corrugator_supercilii", &[4]),
+        ("depressor_supercilii", &[4]),
+        ("procerus", &[4, 9]),
+        ("orbicularis_oculi_orbital", &[6]),
+        ("orbicularis_oculi_palpebral_upper", &[7, 45]),
+        ("orbicularis_oculi_palpebral_lower", &[7]),
+        ("levator_palpebrae_superioris", &[5]),
+        ("levator_labii_superioris_alaeque_nasi", &[9]),
+        ("nasalis", &[9]),
+        ("levator_labii_superioris", &[10]),
+        ("zygomaticus_minor", &[10, 11]),
+        ("zygomaticus_major", &[12]),
+        ("levator_anguli_oris", &[13]),
+        ("risorius", &[20]),
+        ("buccinator", &[14]),
+        ("depressor_anguli_oris", &[15]),
+        ("depressor_labii_inferioris", &[16, 25]),
+        ("mentalis", &[17]),
+        ("platysma", &[20]),
+        ("orbicularis_oris_peripheral_upper", &[23, 24]),
+        ("orbicularis_oris_peripheral_lower", &[23, 24]),
+        ("orbicularis_oris_marginal_upper", &[22, 28]),
+        ("orbicularis_oris_marginal_lower", &[22, 28]),
+        ("incisivus_labii", &[18]),
+    ];
+
+    #[test]
+    fn the_muscles_are_the_design_tables_rows_in_order() {
+        for (k, (spec, (name, aus))) in MUSCLES.iter().zip(DESIGN_TABLE).enumerate() {
+            assert_eq!((spec.name, spec.action_units), (name, aus), "row {}", k + 1);
+        }
+    }
+
+    #[test]
+    fn the_activation_vector_is_left_then_right_of_each_pair_then_the_jaw() {
+        let mut expected: Vec<String> = DESIGN_TABLE
+            .iter()
+            .flat_map(|(name, _)| [format!("{name}_left"), format!("{name}_right")])
+            .collect();
+        expected.extend(["jaw_rotation", "jaw_slide", "jaw_twist", "auxiliary"].map(String::from));
+        assert_eq!(activation_names(), expected);
+        // Each name sets its own slot and no other; a pair's name sets both of its sides.
+        for (i, name) in expected.iter().enumerate() {
+            let mut a = Activations::neutral();
+            let before = a.as_slice().to_vec();
+            a.set(name, 0.25).unwrap();
+            for (j, (&v, &b)) in a.as_slice().iter().zip(&before).enumerate() {
+                assert_eq!(v, if j == i { 0.25 } else { b }, "{name}: slot {j}");
+            }
+        }
+        for (k, (name, _)) in DESIGN_TABLE.iter().enumerate() {
+            assert_eq!(
+                Activations::indices_of(name).unwrap(),
+                vec![2 * k, 2 * k + 1]
+            );
+        }
+    }
+}
