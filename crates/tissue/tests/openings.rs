@@ -13,7 +13,12 @@ use myoface_tissue::landmarks::openings;
 /// The boundary loop through `v`, as a set.
 fn loop_through(loops: &[Vec<u32>], v: u32) -> BTreeSet<u32> {
     let found: Vec<_> = loops.iter().filter(|l| l.contains(&v)).collect();
-    assert_eq!(found.len(), 1, "vertex {v} is on {} boundary loops", found.len());
+    assert_eq!(
+        found.len(),
+        1,
+        "vertex {v} is on {} boundary loops",
+        found.len()
+    );
     found[0].iter().copied().collect()
 }
 
@@ -27,7 +32,10 @@ fn the_mouth_and_the_eyes_are_open_along_their_contours() {
             let opening = loop_through(&loops, upper[upper.len() / 2]);
             // Canonical vertices keep their indices below 468 at every level.
             let canonical: BTreeSet<u32> = opening.iter().copied().filter(|&v| v < 468).collect();
-            assert_eq!(canonical, contour, "level {level}: the opening's canonical vertices");
+            assert_eq!(
+                canonical, contour,
+                "level {level}: the opening's canonical vertices"
+            );
             if level == 0 {
                 assert_eq!(opening, contour, "level 0: the opening is its contour");
             }
@@ -35,7 +43,10 @@ fn the_mouth_and_the_eyes_are_open_along_their_contours() {
             // triangle holds both.
             let (u, l) = (upper[upper.len() / 2], lower[lower.len() / 2]);
             assert!(
-                !surface.triangles.iter().any(|t| t.contains(&u) && t.contains(&l)),
+                !surface
+                    .triangles
+                    .iter()
+                    .any(|t| t.contains(&u) && t.contains(&l)),
                 "level {level}: a triangle joins {u} and {l}"
             );
         }
