@@ -106,6 +106,53 @@ fn sim_writes_a_glb_that_gltf_reads() {
     assert_eq!(topology(&out_cpu), topology(&out));
 }
 
+/// The other two ways in: a file holding the whole 56-value vector, and `--jaw-rotation` over
+/// it; without `-o` the result is `face.glb` in the working folder.
+#[test]
+fn sim_takes_a_56_value_file_and_the_jaw_option_and_writes_face_glb_here() {
+    let dir = scratch("array");
+    let json = dir.join("vector.json");
+    // Every muscle at rest, the jaw closed, slide and twist neutral.
+    let mut v = vec![0.0f32; 56];
+    v[53] = 0.5;
+    v[54] = 0.5;
+    std::fs::write(&json, serde_json::to_string(&v).unwrap()).unwrap();
+    // The inner lips' gap (13 above, 14 below) in the face.glb that a run in `dir` writes,
+    // in mm (glTF's unit is the metre).
+    let lip_gap = |jaw: &[&str]| -> f32 {
+        let o = Command::new(env!("CARGO_BIN_EXE_myoface"))
+            .args(["sim", "--cpu", "--subdivision", "0", "--activations"])
+            .arg(&json)
+            .args(jaw)
+            .current_dir(&dir)
+            .output()
+            .expect("the binary runs");
+        assert!(o.status.success(), "{jaw:?}: {}", stderr(&o));
+        let (doc, buffers, _) = gltf::import(dir.join("face.glb")).expect("face.glb, valid glTF");
+        let face = doc.meshes().find(|m| m.name() == Some("face")).unwrap();
+        let primitive = face.primitives().next().unwrap();
+        let p: Vec<[f32; 3]> = primitive
+            .reader(|b| Some(&buffers[b.index()]))
+            .read_positions()
+            .unwrap()
+            .collect();
+        1000.0
+            * (0..3)
+                .map(|k| (p[13][k] - p[14][k]).powi(2))
+                .sum::<f32>()
+                .sqrt()
+    };
+    let closed = lip_gap(&[]);
+    let open = lip_gap(&["--jaw-rotation", "0.6"]);
+    println!(
+        "inner lips {closed:.2} mm apart from the file alone, {open:.2} mm with the jaw option"
+    );
+    assert!(
+        open > closed + 5.0,
+        "lips {closed} mm apart, {open} mm with the jaw option"
+    );
+}
+
 #[test]
 fn bad_activations_are_usage_errors_and_write_nothing() {
     let dir = scratch("bad");
