@@ -34,6 +34,24 @@ fn glb_loads_with_the_models_counts_and_bounds() {
     assert_eq!(normals.len(), model.vertex_count());
     assert_eq!(uvs.len(), model.vertex_count());
     assert_eq!(indices.len(), model.surface.triangles.len() * 3);
+    // What is written is the solved state: vertex i is the epidermis node i, in metres, with a
+    // unit normal, and the triangles are the model's.
+    for (i, p) in positions.iter().enumerate() {
+        for k in 0..3 {
+            assert!(
+                (p[k] - state[i][k] * 1e-3).abs() < 1e-7,
+                "vertex {i}: {p:?} against {:?}",
+                state[i]
+            );
+        }
+        let n = normals[i];
+        assert!(
+            ((n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt() - 1.0).abs() < 1e-4,
+            "normal {i}"
+        );
+    }
+    let triangles: Vec<u32> = model.surface.triangles.iter().flatten().copied().collect();
+    assert_eq!(indices, triangles);
     // Bounds: the accessor's min/max are the deformed skin's, in metres.
     let skin = glb::skin_positions(model, &state);
     let bb = prim.bounding_box();
