@@ -39,7 +39,7 @@ struct Uniforms {
     dt: f32,
     mass_per_stiffness: f32,
     max_speed: f32,
-    pad0: f32,
+    move_weight: f32,
 }
 
 const NO_SKULL: u32 = 0xffffffffu;
@@ -72,8 +72,9 @@ const BLOCK_FLOOR: f32 = 0.1;
 @group(0) @binding(7) var<storage, read> prisms: array<Prism>;
 @group(0) @binding(8) var<storage, read> muscle_refs: array<vec2<u32>>;
 @group(0) @binding(9) var<storage, read> muscles: array<Muscle>;
-// The largest node residual of the last step (its bits: for positive floats the order of the
-// bits is the order of the numbers), and the tissue's power in the last relaxation step.
+// The largest node residual of the last step, the force's correction or the weighted move (its
+// bits: for positive floats the order of the bits is the order of the numbers), and the
+// tissue's power in the last relaxation step.
 struct Stats {
     residual_bits: atomic<u32>,
     last_power: f32,
@@ -419,8 +420,6 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
     }
 
-    atomicMax(&stats.residual_bits, bitcast<u32>(length(f) / diag));
-
     // Mass scaling with the current stiffness: the step stays within half the critical one even
     // where springs stiffen or the volume barrier engages.
     let inv_m = min(node.inv_mass, 1.0 / (diag * u.mass_per_stiffness));
@@ -450,6 +449,10 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
     if speed > u.max_speed {
         v *= u.max_speed / speed;
     }
+    // The node's residual: its force's scalar correction and, in the relaxation, its move, each
+    // in units of the residual tolerance (two maxima, so that a NaN in either wins).
+    atomicMax(&stats.residual_bits, bitcast<u32>(length(f) / diag));
+    atomicMax(&stats.residual_bits, bitcast<u32>(length(v) * u.move_weight));
     var x_new = x + v * u.dt;
     if node.skull != NO_SKULL {
         let depth = dot(x_new - bone_point, bone_normal);

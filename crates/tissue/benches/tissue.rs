@@ -4,7 +4,7 @@
 //! expression (AU6 + AU12) at the default level, on the GPU and on the CPU twin: a light one
 //! (zygomaticus major 0.8, orbicularis oculi's orbital part 0.5) and the app's own
 //! (`data/expressions/joy.json`, seven muscle pairs and the jaw); and how far the default
-//! tolerance stops from a solve to a hundredth of it (the light joy, on the twin).
+//! tolerances stop from a solve to a hundredth of them (the light joy, on the twin).
 //!
 //! Goals (issue 2): on lavapipe the GPU kernel at least matches the CPU twin on all threads;
 //! a new expression's equilibrium in at most 100 ms at the default level.
@@ -201,6 +201,7 @@ fn main() {
     let stop = solved(&model, &joy());
     let mut tight = model.clone();
     tight.params.residual_tolerance_mm = params.residual_tolerance_mm / 100.0;
+    tight.params.move_tolerance_mm = params.move_tolerance_mm / 100.0;
     tight.params.max_iterations = 10 * params.max_iterations;
     let exact = solved(&tight, &joy());
     let skin = (0..model.vertex_count())
@@ -210,8 +211,8 @@ fn main() {
         })
         .fold(0.0f32, f32::max);
     println!(
-        "joy at the default tolerance ({:.0e} mm) stops at most {skin:.2} mm (skin) from the solve to {:.0e} mm",
-        params.residual_tolerance_mm, tight.params.residual_tolerance_mm
+        "joy at the default tolerances ({:.0e} mm force correction, {:.0e} mm move) stops at most {skin:.2} mm (skin) from the solve to a hundredth of them",
+        params.residual_tolerance_mm, params.move_tolerance_mm
     );
     c.final_summary();
 }

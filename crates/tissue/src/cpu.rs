@@ -124,7 +124,8 @@ pub struct NodeUpdate {
     pub position: [f32; 4],
     /// The new velocity; w holds the inverse mass of the step (0 in the relaxation).
     pub velocity: [f32; 4],
-    /// The node's scalar Jacobi correction, |f| / diag, mm.
+    /// The node's residual, mm: its scalar Jacobi correction |f| / diag, and in the relaxation
+    /// the larger of that and its move times [`StepUniforms::move_weight`] (NaN if either is).
     pub residual: f32,
     /// The node's power `f . v` in the relaxation (its force on its velocity before the step),
     /// 0 in the dynamics and on the bone.
@@ -265,7 +266,6 @@ pub fn step_node(inp: &StepInputs<'_>, i: usize) -> NodeUpdate {
         }
     }
 
-    let residual = length(f) / diag;
     let inv_m = node.inv_mass.min(1.0 / (diag * u.mass_per_stiffness));
     let last_inv_m = state_in[n + i][3];
     if !relax && last_inv_m > 0.0 {
@@ -288,6 +288,14 @@ pub fn step_node(inp: &StepInputs<'_>, i: usize) -> NodeUpdate {
     if speed > u.max_speed {
         v = scale(v, u.max_speed / speed);
     }
+    // As the kernel: the larger of the force's correction and the weighted move, NaN winning.
+    let correction = length(f) / diag;
+    let moved = length(v) * u.move_weight;
+    let residual = if correction.is_nan() || moved.is_nan() {
+        f32::NAN
+    } else {
+        correction.max(moved)
+    };
     let mut x_new = add(x, scale(v, u.dt));
     if node.skull != NO_SKULL {
         let depth = dot(sub(x_new, bone_point), bone_normal);

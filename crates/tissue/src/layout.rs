@@ -124,8 +124,10 @@ pub struct StepUniforms {
     /// Largest node speed, mm/ms in dynamics ([`MAX_SPEED_MM_PER_MS`]); mm per iteration in
     /// relaxation ([`MAX_RELAX_STEP_MM`]).
     pub max_speed: f32,
-    /// Unused.
-    pub pad: f32,
+    /// What a node's move in the last iteration counts for in its residual: in the relaxation
+    /// `residual_tolerance_mm / move_tolerance_mm` ([`crate::TissueParams`]), so that one
+    /// tolerance bounds both; 0 in dynamics, where the residual is the force's correction alone.
+    pub move_weight: f32,
 }
 
 /// Largest node speed in dynamics, mm/ms (5 m/s, far above any facial tissue's): it keeps a

@@ -12,8 +12,8 @@ pub struct TissueParams {
     /// Loop subdivision level of the skin surface, 0 to 3. Level 0 is the 468-vertex canonical
     /// mesh. Default 1 (1,790 vertices): the lowest level at which the lids and lips are fine
     /// enough for the anatomy tests, and four times cheaper per step than level 2 (a new
-    /// expression's equilibrium takes 0.33 to 0.52 s at level 1 on 2 CPU cores today, 190
-    /// iterations).
+    /// expression's equilibrium takes 0.33 s at level 1 on 2 CPU cores today, 250 iterations,
+    /// for the bench's light joy, and 1.4 to 1.8 s, 980 iterations, for the app's joy).
     pub subdivision: u32,
     /// Whether the model's 468 landmarks ([`crate::FaceModel::landmarks`]) are the points of
     /// the skin where MediaPipe's landmark network reads them on the model's own neutral renders
@@ -77,20 +77,30 @@ pub struct TissueParams {
     /// Default 0.92.
     pub relax_momentum: f32,
     /// Converged when the largest scalar Jacobi correction of any node (its force over the
-    /// bound on its stiffness, whichever step the solver takes) is below this at two residual
-    /// checks in a row ([`crate::sim::CONVERGED_CHECKS`], [`crate::sim::CHECK_EVERY`] iterations
-    /// apart), mm. Default 1e-3.
+    /// bound on its stiffness, whichever step the solver takes) is below this, and every
+    /// node's last move below [`TissueParams::move_tolerance_mm`], at two residual checks in a
+    /// row ([`crate::sim::CONVERGED_CHECKS`], [`crate::sim::CHECK_EVERY`] iterations apart), mm.
+    /// Default 1e-3.
     /// This bounds the last step, not the distance to the exact equilibrium: where the tissue is
-    /// soft (the fascia sliding over the bone at the mouth corners) the solve stops short. Against
-    /// a solve to 1e-5, the `joy` expression from rest at the default is off by at most 0.68 mm at
-    /// the skin (mouth corners 61 and 291: 0.06 and 0.08 mm) and 1.11 mm at the fascia; lower the
-    /// tolerance where that matters, at the cost of more iterations (1,410 instead of 490 for 1e-5;
-    /// with the node-by-node restart that the global one replaced, and checks every 50 iterations,
-    /// 2,250 instead of 650, stopping 0.50 and 0.76 mm off). Nor is the equilibrium unique there:
-    /// the compressed tissue at the mouth corners has more than one. A solve accelerated by
-    /// Anderson mixing (tried, not kept) settled to a residual of 3e-6 mm 1.06 mm from where the
-    /// plain solve to 2e-5 ends.
+    /// soft (the fascia sliding over the bone at the mouth corners) the solve stops short. From
+    /// rest, the bench's light joy stops at most 0.57 mm (skin) from a solve to a hundredth of
+    /// both tolerances (`cargo bench -p myoface-tissue`, 2026-12-21), and
+    /// `data/expressions/joy.json` 1.04 mm from a solve to 1e-5 mm with the force's correction
+    /// alone (3,470 iterations; 1.54 mm when the stop looked at the force alone too); lower the
+    /// tolerances where that matters, at the cost of more iterations. Nor is the equilibrium
+    /// unique there: the compressed tissue at the mouth corners has more than one. A solve
+    /// accelerated by Anderson mixing (tried, not kept) settled to a residual of 3e-6 mm 1.06 mm
+    /// from where the plain solve to 2e-5 ends.
     pub residual_tolerance_mm: f32,
+    /// Converged also needs every node's move in the last iteration (its step, momentum
+    /// included) below this at the same checks, mm. Default 3e-3. A small force alone can
+    /// mislead where the tissue is soft: risorius on one side stopped after 140 iterations
+    /// 1.02 mm from the solve to 1e-5 mm, while its mirror image went on to 250 and stopped
+    /// 0.03 mm from it (the two sides' faces then differed by 1.03 mm); with the moves held to
+    /// 3e-3 mm both stop within 0.03 mm of it. Held to 1e-3 mm the light joy of the bench took
+    /// 650 iterations instead of 250 and stopped 0.05 mm from the solve to 1e-5 mm instead of
+    /// 0.56.
+    pub move_tolerance_mm: f32,
     /// Iteration budget of one equilibrium solve. Default 6000.
     pub max_iterations: u32,
     /// Scale applied to every muscle's maximum force, dimensionless. Default 1.
@@ -120,6 +130,7 @@ impl Default for TissueParams {
             stability_margin: 0.5,
             relax_momentum: 0.92,
             residual_tolerance_mm: 1e-3,
+            move_tolerance_mm: 3e-3,
             max_iterations: 6000,
             muscle_force_scale: 1.0,
         }
@@ -151,6 +162,7 @@ impl TissueParams {
             ("time_step_ms", self.time_step_ms),
             ("stability_margin", self.stability_margin),
             ("residual_tolerance_mm", self.residual_tolerance_mm),
+            ("move_tolerance_mm", self.move_tolerance_mm),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {

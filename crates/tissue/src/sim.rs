@@ -43,7 +43,7 @@ impl StepMode {
                 dt: p.time_step_ms,
                 mass_per_stiffness: (p.time_step_ms / (2.0 * p.stability_margin)).powi(2),
                 max_speed: crate::layout::MAX_SPEED_MM_PER_MS,
-                pad: 0.0,
+                move_weight: 0.0,
             },
             Self::Relax => StepUniforms {
                 node_count: model.node_count() as u32,
@@ -53,7 +53,7 @@ impl StepMode {
                 dt: 1.0,
                 mass_per_stiffness: 1.0,
                 max_speed: crate::layout::MAX_RELAX_STEP_MM,
-                pad: 0.0,
+                move_weight: p.residual_tolerance_mm / p.move_tolerance_mm,
             },
         }
     }
@@ -65,7 +65,9 @@ pub trait Simulator {
     fn model(&self) -> &FaceModel;
     /// Sets muscle activations and the jaw pose (the bone nodes move at once).
     fn set_activations(&mut self, activations: &Activations) -> Result<()>;
-    /// Runs `steps` steps; returns the largest node residual (mm) of the last one.
+    /// Runs `steps` steps; returns the largest node residual (mm) of the last one: the force's
+    /// scalar correction, and in the relaxation also the node's move weighted as in
+    /// [`Equilibrium::residual_mm`].
     fn run(&mut self, steps: u32, mode: StepMode) -> Result<f32>;
     /// Positions then velocities (reads back from the GPU).
     fn state(&mut self) -> Result<Vec<[f32; 4]>>;
@@ -136,7 +138,10 @@ pub(crate) fn check_state_len(model: &FaceModel, state: &[[f32; 4]]) -> Result<(
 pub struct Equilibrium {
     /// Iterations used.
     pub iterations: u32,
-    /// Largest node correction of the last iteration, mm.
+    /// Residual of the last iteration, mm: the largest of the nodes' force corrections and of
+    /// their moves, each move scaled by `residual_tolerance_mm / move_tolerance_mm`
+    /// ([`crate::TissueParams`]), so that below the residual tolerance means both are within
+    /// their tolerances.
     pub residual_mm: f32,
     /// Whether it fell below [`crate::TissueParams::residual_tolerance_mm`] at
     /// [`CONVERGED_CHECKS`] checks in a row within [`crate::TissueParams::max_iterations`].
@@ -150,11 +155,12 @@ impl Equilibrium {
     pub fn failure_message(&self, params: &crate::TissueParams) -> String {
         format!(
             "the face did not reach equilibrium within {} iterations: the last residual was \
-             {:.2e} mm, and converged means below {:.2e} mm at {} checks in a row, {} \
-             iterations apart",
+             {:.2e} mm, and converged means every node's force correction below {:.2e} mm and \
+             its move below {:.2e} mm at {} checks in a row, {} iterations apart",
             self.iterations,
             self.residual_mm,
             params.residual_tolerance_mm,
+            params.move_tolerance_mm,
             CONVERGED_CHECKS,
             CHECK_EVERY
         )

@@ -4,6 +4,7 @@
 mod common;
 
 use myoface_tissue::cpu::{CpuSim, Threads};
+use myoface_tissue::muscles::MUSCLES;
 use myoface_tissue::{Activations, FaceModel, Simulator, TissueParams, solve_equilibrium};
 
 fn model() -> &'static FaceModel {
@@ -119,27 +120,26 @@ fn palpebral_orbicularis_closes_the_eyes() {
     }
 }
 
+/// Every one of the 26 pairs, one side at a time: the skin of the left side's equilibrium is the
+/// mirror image of the right side's.
 #[test]
 fn left_and_right_activations_are_mirror_images() {
     let m = model();
     let mut worst = (0.0f32, "");
-    for pair in [
-        "zygomaticus_major",
-        "frontalis_medial",
-        "depressor_anguli_oris",
-        "orbicularis_oculi_palpebral_upper",
-    ] {
+    for pair in MUSCLES.iter().map(|spec| spec.name) {
         let left = solve(&[(&format!("{pair}_left"), 1.0)]);
         let right = solve(&[(&format!("{pair}_right"), 1.0)]);
-        for (v, l) in left.iter().take(m.vertex_count()).enumerate() {
-            let r = right[m.mirror[v] as usize];
-            let d = ((l[0] + r[0]).powi(2) + (l[1] - r[1]).powi(2) + (l[2] - r[2]).powi(2)).sqrt();
-            if d > worst.0 {
-                worst = (d, pair);
-            }
+        let pair_worst = (0..m.vertex_count())
+            .map(|v| {
+                let (l, r) = (left[v], right[m.mirror[v] as usize]);
+                ((l[0] + r[0]).powi(2) + (l[1] - r[1]).powi(2) + (l[2] - r[2]).powi(2)).sqrt()
+            })
+            .fold(0.0f32, f32::max);
+        println!("{pair}: largest mirror difference {pair_worst:.3} mm");
+        if pair_worst > worst.0 {
+            worst = (pair_worst, pair);
         }
     }
-    println!("largest mirror difference {:.3} mm ({})", worst.0, worst.1);
     assert!(
         worst.0 <= 0.5,
         "left and right differ by {} mm for {}",

@@ -167,7 +167,10 @@ fn a_solve_out_of_budget_says_what_converged_means() {
     let m = eq.failure_message(&model.params);
     assert!(m.contains("within 20 iterations"), "{m}");
     assert!(
-        m.contains("1.00e-3 mm at 2 checks in a row, 10 iterations apart"),
+        m.contains(
+            "force correction below 1.00e-3 mm and its move below 3.00e-3 mm at 2 checks in a \
+             row, 10 iterations apart"
+        ),
         "{m}"
     );
 }
