@@ -27,8 +27,8 @@ pub enum Expression {
     /// and further round: with the frontalis and the lid raiser at 1.0 and the jaw at 0.4 its
     /// landmarks lay 3.48% of the IOD from the model's there (2.01% from the front, 2.77% at
     /// -30). With these weights (and the jaw's glide of [`myoface_tissue::jaw::JawGeometry`])
-    /// 2.86%, 1.92% and 2.40%; it reads jawOpen 0.22 at +30, 0.32 at -30 and 0.37 from the
-    /// front (goal 0.2), and browInnerUp 0.48 to 0.68 (goal 0.4). With a pure hinge at the
+    /// 2.76%, 1.93% and 2.41%; it reads jawOpen 0.22 at +30, 0.32 at -30 and 0.37 from the
+    /// front (goal 0.2), and browInnerUp 0.48 to 0.69 (goal 0.4). With a pure hinge at the
     /// condyles and the jaw at 0.2 it read jawOpen 0.14 at +30.
     Surprise,
     /// AU 1 + 2 + 4 + 5 + 7 + 20 + 26. Besides the muscles of those units, the weight set pulls
@@ -46,7 +46,7 @@ pub enum Expression {
     /// 3.06%. With a lower hinge (the jaw's glide of today moves it the same way), at 0.15 it
     /// read +0.144, +0.114 and +0.080, and the blendshape network on the model's own landmarks
     /// read mouthStretch rise +0.049 from the front (goal +0.05); at 0.1 (the weight now)
-    /// MediaPipe reads +0.128, +0.104 and +0.097, and its landmarks lie 2.70, 2.01 and 2.38% of
+    /// MediaPipe reads +0.129, +0.103 and +0.092, and its landmarks lie 2.72, 2.01 and 2.40% of
     /// the IOD from the model's.
     Fear,
     /// AU 4 + 5 + 7 + 23: the brows drawn down and together, the upper lid raised (levator
@@ -57,7 +57,9 @@ pub enum Expression {
     /// supercilii, procerus) pull at 0.7: at 1.0 the inner brows came down about 8 mm where
     /// MediaPipe read 3 to 4, and its landmarks lay 2.36, 2.90 and 3.26% of the IOD from the
     /// model's at yaw 0, +30 and -30; at 0.7 2.04, 2.77 and 2.87%, with browDown rising +0.072
-    /// to +0.104 (goal +0.05). At 0.5 it rose only +0.040 to +0.053 at -30.
+    /// to +0.104 (goal +0.05). At 0.5 it rose only +0.040 to +0.053 at -30. Since the solver's
+    /// stop also holds the nodes' moves ([`myoface_tissue::TissueParams::move_tolerance_mm`]),
+    /// 2.02, 2.74 and 2.85%, and browDown +0.068 to +0.104.
     Anger,
     /// AU 9 + 10 + 15 + 17 (design section 5), and AU 16 (depressor labii inferioris), which the
     /// common table of the basic emotions' units (EMFACS, as the FACS article on Wikipedia gives
@@ -68,8 +70,9 @@ pub enum Expression {
     /// +0.03 above neutral. Levator labii superioris alaeque nasi pulls at 0.6 and nasalis not at
     /// all: with both at 1.0 the nose's sides and the upper lip rose 8 to 9% of the IOD above
     /// where MediaPipe read them, and its landmarks lay 2.97, 2.62 and 3.15% from the model's at
-    /// yaw 0, +30 and -30; now 2.75, 2.34 and 2.90%, and mouthUpperUp rises +0.066 at +30
-    /// (+0.065 before; +0.05 is the goal). The margin is small: nasalis 0.3 to 1.0 with the
+    /// yaw 0, +30 and -30; then 2.75, 2.34 and 2.90%, and mouthUpperUp rose +0.066 at +30
+    /// (+0.065 before; +0.05 is the goal). Since the solver's stop also holds the nodes' moves,
+    /// 2.78, 2.32 and 2.89%, and mouthUpperUp rises +0.057 at +30. The margin is small: nasalis 0.3 to 1.0 with the
     /// alaeque nasi part at 0.6 read +0.050 to +0.058 there, the alaeque nasi part 0.8 with
     /// nasalis 1.0 +0.049, levator labii superioris 0.8 or zygomaticus minor 0.7 (with nasalis
     /// 0.3) +0.053 and +0.052.

@@ -519,12 +519,12 @@ fn geometry_readings() -> impl FnMut(&Solved, f32) -> Vec<Reading> {
 
 /// Issue 3's landmark criterion: the mean distance from a detector's landmarks to the model's
 /// (`myoface_tissue::placement`), a fraction of the inter-ocular distance (IOD), in each render.
-/// MediaPipe's answers lie 0.0155 to 0.0290 from them (0.0234 on average over the 21 renders;
+/// MediaPipe's answers lie 0.0155 to 0.0289 from them (0.0234 on average over the 21 renders;
 /// the project's detector reads the same to 0.0001). On the neutral renders (1.55 to 1.84%)
 /// what is left is the three views' disagreement: no one point per landmark projects onto what
 /// MediaPipe reads at yaw -30, 0 and +30 (it reads the turned head as turned by 25 to 30
 /// degrees). On the expressions the model's deformation adds to it; the closest are disgust at
-/// -30 (2.90%), anger at -30 (2.87%), surprise at +30 (2.86%), and anger at +30 (2.77%).
+/// -30 (2.89%), anger at -30 (2.85%), surprise at +30 (2.76%), and anger at +30 (2.74%).
 const LANDMARK_LIMIT: f32 = 0.03;
 
 /// The renders whose mean landmark error is above [`LANDMARK_LIMIT`], one line each.
@@ -544,10 +544,10 @@ fn landmark_excess(errors: &[(String, f32)]) -> Vec<String> {
 
 /// MediaPipe's answers on the renders (`tests/fixtures/render_mediapipe/`): one face in each,
 /// its landmarks within [`LANDMARK_LIMIT`] of the model's, and every blendshape criterion of
-/// issue 3 met at every yaw. The narrowest margins are at yaw +30: joy's mouthSmileRight 0.45
+/// issue 3 met at every yaw. The narrowest margins are at yaw +30: joy's mouthSmileRight 0.44
 /// (goal 0.4), surprise's jawOpen 0.22 (goal 0.2), and disgust's mouthUpperUp, which rises
-/// +0.066 / +0.042 (left / right; goal +0.05) against +0.076 / +0.159 at -30 and +0.120 /
-/// +0.174 from the front, while noseSneer stays at 0.000 everywhere. MediaPipe reads this
+/// +0.057 / +0.039 (left / right; goal +0.05 on either) against +0.076 / +0.158 at -30 and
+/// +0.153 / +0.207 from the front, while noseSneer stays at 0.000 everywhere. MediaPipe reads this
 /// face's upper-lip raise less when it turns to +30 than to -30: with earlier disgust weights,
 /// mirrored left to right, the +30 render read +0.064 / +0.140 and the -30 render +0.028 /
 /// +0.015. It reads neither blendshape on the one real disgust photo of `../shared/golden`
