@@ -6,8 +6,9 @@ mod common;
 use myoface_tissue::assets::{BUNDLE_SIZE, GEOMETRY_MEMBER, ModelBundle, asset_dir};
 use myoface_tissue::canonical::CanonicalMesh;
 use myoface_tissue::cpu::{CpuSim, Threads};
+use myoface_tissue::gpu::{GpuContext, GpuSim};
 use myoface_tissue::{
-    ACTIVATION_LEN, Activations, Simulator, TissueError, TissueParams, solve_equilibrium,
+    ACTIVATION_LEN, Activations, FaceModel, Simulator, TissueError, TissueParams, solve_equilibrium,
 };
 
 fn bundle_bytes() -> Vec<u8> {
@@ -129,22 +130,24 @@ fn a_bad_state_is_refused_and_the_old_one_kept() {
     assert_eq!(sim.state().unwrap(), before);
 }
 
-#[test]
-fn an_unstable_solve_restores_the_previous_state() {
-    // Absurd muscle forces overflow the relaxation; the solver reports it and leaves the last
-    // good state.
+/// A good equilibrium at level 0, the activations that reached it, and the same model with
+/// absurd muscle forces (1e30 N), which overflow the relaxation.
+fn overflowing_model() -> (Vec<[f32; 4]>, Activations, FaceModel) {
     let model = common::model(0);
     let mut sim = CpuSim::new(model, Threads::One);
     let mut a = Activations::neutral();
     a.set("zygomaticus_major", 1.0).unwrap();
     solve_equilibrium(&mut sim, &a).unwrap();
-    let good = sim.state().unwrap();
     let mut huge = model.clone();
     huge.params.muscle_force_scale = 1e30;
-    let mut sim2 = CpuSim::new(&huge, Threads::One);
-    sim2.set_state(&good).unwrap();
-    let r = solve_equilibrium(&mut sim2, &a);
-    let s = sim2.state().unwrap();
+    (sim.state().unwrap(), a, huge)
+}
+
+/// The solver reports the overflow and leaves the last good state.
+fn assert_unstable_solve_restores(sim: &mut dyn Simulator, good: &[[f32; 4]], a: &Activations) {
+    sim.set_state(good).unwrap();
+    let r = solve_equilibrium(sim, a);
+    let s = sim.state().unwrap();
     assert!(
         s.iter().flatten().all(|v| v.is_finite()),
         "state must stay finite"
@@ -152,6 +155,20 @@ fn an_unstable_solve_restores_the_previous_state() {
     let e = r.expect_err("forces of 1e30 N cannot converge");
     assert!(matches!(e, TissueError::Unstable(_)), "{e}");
     assert_eq!(s, good);
+}
+
+#[test]
+fn an_unstable_solve_restores_the_previous_state() {
+    let (good, a, huge) = overflowing_model();
+    assert_unstable_solve_restores(&mut CpuSim::new(&huge, Threads::One), &good, &a);
+}
+
+#[test]
+fn an_unstable_gpu_solve_restores_the_previous_state() {
+    let (good, a, huge) = overflowing_model();
+    let gpu =
+        GpuContext::new_fallback().unwrap_or_else(|e| panic!("this test needs a GPU adapter: {e}"));
+    assert_unstable_solve_restores(&mut GpuSim::new(&gpu, &huge).unwrap(), &good, &a);
 }
 
 #[test]
