@@ -40,23 +40,23 @@ struct Uniforms {
     mass_per_stiffness: f32,
     max_speed: f32,
     move_weight: f32,
+    // The volume barrier, the bone's contact distance and the sphincters' fade (TissueParams).
+    barrier_start: f32,
+    barrier_gain: f32,
+    barrier_floor: f32,
+    contact_tolerance: f32,
+    sphincter_soft: f32,
+    pad0: f32,
+    pad1: f32,
+    pad2: f32,
 }
 
 const NO_SKULL: u32 = 0xffffffffu;
 const MODE_RELAX: u32 = 1u;
 // Row sum of the shape term's stiffness in units of k2 (see model.rs).
 const SHAPE_ROW_SUM: f32 = 5.0 / 3.0;
-// The volume barrier (see model.rs): where it starts (J = V / V_rest), its gain in units of k1,
-// and the J below which it goes on linearly.
-const BARRIER_START: f32 = 0.5;
-const BARRIER_GAIN: f32 = 4.0;
-const BARRIER_FLOOR: f32 = 0.02;
 // Row-sum bound of the volume's second derivative, in units of the longest edge (model.rs).
 const VOLUME_CURVATURE_ROW_SUM: f32 = 3.0;
-// Within this distance (mm) of its target a sphincter's pull fades out linearly.
-const SPHINCTER_SOFT_MM: f32 = 1.0;
-// A fascia node this close to the bone (mm) counts as touching it.
-const CONTACT_TOLERANCE_MM: f32 = 0.01;
 // The relaxation's block step adds this fraction of the scalar stiffness bound to every
 // direction of the node's 3x3 stiffness, so no step is more than ten times the scalar one.
 const BLOCK_FLOOR: f32 = 0.1;
@@ -253,12 +253,12 @@ fn prism_terms(@builtin(global_invocation_id) gid: vec3<u32>) {
     let j = volume / pr.rest_volume;
     var pressure = pr.k1 * (j - 1.0);
     var stiffness = pr.k1;
-    if j < BARRIER_START {
-        let jc = max(j, BARRIER_FLOOR);
+    if j < u.barrier_start {
+        let jc = max(j, u.barrier_floor);
         // Below the floor the barrier goes on along its tangent, so that it keeps growing.
-        pressure += pr.k1 * BARRIER_GAIN
-            * (1.0 - BARRIER_START / jc + BARRIER_START / (jc * jc) * (j - jc));
-        stiffness += pr.k1 * BARRIER_GAIN * BARRIER_START / (jc * jc);
+        pressure += pr.k1 * u.barrier_gain
+            * (1.0 - u.barrier_start / jc + u.barrier_start / (jc * jc) * (j - jc));
+        stiffness += pr.k1 * u.barrier_gain * u.barrier_start / (jc * jc);
     }
     // Edges grow as the square root of the faces' areas.
     let edge = pr.longest_edge * max(1.0, sqrt(gradient_sum / pr.gradient_sum));
@@ -393,7 +393,7 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
             let qu = dot(q, mu.axis_major.xyz) * mu.force.y;
             let qv = dot(q, mu.axis_minor.xyz);
             let inplane = length(vec2<f32>(qu, qv));
-            let dir = -(mu.axis_major.xyz * qu + mu.axis_minor.xyz * qv) / max(inplane, SPHINCTER_SOFT_MM);
+            let dir = -(mu.axis_major.xyz * qu + mu.axis_minor.xyz * qv) / max(inplane, u.sphincter_soft);
             f += (dir - mu.normal.xyz * mu.normal.w) * force;
         }
     }
@@ -407,7 +407,7 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
     if node.skull != NO_SKULL {
         bone_point = state_in[node.skull].xyz;
         bone_normal = pose[n + node.skull].xyz;
-        on_bone = dot(x - bone_point, bone_normal) <= CONTACT_TOLERANCE_MM;
+        on_bone = dot(x - bone_point, bone_normal) <= u.contact_tolerance;
         if on_bone {
             let fn_ = dot(f, bone_normal);
             if fn_ < 0.0 {

@@ -8,13 +8,9 @@ use crate::layout::{MODE_RELAX, MuscleRecord, NO_SKULL, StepUniforms};
 use crate::model::FaceModel;
 use crate::muscles::Activations;
 pub use crate::prism::prism_terms;
-use crate::prism::{CornerTerms, LANES, add, dot, length, prism_terms_lanes, scale, sub};
+use crate::prism::{Barrier, CornerTerms, LANES, add, dot, length, prism_terms_lanes, scale, sub};
 use crate::sim::{Simulator, StepMode};
 
-/// Within this distance (mm) of its target a sphincter's pull fades out linearly.
-const SPHINCTER_SOFT_MM: f32 = 1.0;
-/// A fascia node this close to the bone (mm) counts as touching it.
-const CONTACT_TOLERANCE_MM: f32 = 0.01;
 /// The relaxation's block step adds this fraction of the scalar stiffness bound to every
 /// direction of the node's 3x3 stiffness, so no step is more than ten times the scalar one.
 const BLOCK_FLOOR: f32 = 0.1;
@@ -237,7 +233,7 @@ pub fn step_node(inp: &StepInputs<'_>, i: usize) -> NodeUpdate {
             let inplane = (qu * qu + qv * qv).sqrt();
             let dir = scale(
                 add(scale(xyz(mu.axis_major), qu), scale(xyz(mu.axis_minor), qv)),
-                -1.0 / inplane.max(SPHINCTER_SOFT_MM),
+                -1.0 / inplane.max(u.sphincter_soft),
             );
             f = add(
                 f,
@@ -253,7 +249,7 @@ pub fn step_node(inp: &StepInputs<'_>, i: usize) -> NodeUpdate {
     if node.skull != NO_SKULL {
         bone_point = xyz(state_in[node.skull as usize]);
         bone_normal = xyz(pose[n + node.skull as usize]);
-        on_bone = dot(sub(x, bone_point), bone_normal) <= CONTACT_TOLERANCE_MM;
+        on_bone = dot(sub(x, bone_point), bone_normal) <= u.contact_tolerance;
         if on_bone {
             let fn_ = dot(f, bone_normal);
             if fn_ < 0.0 {
@@ -363,11 +359,12 @@ impl<'m> CpuSim<'m> {
     fn step_once(&mut self, uniforms: StepUniforms) -> f32 {
         let n = self.model.node_count();
         let (state, pose, prisms) = (&self.state, &self.pose, &self.model.prisms);
+        let barrier = Barrier::of(&self.model.params);
         match self.threads {
             Threads::One => {
                 let groups = self.element_terms.chunks_mut(6 * LANES);
                 for (out, group) in groups.zip(prisms.chunks(LANES)) {
-                    prism_terms_lanes(state, pose, group, out);
+                    prism_terms_lanes(state, pose, group, out, barrier);
                 }
             }
             Threads::All => {
@@ -375,7 +372,7 @@ impl<'m> CpuSim<'m> {
                 self.element_terms
                     .par_chunks_mut(6 * LANES)
                     .zip(prisms.par_chunks(LANES))
-                    .for_each(|(out, group)| prism_terms_lanes(state, pose, group, out));
+                    .for_each(|(out, group)| prism_terms_lanes(state, pose, group, out, barrier));
             }
         }
         let inputs = StepInputs {

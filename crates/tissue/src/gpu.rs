@@ -493,6 +493,7 @@ impl<'m> GpuSim<'m> {
             make(
                 &prism_pipeline,
                 &[
+                    (0, uniforms.as_entire_binding()),
                     (1, states[k].as_entire_binding()),
                     (3, pose.as_entire_binding()),
                     (7, prisms.as_entire_binding()),

@@ -121,20 +121,26 @@ pub struct StepUniforms {
     /// `(dt / (2 * stability_margin))^2`, ms^2: a node's mass is at least its current stiffness
     /// times this, so that every step is stable.
     pub mass_per_stiffness: f32,
-    /// Largest node speed, mm/ms in dynamics ([`MAX_SPEED_MM_PER_MS`]); mm per iteration in
-    /// relaxation ([`MAX_RELAX_STEP_MM`]).
+    /// Largest node speed, mm/ms in dynamics ([`crate::TissueParams::max_speed_mm_per_ms`]);
+    /// mm per iteration in relaxation ([`crate::TissueParams::max_relax_step_mm`]).
     pub max_speed: f32,
     /// What a node's move in the last iteration counts for in its residual: in the relaxation
     /// `residual_tolerance_mm / move_tolerance_mm` ([`crate::TissueParams`]), so that one
     /// tolerance bounds both; 0 in dynamics, where the residual is the force's correction alone.
     pub move_weight: f32,
+    /// [`crate::TissueParams::barrier_start`].
+    pub barrier_start: f32,
+    /// [`crate::TissueParams::barrier_gain`].
+    pub barrier_gain: f32,
+    /// [`crate::TissueParams::barrier_floor`].
+    pub barrier_floor: f32,
+    /// [`crate::TissueParams::contact_tolerance_mm`], mm.
+    pub contact_tolerance: f32,
+    /// [`crate::TissueParams::sphincter_soft_mm`], mm.
+    pub sphincter_soft: f32,
+    /// Unused: a uniform block is a whole number of 16-byte rows.
+    pub pad: [f32; 3],
 }
-
-/// Largest node speed in dynamics, mm/ms (5 m/s, far above any facial tissue's): it keeps a
-/// jolt of the kinematic jaw from growing into an instability.
-pub const MAX_SPEED_MM_PER_MS: f32 = 5.0;
-/// Largest move of a node in one relaxation iteration, mm.
-pub const MAX_RELAX_STEP_MM: f32 = 2.0;
 
 /// Modes of [`StepUniforms::mode`].
 pub const MODE_DYNAMICS: u32 = 0;

@@ -25,23 +25,10 @@ use crate::{depth, landmarks, rigid};
 /// diagonal and five off-diagonal entries of 1/6.
 pub const SHAPE_ROW_SUM: f32 = 5.0 / 3.0;
 
-/// The volume force of an element is `-k1 (J - 1) grad V` with `J = V / V_rest` (Lee et al.
-/// 1995). Below `J = BARRIER_START` a barrier `-k1 BARRIER_GAIN (1 - BARRIER_START / J) grad V`
-/// is added, which grows without bound as the element flattens. Below `J = BARRIER_FLOOR` it
-/// goes on along its tangent there (value and slope of the curve at the floor), so the push
-/// back keeps growing as an element turns over, with a bounded stiffness. (When it stopped
-/// growing at the floor, joy with the jaw at 0.2 settled with two muscle-layer prisms at the
-/// mouth corners turned inside out, J = -1.6.) Fat is nearly incompressible; this keeps the
-/// thin lip and lid elements from turning inside out when the jaw opens wide.
-pub const BARRIER_START: f32 = 0.5;
 /// Bound on the row sum of the volume's second derivative, in units of the longest edge: each
 /// node is in three tetrahedra with three other corners, each entry at most an edge over six,
 /// times two for safety.
 pub const VOLUME_CURVATURE_ROW_SUM: f32 = 3.0;
-/// Gain of the volume barrier, in units of k1.
-pub const BARRIER_GAIN: f32 = 4.0;
-/// Volume ratio below which the barrier goes on linearly.
-pub const BARRIER_FLOOR: f32 = 0.02;
 
 /// Number of node surfaces.
 pub const LAYERS: usize = 4;

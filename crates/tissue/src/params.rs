@@ -57,6 +57,33 @@ pub struct TissueParams {
     /// length, N/mm. Default 0.3: enough to keep strongly sheared prisms (open jaw with many
     /// mouth muscles active) from degenerating, which would stall the equilibrium solver.
     pub shape_stiffness: f32,
+    /// Volume ratio `J = V / V_rest` below which an element also meets the volume barrier,
+    /// dimensionless. Default 0.5. The volume force of an element is `-k1 (J - 1) grad V` (Lee
+    /// et al. 1995); below this a barrier `-k1 barrier_gain (1 - barrier_start / J) grad V` is
+    /// added, which grows without bound as the element flattens. Fat is nearly incompressible;
+    /// this keeps the thin lip and lid elements from turning inside out when the jaw opens
+    /// wide.
+    pub barrier_start: f32,
+    /// Gain of the volume barrier, in units of the element's k1. Default 4.
+    pub barrier_gain: f32,
+    /// Volume ratio below which the barrier goes on along its tangent (its value and slope at
+    /// this ratio), dimensionless. Default 0.02. So the push back keeps growing as an element
+    /// turns over, with a bounded stiffness: when it stopped growing here, joy with the jaw at
+    /// 0.2 settled with two muscle-layer prisms at the mouth corners turned inside out (J =
+    /// -1.6).
+    pub barrier_floor: f32,
+    /// Distance from the bone within which a fascia node counts as touching it, mm: there the
+    /// parts of its force and velocity that point into the bone are cancelled (skull
+    /// non-penetration). Default 0.01.
+    pub contact_tolerance_mm: f32,
+    /// Distance from its target within which a sphincter's pull fades out linearly, mm, so that
+    /// a node at the centre feels no pull in a random direction. Default 1.
+    pub sphincter_soft_mm: f32,
+    /// Fastest node speed in the dynamics, mm/ms. Default 5 (5 m/s, far above any facial
+    /// tissue's): it keeps a jolt of the kinematic jaw from growing into an instability.
+    pub max_speed_mm_per_ms: f32,
+    /// Largest move of a node in one relaxation iteration, mm. Default 2.
+    pub max_relax_step_mm: f32,
     /// Weak restoring force toward the (jaw-posed) rest shape, N/mm per mm^2 of surface.
     /// Default 2e-5.
     pub restore_stiffness: f32,
@@ -123,6 +150,13 @@ impl Default for TissueParams {
             stiffening_ratio: 6.0,
             volume_stiffness: 2.0,
             shape_stiffness: 0.3,
+            barrier_start: 0.5,
+            barrier_gain: 4.0,
+            barrier_floor: 0.02,
+            contact_tolerance_mm: 0.01,
+            sphincter_soft_mm: 1.0,
+            max_speed_mm_per_ms: 5.0,
+            max_relax_step_mm: 2.0,
             restore_stiffness: 2e-5,
             density: 1.0e-3,
             damping: 0.2,
@@ -163,6 +197,13 @@ impl TissueParams {
             ("stability_margin", self.stability_margin),
             ("residual_tolerance_mm", self.residual_tolerance_mm),
             ("move_tolerance_mm", self.move_tolerance_mm),
+            ("barrier_start", self.barrier_start),
+            ("barrier_gain", self.barrier_gain),
+            ("barrier_floor", self.barrier_floor),
+            ("contact_tolerance_mm", self.contact_tolerance_mm),
+            ("sphincter_soft_mm", self.sphincter_soft_mm),
+            ("max_speed_mm_per_ms", self.max_speed_mm_per_ms),
+            ("max_relax_step_mm", self.max_relax_step_mm),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -199,6 +240,15 @@ impl TissueParams {
         }
         if self.stability_margin > 1.0 {
             return bad("stability_margin", "must be at most 1".into());
+        }
+        if !(self.barrier_floor < self.barrier_start && self.barrier_start <= 1.0) {
+            return bad(
+                "barrier_start",
+                format!(
+                    "{} must be at most 1 and above barrier_floor ({})",
+                    self.barrier_start, self.barrier_floor
+                ),
+            );
         }
         if self.max_iterations == 0 {
             return bad("max_iterations", "must be at least 1".into());

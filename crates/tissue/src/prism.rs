@@ -8,9 +8,7 @@
 use std::ops::{Add, Div, Mul, Sub};
 
 use crate::layout::Prism;
-use crate::model::{
-    BARRIER_FLOOR, BARRIER_GAIN, BARRIER_START, SHAPE_ROW_SUM, VOLUME_CURVATURE_ROW_SUM,
-};
+use crate::model::{SHAPE_ROW_SUM, VOLUME_CURVATURE_ROW_SUM};
 
 /// Prisms evaluated together by [`prism_terms_lanes`].
 pub const LANES: usize = 8;
@@ -185,10 +183,38 @@ pub struct PrismConstants<T> {
     pub longest_edge: T,
 }
 
+/// The volume barrier of every prism: [`crate::TissueParams::barrier_start`],
+/// [`crate::TissueParams::barrier_gain`] and [`crate::TissueParams::barrier_floor`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Barrier {
+    /// Volume ratio below which the barrier acts.
+    pub start: f32,
+    /// Its gain, in units of k1.
+    pub gain: f32,
+    /// Volume ratio below which it goes on along its tangent.
+    pub floor: f32,
+}
+
+impl Barrier {
+    /// The barrier of a model's parameters.
+    pub fn of(params: &crate::TissueParams) -> Self {
+        Self {
+            start: params.barrier_start,
+            gain: params.barrier_gain,
+            floor: params.barrier_floor,
+        }
+    }
+}
+
 /// Volume preservation, `k1 (V_rest - V) grad V`, and the shape term `k2` of a prism for each
 /// of its six corners, from the corners' positions `p` and posed rest positions `q`.
 #[inline(always)]
-pub fn terms<T: Real>(p: [V<T>; 6], q: [V<T>; 6], pr: PrismConstants<T>) -> [[[T; 4]; 2]; 6] {
+pub fn terms<T: Real>(
+    p: [V<T>; 6],
+    q: [V<T>; 6],
+    pr: PrismConstants<T>,
+    barrier: Barrier,
+) -> [[[T; 4]; 2]; 6] {
     let zero = T::splat(0.0);
     let sum6 = |v: &[V<T>; 6]| add(add(add(add(add(v[0], v[1]), v[2]), v[3]), v[4]), v[5]);
     let centroid = scale(sum6(&p), T::splat(1.0 / 6.0));
@@ -217,26 +243,20 @@ pub fn terms<T: Real>(p: [V<T>; 6], q: [V<T>; 6], pr: PrismConstants<T>) -> [[[T
     }
     let lengths = grads.map(length);
     let gradient_sum = lengths[0] + lengths[1] + lengths[2] + lengths[3] + lengths[4] + lengths[5];
-    // Below half its rest volume an element also meets a barrier that grows as 1 / J (and
-    // on along its tangent below the floor).
+    // Below `barrier.start` (half its rest volume) an element also meets a barrier that grows
+    // as 1 / J (and on along its tangent below the floor).
     let j = volume / pr.rest_volume;
     let one = T::splat(1.0);
-    let gain = pr.k1 * T::splat(BARRIER_GAIN);
-    let jc = j.max(T::splat(BARRIER_FLOOR));
+    let start = T::splat(barrier.start);
+    let gain = pr.k1 * T::splat(barrier.gain);
+    let jc = j.max(T::splat(barrier.floor));
     let pressure = pr.k1 * (j - one);
     let pressure = j.select_below(
-        BARRIER_START,
-        pressure
-            + gain
-                * (one - T::splat(BARRIER_START) / jc
-                    + T::splat(BARRIER_START) / (jc * jc) * (j - jc)),
+        barrier.start,
+        pressure + gain * (one - start / jc + start / (jc * jc) * (j - jc)),
         pressure,
     );
-    let stiffness = j.select_below(
-        BARRIER_START,
-        pr.k1 + gain * T::splat(BARRIER_START) / (jc * jc),
-        pr.k1,
-    );
+    let stiffness = j.select_below(barrier.start, pr.k1 + gain * start / (jc * jc), pr.k1);
     // Edges grow as the square root of the faces' areas.
     let edge = pr.longest_edge * (gradient_sum / pr.gradient_sum).sqrt().max(one);
     let isotropic = pressure.abs() * T::splat(VOLUME_CURVATURE_ROW_SUM) * edge
@@ -284,11 +304,17 @@ fn constants(pr: &Prism) -> PrismConstants<f32> {
 
 /// The six corners' terms of one prism, from the state's positions and the posed rest ones.
 #[inline(always)]
-pub fn prism_terms(state_in: &[[f32; 4]], pose: &[[f32; 4]], pr: &Prism) -> [CornerTerms; 6] {
+pub fn prism_terms(
+    state_in: &[[f32; 4]],
+    pose: &[[f32; 4]],
+    pr: &Prism,
+    barrier: Barrier,
+) -> [CornerTerms; 6] {
     terms(
         corner_positions(state_in, &pr.nodes),
         corner_positions(pose, &pr.nodes),
         constants(pr),
+        barrier,
     )
 }
 
@@ -298,6 +324,7 @@ pub fn prism_terms_lanes(
     pose: &[[f32; 4]],
     prisms: &[Prism],
     out: &mut [CornerTerms],
+    barrier: Barrier,
 ) {
     debug_assert!(!prisms.is_empty() && prisms.len() <= LANES);
     debug_assert_eq!(out.len(), 6 * prisms.len());
@@ -328,7 +355,7 @@ pub fn prism_terms_lanes(
         pr.gradient_sum.0[l] = prism.gradient_sum;
         pr.longest_edge.0[l] = prism.longest_edge;
     }
-    let t = terms(p, q, pr);
+    let t = terms(p, q, pr, barrier);
     for (l, corners) in out.chunks_exact_mut(6).enumerate() {
         for (k, slot) in corners.iter_mut().enumerate() {
             for (half, values) in slot.iter_mut().zip(&t[k]) {
@@ -362,21 +389,22 @@ mod tests {
             s[2] += 2.0 * (k * 1.3).sin();
         }
         let pose = model.rest_state();
+        let barrier = Barrier::of(&model.params);
         let volumes = model.prism_volumes(&state);
         let below: Vec<bool> = volumes
             .iter()
             .zip(&model.prisms)
-            .map(|(v, p)| v / p.rest_volume < BARRIER_START)
+            .map(|(v, p)| v / p.rest_volume < model.params.barrier_start)
             .collect();
         assert!(below.iter().any(|&b| b) && below.iter().any(|&b| !b));
         // A group count that leaves a short last group.
         let prisms = &model.prisms[..model.prisms.len() / LANES * LANES - 3];
         let mut lanes = vec![[[0.0f32; 4]; 2]; prisms.len() * 6];
         for (group, out) in prisms.chunks(LANES).zip(lanes.chunks_mut(6 * LANES)) {
-            prism_terms_lanes(&state, &pose, group, out);
+            prism_terms_lanes(&state, &pose, group, out, barrier);
         }
         for (e, pr) in prisms.iter().enumerate() {
-            let scalar = prism_terms(&state, &pose, pr);
+            let scalar = prism_terms(&state, &pose, pr, barrier);
             for k in 0..6 {
                 let (a, b) = (scalar[k], lanes[e * 6 + k]);
                 let same = a.iter().flatten().zip(b.iter().flatten());

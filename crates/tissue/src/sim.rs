@@ -34,26 +34,34 @@ impl StepMode {
     /// The kernel constants of this mode.
     pub fn uniforms(self, model: &FaceModel) -> StepUniforms {
         let p = &model.params;
+        let common = StepUniforms {
+            node_count: model.node_count() as u32,
+            critical_strain: p.critical_strain,
+            barrier_start: p.barrier_start,
+            barrier_gain: p.barrier_gain,
+            barrier_floor: p.barrier_floor,
+            contact_tolerance: p.contact_tolerance_mm,
+            sphincter_soft: p.sphincter_soft_mm,
+            ..Default::default()
+        };
         match self {
             Self::Dynamics => StepUniforms {
-                node_count: model.node_count() as u32,
                 mode: MODE_DYNAMICS,
-                critical_strain: p.critical_strain,
                 velocity_keep: 1.0 - p.time_step_ms * p.damping,
                 dt: p.time_step_ms,
                 mass_per_stiffness: (p.time_step_ms / (2.0 * p.stability_margin)).powi(2),
-                max_speed: crate::layout::MAX_SPEED_MM_PER_MS,
+                max_speed: p.max_speed_mm_per_ms,
                 move_weight: 0.0,
+                ..common
             },
             Self::Relax => StepUniforms {
-                node_count: model.node_count() as u32,
                 mode: MODE_RELAX,
-                critical_strain: p.critical_strain,
                 velocity_keep: p.relax_momentum,
                 dt: 1.0,
                 mass_per_stiffness: 1.0,
-                max_speed: crate::layout::MAX_RELAX_STEP_MM,
+                max_speed: p.max_relax_step_mm,
                 move_weight: p.residual_tolerance_mm / p.move_tolerance_mm,
+                ..common
             },
         }
     }

@@ -116,6 +116,33 @@ fn invalid_parameters_are_named() {
     );
     let mesh = CanonicalMesh::from_bundle(&ModelBundle::open_default().unwrap()).unwrap();
     assert!(myoface_tissue::FaceModel::build(&mesh, &p).is_err());
+    // The numerical limits and the barrier are checked as the mechanics are.
+    for (p, name) in [
+        (
+            TissueParams {
+                contact_tolerance_mm: -0.01,
+                ..Default::default()
+            },
+            "contact_tolerance_mm",
+        ),
+        (
+            TissueParams {
+                move_tolerance_mm: f32::INFINITY,
+                ..Default::default()
+            },
+            "move_tolerance_mm",
+        ),
+        (
+            TissueParams {
+                barrier_floor: 0.6,
+                ..Default::default()
+            },
+            "barrier_start",
+        ),
+    ] {
+        let e = p.validate().unwrap_err().to_string();
+        assert!(e.contains(name), "{name}: {e}");
+    }
 }
 
 #[test]
