@@ -40,9 +40,14 @@ fn zygomaticus_major_lifts_the_mouth_corners_up_and_out() {
     for (i, outward) in [(61usize, -1.0f32), (291, 1.0)] {
         let d = delta(&s, i);
         let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-        println!("corner {i}: moved {d:?}, {len:.2} mm");
+        // The up-and-outward part: the move in the face's frontal plane (x out, y up).
+        let up_and_out = (d[0] * d[0] + d[1] * d[1]).sqrt();
+        println!("corner {i}: moved {d:?}, {len:.2} mm, {up_and_out:.2} mm up and out");
         assert!(d[1] > 0.0 && d[0] * outward > 0.0, "corner {i} moved {d:?}");
-        assert!((4.0..=15.0).contains(&len), "corner {i} moved {len} mm");
+        assert!(
+            (4.0..=15.0).contains(&up_and_out) && len <= 15.0,
+            "corner {i} moved {up_and_out} mm up and out, {len} mm in all"
+        );
     }
 }
 
