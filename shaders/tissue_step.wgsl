@@ -248,8 +248,8 @@ fn prism_terms(@builtin(global_invocation_id) gid: vec3<u32>) {
     let l4 = length(g4);
     let l5 = length(g5);
     let gradient_sum = l0 + l1 + l2 + l3 + l4 + l5;
-    // Below half its rest volume an element also meets a barrier that grows as 1 / J and
-    // keeps it from turning inside out.
+    // Below u.barrier_start (half its rest volume by default) an element also meets a barrier
+    // that grows as 1 / J and keeps it from turning inside out.
     let j = volume / pr.rest_volume;
     var pressure = pr.k1 * (j - 1.0);
     var stiffness = pr.k1;
@@ -393,7 +393,8 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
             let qu = dot(q, mu.axis_major.xyz) * mu.force.y;
             let qv = dot(q, mu.axis_minor.xyz);
             let inplane = length(vec2<f32>(qu, qv));
-            let dir = -(mu.axis_major.xyz * qu + mu.axis_minor.xyz * qv) / max(inplane, u.sphincter_soft);
+            let dir = -(mu.axis_major.xyz * qu + mu.axis_minor.xyz * qv)
+                / max(inplane, u.sphincter_soft);
             f += (dir - mu.normal.xyz * mu.normal.w) * force;
         }
     }

@@ -72,10 +72,10 @@ pub enum Expression {
     /// where MediaPipe read them, and its landmarks lay 2.97, 2.62 and 3.15% from the model's at
     /// yaw 0, +30 and -30; then 2.75, 2.34 and 2.90%, and mouthUpperUp rose +0.066 at +30
     /// (+0.065 before; +0.05 is the goal). Since the solver's stop also holds the nodes' moves,
-    /// 2.78, 2.32 and 2.89%, and mouthUpperUp rises +0.057 at +30. The margin is small: nasalis 0.3 to 1.0 with the
-    /// alaeque nasi part at 0.6 read +0.050 to +0.058 there, the alaeque nasi part 0.8 with
-    /// nasalis 1.0 +0.049, levator labii superioris 0.8 or zygomaticus minor 0.7 (with nasalis
-    /// 0.3) +0.053 and +0.052.
+    /// 2.78, 2.32 and 2.89%, and mouthUpperUp rises +0.057 at +30. The margin is small:
+    /// nasalis 0.3 to 1.0 with the alaeque nasi part at 0.6 read +0.050 to +0.058 there, the
+    /// alaeque nasi part 0.8 with nasalis 1.0 +0.049, levator labii superioris 0.8 or zygomaticus
+    /// minor 0.7 (with nasalis 0.3) +0.053 and +0.052.
     Disgust,
 }
 

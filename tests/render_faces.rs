@@ -524,7 +524,8 @@ fn geometry_readings() -> impl FnMut(&Solved, f32) -> Vec<Reading> {
 /// what is left is the three views' disagreement: no one point per landmark projects onto what
 /// MediaPipe reads at yaw -30, 0 and +30 (it reads the turned head as turned by 25 to 30
 /// degrees). On the expressions the model's deformation adds to it; the closest are disgust at
-/// -30 (2.89%), anger at -30 (2.85%), surprise at +30 (2.76%), and anger at +30 (2.74%).
+/// -30 (2.89%), anger at -30 (2.85%), disgust from the front (2.78%), and surprise at +30
+/// (2.76%).
 const LANDMARK_LIMIT: f32 = 0.03;
 
 /// The renders whose mean landmark error is above [`LANDMARK_LIMIT`], one line each.

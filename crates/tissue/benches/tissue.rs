@@ -211,7 +211,8 @@ fn main() {
         })
         .fold(0.0f32, f32::max);
     println!(
-        "joy at the default tolerances ({:.0e} mm force correction, {:.0e} mm move) stops at most {skin:.2} mm (skin) from the solve to a hundredth of them",
+        "joy at the default tolerances ({:.0e} mm force correction, {:.0e} mm move) stops at \
+         most {skin:.2} mm (skin) from the solve to a hundredth of them",
         params.residual_tolerance_mm, params.move_tolerance_mm
     );
     c.final_summary();

@@ -32,8 +32,9 @@ pub struct JawGeometry {
     /// Default `[0, -5, -35]`.
     pub hinge: [f32; 3],
     /// How far the condyles glide per degree of opening, forward and down, mm per degree: as
-    /// the jaw opens they slide down the articular eminence's slope. Default `[0.26, 0.17]`, a
-    /// slope of 34 degrees and 6.8 mm of glide at full opening ([`JawGeometry::for_canonical`]).
+    /// the jaw opens they slide down the articular eminence's slope. Default `[0.26, 0.17]`: a
+    /// slope of 33 degrees, and at full opening (26 degrees) 8.1 mm of glide, 6.8 mm forward
+    /// and 4.4 mm down ([`JawGeometry::for_canonical`]).
     pub glide_mm_per_deg: [f32; 2],
     /// Opening angle at rotation 1, degrees. Default 26.
     pub max_rotation_deg: f32,
@@ -77,8 +78,9 @@ impl JawGeometry {
     /// (the weights of `data/expressions/surprise.json`) lay 3.04% of the IOD from the model's
     /// there. A rotation about a point 15 mm lower and 10 mm further back (the same as this
     /// glide, to first order) gave 2.91%, and with the region's line ending at that point too,
-    /// 2.69%. This glide and region give 2.86% (the detector moves by tenths of a percent
-    /// for changes of a tenth of a millimetre: the two motions differ by 0.1 mm here).
+    /// 2.69%. This glide and region gave 2.86% (the detector moves by tenths of a percent
+    /// for changes of a tenth of a millimetre: the two motions differ by 0.1 mm here), and
+    /// 2.76% once the solver's stop also held the nodes' moves.
     pub fn for_canonical(mouth_corner: [f32; 3]) -> Self {
         Self {
             hinge: [0.0, -5.0, -35.0],

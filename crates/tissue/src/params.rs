@@ -126,7 +126,8 @@ pub struct TissueParams {
     /// 0.03 mm from it (the two sides' faces then differed by 1.03 mm); with the moves held to
     /// 3e-3 mm both stop within 0.03 mm of it. Held to 1e-3 mm the light joy of the bench took
     /// 650 iterations instead of 250 and stopped 0.05 mm from the solve to 1e-5 mm instead of
-    /// 0.56.
+    /// 0.56 (these references looked at the force alone; the bench's, which holds both the
+    /// force and the moves to a hundredth, puts the default stop 0.57 mm away).
     pub move_tolerance_mm: f32,
     /// Iteration budget of one equilibrium solve. Default 6000.
     pub max_iterations: u32,

@@ -50,6 +50,13 @@ fn every_level_builds_a_sound_model() {
                 m.mirror[j as usize] as usize, i,
                 "level {level}: mirror of {i}"
             );
+            let (p, q) = (s.positions[i], s.positions[j as usize]);
+            let off =
+                ((p[0] + q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt();
+            assert!(
+                off < 0.05,
+                "level {level}: vertex {j} lies {off} mm off {i}'s mirror image"
+            );
         }
     }
 }
