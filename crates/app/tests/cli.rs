@@ -377,6 +377,22 @@ fn missing_or_corrupt_assets_name_the_fix() {
         .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(out.is_file());
+    // A good copy in MYOFACE_ASSETS is what is read, with no bundle in the cache folder.
+    let own = dir.join("own");
+    let empty_cache = dir.join("empty-cache");
+    std::fs::create_dir_all(&own).unwrap();
+    std::fs::create_dir_all(&empty_cache).unwrap();
+    std::fs::copy(&real, own.join("face_landmarker.task")).unwrap();
+    let own_out = dir.join("own.glb");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_myoface"))
+        .args(["sim", "--cpu", "--subdivision", "0", "-o"])
+        .arg(&own_out)
+        .env("MYOFACE_ASSETS", &own)
+        .env("XDG_CACHE_HOME", &empty_cache)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(own_out.is_file());
 }
 
 #[test]
