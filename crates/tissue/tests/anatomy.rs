@@ -3,9 +3,8 @@
 
 mod common;
 
-use myoface_tissue::cpu::{CpuSim, Threads};
 use myoface_tissue::muscles::MUSCLES;
-use myoface_tissue::{Activations, FaceModel, Simulator, TissueParams, solve_equilibrium};
+use myoface_tissue::{FaceModel, TissueParams};
 
 fn model() -> &'static FaceModel {
     common::model(TissueParams::default().subdivision)
@@ -13,15 +12,7 @@ fn model() -> &'static FaceModel {
 
 /// Equilibrium skin positions for activations set by `(name, value)`.
 fn solve(settings: &[(&str, f32)]) -> Vec<[f32; 4]> {
-    let m = model();
-    let mut a = Activations::neutral();
-    for (name, v) in settings {
-        a.set(name, *v).unwrap();
-    }
-    let mut sim = CpuSim::new(m, Threads::All);
-    let eq = solve_equilibrium(&mut sim, &a).unwrap();
-    assert!(eq.converged, "{settings:?}: {eq:?}");
-    sim.state().unwrap()
+    common::solve(model(), settings)
 }
 
 fn rest(i: usize) -> [f32; 4] {
@@ -30,8 +21,7 @@ fn rest(i: usize) -> [f32; 4] {
 }
 
 fn delta(s: &[[f32; 4]], i: usize) -> [f32; 3] {
-    let r = rest(i);
-    [s[i][0] - r[0], s[i][1] - r[1], s[i][2] - r[2]]
+    common::displacement(model(), s, i)
 }
 
 #[test]
@@ -134,12 +124,7 @@ fn left_and_right_activations_are_mirror_images() {
     for pair in MUSCLES.iter().map(|spec| spec.name) {
         let left = solve(&[(&format!("{pair}_left"), 1.0)]);
         let right = solve(&[(&format!("{pair}_right"), 1.0)]);
-        let pair_worst = (0..m.vertex_count())
-            .map(|v| {
-                let (l, r) = (left[v], right[m.mirror[v] as usize]);
-                ((l[0] + r[0]).powi(2) + (l[1] - r[1]).powi(2) + (l[2] - r[2]).powi(2)).sqrt()
-            })
-            .fold(0.0f32, f32::max);
+        let pair_worst = common::mirror_difference(m, &left, &right);
         println!("{pair}: largest mirror difference {pair_worst:.3} mm");
         if pair_worst > worst.0 {
             worst = (pair_worst, pair);

@@ -37,3 +37,35 @@ pub fn random_activations(seed: u64) -> Activations {
 pub fn dist(a: [f32; 4], b: [f32; 4]) -> f32 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
+
+/// The equilibrium state from rest for activations set by `(name, value)`, on the CPU twin;
+/// the solve must converge.
+pub fn solve(m: &FaceModel, settings: &[(&str, f32)]) -> Vec<[f32; 4]> {
+    use myoface_tissue::cpu::{CpuSim, Threads};
+    use myoface_tissue::{Simulator, solve_equilibrium};
+    let mut a = Activations::neutral();
+    for (name, v) in settings {
+        a.set(name, *v).unwrap();
+    }
+    let mut sim = CpuSim::new(m, Threads::All);
+    let eq = solve_equilibrium(&mut sim, &a).unwrap();
+    assert!(eq.converged, "{settings:?}: {eq:?}");
+    sim.state().unwrap()
+}
+
+/// How far node `i` of a state lies from its rest position, mm.
+pub fn displacement(m: &FaceModel, s: &[[f32; 4]], i: usize) -> [f32; 3] {
+    let r = m.rest[i];
+    [s[i][0] - r[0], s[i][1] - r[1], s[i][2] - r[2]]
+}
+
+/// The largest distance between a skin vertex of `a` and the mirror image (x -> -x) of its
+/// mirror vertex in `b`, mm: 0 when the two states are mirror images.
+pub fn mirror_difference(m: &FaceModel, a: &[[f32; 4]], b: &[[f32; 4]]) -> f32 {
+    (0..m.vertex_count())
+        .map(|v| {
+            let (p, q) = (a[v], b[m.mirror[v] as usize]);
+            ((p[0] + q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
+        })
+        .fold(0.0f32, f32::max)
+}

@@ -4,10 +4,9 @@
 
 mod common;
 
-use myoface_tissue::cpu::{CpuSim, Threads};
 use myoface_tissue::model::BONE;
 use myoface_tissue::rigid::RigidMesh;
-use myoface_tissue::{Activations, FaceModel, Simulator, TissueParams, solve_equilibrium};
+use myoface_tissue::{Activations, FaceModel, TissueParams};
 
 /// The chin's lowest landmark and one on the forehead, far from the mandible.
 const CHIN: usize = 152;
@@ -18,17 +17,11 @@ fn model() -> &'static FaceModel {
 }
 
 fn solve(name: &str, value: f32) -> Vec<[f32; 4]> {
-    let mut a = Activations::neutral();
-    a.set(name, value).unwrap();
-    let mut sim = CpuSim::new(model(), Threads::All);
-    let eq = solve_equilibrium(&mut sim, &a).unwrap();
-    assert!(eq.converged, "{name} {value}: {eq:?}");
-    sim.state().unwrap()
+    common::solve(model(), &[(name, value)])
 }
 
 fn moved(s: &[[f32; 4]], i: usize) -> [f32; 3] {
-    let r = model().rest[i];
-    [s[i][0] - r[0], s[i][1] - r[1], s[i][2] - r[2]]
+    common::displacement(model(), s, i)
 }
 
 fn norm(d: [f32; 3]) -> f32 {
@@ -79,11 +72,7 @@ fn the_jaw_twist_turns_the_chin_to_either_side_as_mirror_images() {
         l[0] >= 0.5 * bl[0] && r[0] <= 0.5 * br[0],
         "chin moved {l:?} and {r:?}"
     );
-    let mut worst = 0.0f32;
-    for (v, p) in to_left.iter().take(m.vertex_count()).enumerate() {
-        let q = to_right[m.mirror[v] as usize];
-        worst = worst.max(norm([p[0] + q[0], p[1] - q[1], p[2] - q[2]]));
-    }
+    let worst = common::mirror_difference(m, &to_left, &to_right);
     println!("largest mirror difference of the skin {worst:.3} mm");
     assert!(
         worst <= 0.5,
