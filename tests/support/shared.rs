@@ -1,10 +1,12 @@
-//! Where the root crate's tests find the real data of `../shared` (photos, videos, MediaPipe's
-//! answers, reference tensors): beside the checkout, or at `MYOFACE_SHARED`.
+//! Where the tests find the real data of `../shared` (photos, videos, MediaPipe's answers,
+//! reference tensors, the neck model): beside the checkout, or at `MYOFACE_SHARED`. The root
+//! crate's tests and the member crates' tests include this one file (`#[path]`).
 
 use std::path::PathBuf;
 
-/// The root crate's folder, read when the test runs (cargo sets it): a target folder that two
-/// checkouts share holds a build of the other one, whose compile-time path is not this one.
+/// The folder of the crate whose test runs, read when the test runs (cargo sets it): a target
+/// folder that two checkouts share holds a build of the other one, whose compile-time path is
+/// not this one.
 pub fn crate_dir() -> PathBuf {
     std::env::var_os("CARGO_MANIFEST_DIR")
         .map(PathBuf::from)
@@ -16,7 +18,7 @@ pub fn crate_dir() -> PathBuf {
 pub fn shared_with(needs: &[&str]) -> Option<PathBuf> {
     let dir = std::env::var_os("MYOFACE_SHARED")
         .map(PathBuf::from)
-        .unwrap_or_else(|| crate_dir().join("../shared"));
+        .unwrap_or_else(|| workspace_root().join("../shared"));
     match needs.iter().map(|n| dir.join(n)).find(|d| !d.is_dir()) {
         None => Some(dir),
         Some(missing) => {
@@ -27,4 +29,13 @@ pub fn shared_with(needs: &[&str]) -> Option<PathBuf> {
             None
         }
     }
+}
+
+/// The checkout: the nearest folder at or above [`crate_dir`] that holds the workspace's
+/// `Cargo.lock` (the root crate's folder, or two above a member crate's).
+pub fn workspace_root() -> PathBuf {
+    let dir = crate_dir();
+    dir.ancestors()
+        .find(|d| d.join("Cargo.lock").is_file())
+        .map_or(dir.clone(), PathBuf::from)
 }

@@ -9,24 +9,11 @@ use std::process::Command;
 use myoface::au_detect::openface::read_csv;
 
 mod common;
+#[path = "../../../tests/support/shared.rs"]
+mod shared;
 
 fn faces_dir() -> Option<PathBuf> {
-    let shared = std::env::var_os("MYOFACE_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(
-                std::env::var("CARGO_MANIFEST_DIR")
-                    .unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into()),
-            )
-            .join("../../../shared")
-        });
-    let d = shared.join("faces");
-    if d.is_dir() {
-        Some(d)
-    } else {
-        eprintln!("skipped: {} is missing; set MYOFACE_SHARED", d.display());
-        None
-    }
+    shared::shared_with(&["faces"]).map(|d| d.join("faces"))
 }
 
 #[test]

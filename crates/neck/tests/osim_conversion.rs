@@ -2,21 +2,13 @@
 //! Needs `../shared/neck/Mortensen2014_rigidTorso.osim` (or `MYOFACE_SHARED`); without it the
 //! tests say so and pass, since the shipped file is all the crate uses.
 
-use std::path::PathBuf;
-
 use myoface_neck::data::NeckData;
 
+#[path = "../../../tests/support/shared.rs"]
+mod shared;
+
 fn osim() -> Option<String> {
-    let shared = std::env::var_os("MYOFACE_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(
-                std::env::var("CARGO_MANIFEST_DIR")
-                    .unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into()),
-            )
-            .join("../../../shared")
-        });
-    let path = shared.join("neck/Mortensen2014_rigidTorso.osim");
+    let path = shared::shared_with(&["neck"])?.join("neck/Mortensen2014_rigidTorso.osim");
     match std::fs::read_to_string(&path) {
         Ok(t) => Some(t),
         Err(e) => {
