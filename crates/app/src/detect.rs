@@ -1,4 +1,5 @@
-//! `myoface detect`: AUs and blendshapes of the faces in photos, as an OpenFace-style CSV.
+//! `myoface detect`: AUs and blendshapes of the faces in photos and videos, as an OpenFace-style
+//! CSV.
 
 use std::path::{Path, PathBuf};
 

@@ -1,7 +1,8 @@
-//! MediaPipe's FaceLandmarker pipeline for still images, step for step: the detector on the
-//! letterboxed image, weighted non-maximum suppression, a rotated region per face (rotation from
-//! the eye keypoints, 1.5 times the box), the 478-landmark network on that crop, its presence
-//! score, the projection back into the image, and the 52 blendshapes from 146 of the landmarks.
+//! MediaPipe's FaceLandmarker pipeline, step for step, for a still image (and, in `FaceTracker`,
+//! for a video's frames): the detector on the letterboxed image, weighted non-maximum suppression,
+//! a rotated region per face (rotation from the eye keypoints, 1.5 times the box), the 478-landmark
+//! network on that crop, its presence score, the projection back into the image, and the 52
+//! blendshapes from 146 of the landmarks.
 //!
 //! Where MediaPipe's behaviour is an accident rather than a design (the landmark projection is
 //! exact only for square regions; OpenCV rounds resampled pixels to 8 bits), it is followed, so

@@ -1,7 +1,7 @@
 //! The neck model's figures as the project keeps them: `data/neck_model.json`, converted once from
-//! the OpenSim model `Mortensen2014_rigidTorso.osim` by [`crate::osim::convert`] (see the README
-//! of this crate for the command). SI units throughout (m, kg, kg m^2, N, rad, N m/rad,
-//! N m s/rad); coordinates as in OpenSim: x anterior, y superior, z to the right.
+//! the OpenSim model `Mortensen2014_rigidTorso.osim` by [`crate::osim::convert`] (the command is in
+//! the crate's docs and in `examples/convert_osim.rs`). SI units throughout (m, kg, kg m^2, N, rad,
+//! N m/rad, N m s/rad); coordinates as in OpenSim: x anterior, y superior, z to the right.
 
 use serde::{Deserialize, Serialize};
 

@@ -1,8 +1,9 @@
 //! The operators, NHWC `f32`. Every convolution is a matrix product (`gemm`): a 1x1 over the
-//! pixels, a larger kernel per output row over its patches (`[kh][kw][cin]` each, zeros in the
-//! padding); a depthwise convolution adds each tap's run of pixels to an output row
-//! (`depthwise`). Both kernels are SIMD over output channels, chosen at run time. Output rows
-//! are shared out over rayon's threads in tasks of at least about 100,000 multiply-adds.
+//! pixels, a larger kernel per output row, read straight from the input where all its taps fall
+//! inside it and from copied patches (zeros in the padding) at the borders; a depthwise convolution
+//! adds each tap's run of pixels to an output row (`depthwise`). Both kernels are SIMD over output
+//! channels, chosen at run time. Output rows are shared out over rayon's threads in tasks of at
+//! least about 100,000 multiply-adds.
 
 use rayon::prelude::*;
 
