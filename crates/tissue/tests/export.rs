@@ -1,12 +1,17 @@
-//! The `.glb` export loads with the `gltf` crate and holds the model.
+//! The `.glb` export loads with the `gltf` crate and holds the model, and the Khronos
+//! glTF-Validator finds nothing wrong with it.
 
 mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
 
 use myoface_tissue::cpu::{CpuSim, Threads};
 use myoface_tissue::{Activations, Simulator, glb, solve_equilibrium};
 
-#[test]
-fn glb_loads_with_the_models_counts_and_bounds() {
+/// A smile with the jaw a little open, solved at level 1 and written to `DIR/face.glb` in a
+/// fresh scratch folder `DIR` named after `tag`: the state and the folder.
+fn solved_glb(tag: &str) -> (Vec<[f32; 4]>, PathBuf) {
     let model = common::model(1);
     let mut sim = CpuSim::new(model, Threads::All);
     let mut a = Activations::neutral();
@@ -14,10 +19,17 @@ fn glb_loads_with_the_models_counts_and_bounds() {
     a.set("jaw_rotation", 0.4).unwrap();
     solve_equilibrium(&mut sim, &a).unwrap();
     let state = sim.state().unwrap();
-    let dir = std::env::temp_dir().join(format!("myoface-export-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("myoface-export-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
+    glb::write_glb(model, &state, a.jaw(), &dir.join("face.glb")).unwrap();
+    (state, dir)
+}
+
+#[test]
+fn glb_loads_with_the_models_counts_and_bounds() {
+    let model = common::model(1);
+    let (state, dir) = solved_glb("counts");
     let path = dir.join("face.glb");
-    glb::write_glb(model, &state, a.jaw(), &path).unwrap();
 
     let (doc, buffers, _) = gltf::import(&path).expect("gltf can import the file");
     let face = doc
@@ -164,4 +176,95 @@ fn writing_a_glb_leaves_the_files_beside_it_alone() {
     assert_eq!(mode(&path), mode(&reference));
     gltf::import(&path).expect("gltf can import the file");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Where `scripts/setup.sh` installs the Khronos glTF-Validator (`MYOFACE_GLTF_VALIDATOR`, else
+/// the user cache folder), when it did and `node` runs; `None`, saying why, where not.
+fn gltf_validator() -> Option<PathBuf> {
+    let dir = std::env::var_os("MYOFACE_GLTF_VALIDATOR")
+        .filter(|d| !d.is_empty())
+        .map(PathBuf::from)
+        .or_else(|| {
+            let cache = std::env::var_os("XDG_CACHE_HOME")
+                .filter(|d| !d.is_empty())
+                .map(PathBuf::from)
+                .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))?;
+            Some(cache.join("myoface/gltf-validator"))
+        })?;
+    let node = Command::new("node").arg("--version").output();
+    if !node.is_ok_and(|o| o.status.success()) {
+        eprintln!("skipped: no `node` to run the glTF validator with (apt-get install npm)");
+        return None;
+    }
+    if !dir.join("node_modules/gltf-validator").is_dir() {
+        eprintln!(
+            "skipped: the glTF validator is not installed in {} (bash scripts/setup.sh installs it \
+             where npm is)",
+            dir.display()
+        );
+        return None;
+    }
+    Some(dir)
+}
+
+/// The validator's report on `file`: (errors, warnings, each issue as a line).
+fn validate(validator: &Path, file: &Path) -> (u64, u64, Vec<String>) {
+    // Read when the test runs: a shared target folder may hold another checkout's build.
+    let crate_dir = std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from);
+    let script = crate_dir.join("../../scripts/gltf-validator/validate.js");
+    let out = Command::new("node")
+        .arg(script)
+        .arg(file)
+        .env("NODE_PATH", validator.join("node_modules"))
+        .output()
+        .expect("node runs");
+    assert!(
+        out.status.success(),
+        "the validator failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&out.stdout).expect("the validator's report is JSON");
+    let issues = &report["issues"];
+    let count = |key: &str| issues[key].as_u64().expect("a count of issues");
+    let lines = issues["messages"]
+        .as_array()
+        .expect("a list of issues")
+        .iter()
+        .map(|m| {
+            let text = |key: &str| m[key].as_str().unwrap_or("?").to_owned();
+            // Severity 0 is an error, 1 a warning, 2 an info, 3 a hint.
+            let severity = m["severity"].as_u64().unwrap_or(0);
+            format!(
+                "severity {severity}: {} at {}: {}",
+                text("code"),
+                text("pointer"),
+                text("message")
+            )
+        })
+        .collect();
+    (count("numErrors"), count("numWarnings"), lines)
+}
+
+/// The Khronos glTF-Validator (the version of `scripts/gltf-validator`) reports no error and no
+/// warning on the `.glb`. Its one remark today is an info: the UVs are unused, since no
+/// material has a texture. The same file cut short is reported, so the check can fail.
+#[test]
+fn glb_passes_the_khronos_gltf_validator() {
+    let Some(validator) = gltf_validator() else {
+        return;
+    };
+    let (_, dir) = solved_glb("validator");
+    let path = dir.join("face.glb");
+    let (errors, warnings, lines) = validate(&validator, &path);
+    eprintln!("glTF validator: {errors} errors, {warnings} warnings; {lines:#?}");
+    assert_eq!((errors, warnings), (0, 0), "{lines:#?}");
+
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = dir.join("cut.glb");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let (errors, _, lines) = validate(&validator, &cut);
+    assert!(errors > 0, "a file cut in half passed: {lines:#?}");
+    std::fs::remove_dir_all(&dir).ok();
 }
