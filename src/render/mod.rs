@@ -41,8 +41,8 @@ pub const HEAD_PIVOT: Vec3 = Vec3::new(0.0, -40.0, -55.0);
 /// Colour target format: sRGB, so the shader works in linear RGB.
 const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
 const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
-/// Side of the procedural skin texture, texels.
-const SKIN_TEXTURE_SIZE: u32 = 1024;
+/// Side of the procedural skin texture, texels (the renderer's and the `.glb`'s).
+pub const SKIN_TEXTURE_SIZE: u32 = 1024;
 
 /// Head orientation, degrees, applied as yaw, then pitch, then roll (intrinsic Y-X-Z) about
 /// [`HEAD_PIVOT`]. The signs are those of OpenFace's `pose_Ry`, `pose_Rx` and `pose_Rz` as

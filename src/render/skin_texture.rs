@@ -5,6 +5,7 @@
 //! subdivision of the mesh.
 
 use glam::Vec2;
+use rayon::prelude::*;
 
 /// Linear RGB albedo of the base skin tone; the rigid head shell and neck use the same.
 pub const SKIN_ALBEDO: [f32; 3] = [0.80, 0.57, 0.47];
@@ -166,13 +167,12 @@ pub fn paint(uvs: &[[f32; 2]], size: u32) -> Vec<u8> {
         .map(|&(i, r, s)| (Vec2::from(uvs[i as usize]), r, s))
         .collect();
     let corners = MOUTH_CORNERS.map(|i| Vec2::from(uvs[i as usize]));
-    let mut out = Vec::with_capacity((size * size * 4) as usize);
-    for y in 0..size {
-        for x in 0..size {
-            let p = Vec2::new(
-                (x as f32 + 0.5) / size as f32,
-                (y as f32 + 0.5) / size as f32,
-            );
+    let texel = |x: u32, y: u32| -> [u8; 4] {
+        let p = Vec2::new(
+            (x as f32 + 0.5) / size as f32,
+            (y as f32 + 0.5) / size as f32,
+        );
+        {
             // Skin tone: blotches and pores.
             let blotch = fbm(p * 9.0, 1) - 0.5;
             let pores = value_noise(p * 260.0, 2) - 0.5;
@@ -214,11 +214,38 @@ pub fn paint(uvs: &[[f32; 2]], size: u32) -> Vec<u8> {
                     c = mix(c, [0.30, 0.16, 0.15], w * 0.6);
                 }
             }
-            out.extend(c.map(to_srgb8));
-            out.push(255);
+            let [r, g, b] = c.map(to_srgb8);
+            [r, g, b, 255]
         }
-    }
+    };
+    // Row by row on rayon's threads: each texel depends on its place alone.
+    let row_bytes = size as usize * 4;
+    let mut out = vec![0u8; row_bytes * size as usize];
+    out.par_chunks_mut(row_bytes)
+        .enumerate()
+        .for_each(|(y, row)| {
+            for (x, rgba) in row.chunks_exact_mut(4).enumerate() {
+                rgba.copy_from_slice(&texel(x as u32, y as u32));
+            }
+        });
     out
+}
+
+/// The texture of [`paint`] as a PNG file (RGBA, 8 bits, sRGB), as `myoface sim` puts it in the
+/// `.glb` for the skin's base colour.
+/// `size` is 1 to 8192.
+pub fn paint_png(uvs: &[[f32; 2]], size: u32) -> crate::Result<Vec<u8>> {
+    let bad_size =
+        || crate::Error::InvalidInput(format!("skin texture of {size} texels: expected 1 to 8192"));
+    if !(1..=8192).contains(&size) {
+        return Err(bad_size());
+    }
+    let image = image::RgbaImage::from_raw(size, size, paint(uvs, size)).ok_or_else(bad_size)?;
+    let mut png = Vec::new();
+    image
+        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .map_err(|e| crate::Error::InvalidInput(format!("the skin texture as PNG: {e}")))?;
+    Ok(png)
 }
 
 #[cfg(test)]

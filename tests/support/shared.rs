@@ -1,6 +1,7 @@
 //! Where the tests find the real data of `../shared` (photos, videos, MediaPipe's answers,
 //! reference tensors, the neck model): beside the checkout, or at `MYOFACE_SHARED`. The root
 //! crate's tests and the member crates' tests include this one file (`#[path]`).
+#![allow(dead_code)]
 
 use std::path::PathBuf;
 

@@ -350,7 +350,12 @@ fn sim(args: SimArgs) -> Result<()> {
     if !eq.converged {
         bail!("{}; nothing was written", eq.failure_message(&params));
     }
-    glb::write_glb(&model, &state, activations.jaw(), &args.output)?;
+    // The renderer's skin texture, so that a viewer paints the skin as `myoface render` does.
+    let skin = myoface::render::skin_texture::paint_png(
+        &model.surface.uvs,
+        myoface::render::SKIN_TEXTURE_SIZE,
+    )?;
+    glb::write_glb(&model, &state, activations.jaw(), Some(&skin), &args.output)?;
     println!("{}", args.output.display());
     Ok(())
 }

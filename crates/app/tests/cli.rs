@@ -3,6 +3,10 @@
 use std::process::{Command, Output};
 
 mod common;
+#[path = "../../../tests/support/gltf_validator.rs"]
+mod gltf_validator;
+#[path = "../../../tests/support/shared.rs"]
+mod shared;
 
 fn myoface(args: &[&str], env: &[(&str, &str)]) -> Output {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_myoface"));
@@ -62,16 +66,23 @@ fn sim_writes_a_glb_that_gltf_reads() {
         "{}",
         stderr(&o)
     );
-    let (doc, _, _) = gltf::import(&out).expect("valid glTF");
+    let (doc, _, images) = gltf::import(&out).expect("valid glTF");
     let face = doc.meshes().find(|m| m.name() == Some("face")).unwrap();
-    let count = face
-        .primitives()
-        .next()
-        .unwrap()
-        .get(&gltf::Semantic::Positions)
-        .unwrap()
-        .count();
-    assert_eq!(count, 468);
+    let prim = face.primitives().next().unwrap();
+    assert_eq!(prim.get(&gltf::Semantic::Positions).unwrap().count(), 468);
+    // The skin's colour is the renderer's skin texture, through the skin's UVs.
+    let texture = prim
+        .material()
+        .pbr_metallic_roughness()
+        .base_color_texture()
+        .expect("the skin texture");
+    let image = &images[texture.texture().source().index()];
+    assert_eq!((image.width, image.height), (1024, 1024));
+    if let Some(validator) = gltf_validator::installed() {
+        let (errors, warnings, lines) = gltf_validator::validate(&validator, &out);
+        assert_eq!((errors, warnings), (0, 0), "{lines:#?}");
+        assert!(lines.is_empty(), "nothing unused or odd either: {lines:#?}");
+    }
     // The CPU twin gives the same topology through --cpu: the same meshes with the same vertex
     // and index counts (the file sizes may differ by the digits of the bounds).
     let out_cpu = dir.join("cpu.glb");

@@ -1,6 +1,8 @@
 //! glTF 2.0 binary (`.glb`) export of the deformed face with normals and UVs, the rigid parts,
 //! and the model's 468 landmarks as points. glTF's unit is the metre, so millimetres are scaled
-//! by 1/1000; +y is up and the face looks down +z, as glTF expects.
+//! by 1/1000; +y is up and the face looks down +z, as glTF expects. The skin's material takes a
+//! base colour texture in the skin's UVs when one is given (`myoface sim` gives the renderer's
+//! procedural skin, `myoface::render::skin_texture`), else a plain skin colour.
 
 use std::path::Path;
 
@@ -9,6 +11,7 @@ use serde_json::{Value, json};
 use crate::error::{Result, TissueError};
 use crate::jaw::JawPose;
 use crate::model::FaceModel;
+use crate::rigid::SKIN;
 use crate::surface::vertex_normals;
 
 /// Name of the skin's mesh and node in the exported file.
@@ -22,6 +25,9 @@ pub const LANDMARKS_NODE: &str = "landmarks";
 /// Roughness of the skin's material, the face's and that of the head shell and neck.
 const SKIN_ROUGHNESS: f64 = 0.55;
 
+/// The first bytes of every PNG file.
+const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', b'\r', b'\n', 0x1a, b'\n'];
+
 struct Builder {
     bin: Vec<u8>,
     views: Vec<Value>,
@@ -29,20 +35,23 @@ struct Builder {
 }
 
 impl Builder {
-    fn push(&mut self, bytes: &[u8], target: u32) -> usize {
+    /// A buffer view of `bytes`; `target` is the GPU buffer it is for (none for an image).
+    fn push(&mut self, bytes: &[u8], target: Option<u32>) -> usize {
         while !self.bin.len().is_multiple_of(4) {
             self.bin.push(0);
         }
         let offset = self.bin.len();
         self.bin.extend_from_slice(bytes);
-        self.views.push(json!({
-            "buffer": 0, "byteOffset": offset, "byteLength": bytes.len(), "target": target
-        }));
+        let mut view = json!({"buffer": 0, "byteOffset": offset, "byteLength": bytes.len()});
+        if let Some(target) = target {
+            view["target"] = json!(target);
+        }
+        self.views.push(view);
         self.views.len() - 1
     }
 
     fn vec3(&mut self, data: &[[f32; 3]], with_bounds: bool) -> usize {
-        let view = self.push(bytemuck::cast_slice(data), 34962);
+        let view = self.push(bytemuck::cast_slice(data), Some(34962));
         let mut acc = json!({
             "bufferView": view, "componentType": 5126, "count": data.len(), "type": "VEC3"
         });
@@ -63,7 +72,7 @@ impl Builder {
     }
 
     fn vec2(&mut self, data: &[[f32; 2]]) -> usize {
-        let view = self.push(bytemuck::cast_slice(data), 34962);
+        let view = self.push(bytemuck::cast_slice(data), Some(34962));
         self.accessors.push(json!({
             "bufferView": view, "componentType": 5126, "count": data.len(), "type": "VEC2"
         }));
@@ -71,7 +80,7 @@ impl Builder {
     }
 
     fn indices(&mut self, tris: &[[u32; 3]]) -> usize {
-        let view = self.push(bytemuck::cast_slice(tris), 34963);
+        let view = self.push(bytemuck::cast_slice(tris), Some(34963));
         self.accessors.push(json!({
             "bufferView": view, "componentType": 5125, "count": tris.len() * 3, "type": "SCALAR"
         }));
@@ -87,14 +96,33 @@ pub fn skin_positions(model: &FaceModel, state: &[[f32; 4]]) -> Vec<[f32; 3]> {
         .collect()
 }
 
-/// Builds the `.glb` bytes for a state and jaw pose.
-pub fn to_glb(model: &FaceModel, state: &[[f32; 4]], jaw: JawPose) -> Result<Vec<u8>> {
+/// Builds the `.glb` bytes for a state and jaw pose. `skin_texture_png`, when given, is the
+/// skin's base colour as a PNG file in the UVs of [`FaceModel::surface`] (sRGB, its first row
+/// at v = 0, as glTF reads an image); it is embedded as it is.
+pub fn to_glb(
+    model: &FaceModel,
+    state: &[[f32; 4]],
+    jaw: JawPose,
+    skin_texture_png: Option<&[u8]>,
+) -> Result<Vec<u8>> {
     let to_m = |p: [f32; 3]| [p[0] * 1e-3, p[1] * 1e-3, p[2] * 1e-3];
     let skin = skin_positions(model, state);
     if skin.iter().flatten().any(|v| !v.is_finite()) {
         return Err(TissueError::Unstable(
             "the face state has non-finite positions".into(),
         ));
+    }
+    if let Some(png) = skin_texture_png
+        && !png.starts_with(&PNG_SIGNATURE)
+    {
+        return Err(TissueError::Export {
+            path: "<memory>".into(),
+            detail: format!(
+                "the skin texture ({} bytes) is not a PNG file: it does not start with PNG's \
+                 signature",
+                png.len()
+            ),
+        });
     }
     let mut b = Builder {
         bin: Vec::new(),
@@ -110,11 +138,32 @@ pub fn to_glb(model: &FaceModel, state: &[[f32; 4]], jaw: JawPose) -> Result<Vec
     let nrm = b.vec3(&normals, false);
     let uv = b.vec2(&model.surface.uvs);
     let idx = b.indices(&model.surface.triangles);
-    materials.push(json!({
-        "name": "skin",
-        "pbrMetallicRoughness": {"baseColorFactor": [0.80, 0.57, 0.47, 1.0], "metallicFactor": 0.0, "roughnessFactor": SKIN_ROUGHNESS},
-        "doubleSided": true
-    }));
+    let mut skin_pbr = json!({
+        "baseColorFactor": SKIN, "metallicFactor": 0.0, "roughnessFactor": SKIN_ROUGHNESS
+    });
+    // The texture's images, samplers and textures, for the document's root.
+    let mut textures: Vec<(&str, Value)> = Vec::new();
+    if let Some(png) = skin_texture_png {
+        let view = b.push(png, None);
+        textures = vec![
+            (
+                "images",
+                json!([{"name": "skin", "bufferView": view, "mimeType": "image/png"}]),
+            ),
+            // Trilinear filtering, and no wrap: the UVs stay within the image.
+            (
+                "samplers",
+                json!([{"magFilter": 9729, "minFilter": 9987, "wrapS": 33071, "wrapT": 33071}]),
+            ),
+            (
+                "textures",
+                json!([{"name": "skin", "source": 0, "sampler": 0}]),
+            ),
+        ];
+        skin_pbr["baseColorFactor"] = json!([1.0, 1.0, 1.0, 1.0]);
+        skin_pbr["baseColorTexture"] = json!({"index": 0, "texCoord": 0});
+    }
+    materials.push(json!({"name": "skin", "pbrMetallicRoughness": skin_pbr, "doubleSided": true}));
     meshes.push(json!({"name": FACE_NODE, "primitives": [{
         "attributes": {"POSITION": pos, "NORMAL": nrm, "TEXCOORD_0": uv}, "indices": idx, "material": 0
     }]}));
@@ -154,7 +203,7 @@ pub fn to_glb(model: &FaceModel, state: &[[f32; 4]], jaw: JawPose) -> Result<Vec
     while !b.bin.len().is_multiple_of(4) {
         b.bin.push(0);
     }
-    let root = json!({
+    let mut root = json!({
         "asset": {"version": "2.0", "generator": concat!("myoface-tissue ", env!("CARGO_PKG_VERSION"))},
         "scene": 0,
         "scenes": [{"name": "myoface", "nodes": (0..nodes.len()).collect::<Vec<_>>()}],
@@ -165,6 +214,9 @@ pub fn to_glb(model: &FaceModel, state: &[[f32; 4]], jaw: JawPose) -> Result<Vec
         "bufferViews": b.views,
         "accessors": b.accessors,
     });
+    for (key, value) in textures {
+        root[key] = value;
+    }
     let json_bytes = serde_json::to_vec(&root).map_err(|e| TissueError::Export {
         path: "<memory>".into(),
         detail: e.to_string(),
@@ -184,10 +236,16 @@ pub fn to_glb(model: &FaceModel, state: &[[f32; 4]], jaw: JawPose) -> Result<Vec
     })
 }
 
-/// Writes the `.glb` to `path` through a temporary file, so an existing file is never left
-/// half-written.
-pub fn write_glb(model: &FaceModel, state: &[[f32; 4]], jaw: JawPose, path: &Path) -> Result<()> {
-    let bytes = to_glb(model, state, jaw)?;
+/// Writes the `.glb` ([`to_glb`]) to `path` through a temporary file, so an existing file is
+/// never left half-written.
+pub fn write_glb(
+    model: &FaceModel,
+    state: &[[f32; 4]],
+    jaw: JawPose,
+    skin_texture_png: Option<&[u8]>,
+    path: &Path,
+) -> Result<()> {
+    let bytes = to_glb(model, state, jaw, skin_texture_png)?;
     myoface_files::write_replacing(path, &bytes).map_err(|e| TissueError::Export {
         path: path.to_owned(),
         detail: e.to_string(),

@@ -100,7 +100,9 @@ pub struct RigidParts {
     pub meshes: Vec<RigidMesh>,
 }
 
-const SKIN: [f32; 4] = [0.80, 0.57, 0.47, 1.0];
+/// The skin's linear RGBA colour: the head shell's and the neck's, and the face's in a `.glb`
+/// without a skin texture.
+pub(crate) const SKIN: [f32; 4] = [0.80, 0.57, 0.47, 1.0];
 /// How far the head shell runs on under the face's outer edge, mm.
 const FLANGE_MM: f32 = 6.0;
 /// How far beneath the skin surface it runs there, mm.

@@ -2,9 +2,12 @@
 //! glTF-Validator finds nothing wrong with it.
 
 mod common;
+#[path = "../../../tests/support/gltf_validator.rs"]
+mod gltf_validator;
+#[path = "../../../tests/support/shared.rs"]
+mod shared;
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::PathBuf;
 
 use myoface_tissue::cpu::{CpuSim, Threads};
 use myoface_tissue::{Activations, Simulator, glb, solve_equilibrium};
@@ -21,7 +24,7 @@ fn solved_glb(tag: &str) -> (Vec<[f32; 4]>, PathBuf) {
     let state = sim.state().unwrap();
     let dir = std::env::temp_dir().join(format!("myoface-export-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    glb::write_glb(model, &state, a.jaw(), &dir.join("face.glb")).unwrap();
+    glb::write_glb(model, &state, a.jaw(), None, &dir.join("face.glb")).unwrap();
     (state, dir)
 }
 
@@ -160,7 +163,7 @@ fn writing_a_glb_leaves_the_files_beside_it_alone() {
     let path = dir.join("face.glb");
     for _ in 0..2 {
         // Once new, once replacing.
-        glb::write_glb(model, &model.rest_state(), Default::default(), &path).unwrap();
+        glb::write_glb(model, &model.rest_state(), Default::default(), None, &path).unwrap();
     }
     assert_eq!(
         std::fs::read_to_string(&theirs).unwrap(),
@@ -178,93 +181,105 @@ fn writing_a_glb_leaves_the_files_beside_it_alone() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// Where `scripts/setup.sh` installs the Khronos glTF-Validator (`MYOFACE_GLTF_VALIDATOR`, else
-/// the user cache folder), when it did and `node` runs; `None`, saying why, where not.
-fn gltf_validator() -> Option<PathBuf> {
-    let dir = std::env::var_os("MYOFACE_GLTF_VALIDATOR")
-        .filter(|d| !d.is_empty())
-        .map(PathBuf::from)
-        .or_else(|| {
-            let cache = std::env::var_os("XDG_CACHE_HOME")
-                .filter(|d| !d.is_empty())
-                .map(PathBuf::from)
-                .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))?;
-            Some(cache.join("myoface/gltf-validator"))
-        })?;
-    let node = Command::new("node").arg("--version").output();
-    if !node.is_ok_and(|o| o.status.success()) {
-        eprintln!("skipped: no `node` to run the glTF validator with (apt-get install npm)");
-        return None;
-    }
-    if !dir.join("node_modules/gltf-validator").is_dir() {
-        eprintln!(
-            "skipped: the glTF validator is not installed in {} (bash scripts/setup.sh installs it \
-             where npm is)",
-            dir.display()
-        );
-        return None;
-    }
-    Some(dir)
-}
-
-/// The validator's report on `file`: (errors, warnings, each issue as a line).
-fn validate(validator: &Path, file: &Path) -> (u64, u64, Vec<String>) {
-    // Read when the test runs: a shared target folder may hold another checkout's build.
-    let crate_dir = std::env::var_os("CARGO_MANIFEST_DIR")
-        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from);
-    let script = crate_dir.join("../../scripts/gltf-validator/validate.js");
-    let out = Command::new("node")
-        .arg(script)
-        .arg(file)
-        .env("NODE_PATH", validator.join("node_modules"))
-        .output()
-        .expect("node runs");
-    assert!(
-        out.status.success(),
-        "the validator failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: serde_json::Value =
-        serde_json::from_slice(&out.stdout).expect("the validator's report is JSON");
-    let issues = &report["issues"];
-    let count = |key: &str| issues[key].as_u64().expect("a count of issues");
-    let lines = issues["messages"]
-        .as_array()
-        .expect("a list of issues")
-        .iter()
-        .map(|m| {
-            let text = |key: &str| m[key].as_str().unwrap_or("?").to_owned();
-            // Severity 0 is an error, 1 a warning, 2 an info, 3 a hint.
-            let severity = m["severity"].as_u64().unwrap_or(0);
-            format!(
-                "severity {severity}: {} at {}: {}",
-                text("code"),
-                text("pointer"),
-                text("message")
-            )
-        })
-        .collect();
-    (count("numErrors"), count("numWarnings"), lines)
-}
-
 /// The Khronos glTF-Validator (the version of `scripts/gltf-validator`) reports no error and no
 /// warning on the `.glb`. Its one remark today is an info: the UVs are unused, since no
 /// material has a texture. The same file cut short is reported, so the check can fail.
 #[test]
 fn glb_passes_the_khronos_gltf_validator() {
-    let Some(validator) = gltf_validator() else {
+    let Some(validator) = gltf_validator::installed() else {
         return;
     };
     let (_, dir) = solved_glb("validator");
     let path = dir.join("face.glb");
-    let (errors, warnings, lines) = validate(&validator, &path);
+    let (errors, warnings, lines) = gltf_validator::validate(&validator, &path);
     eprintln!("glTF validator: {errors} errors, {warnings} warnings; {lines:#?}");
     assert_eq!((errors, warnings), (0, 0), "{lines:#?}");
 
     let bytes = std::fs::read(&path).unwrap();
     let cut = dir.join("cut.glb");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
-    let (errors, _, lines) = validate(&validator, &cut);
+    let (errors, _, lines) = gltf_validator::validate(&validator, &cut);
     assert!(errors > 0, "a file cut in half passed: {lines:#?}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A small RGBA image as a PNG file: a gradient, so that its texels can be told apart.
+fn gradient_png(width: u32, height: u32) -> Vec<u8> {
+    let image = image::RgbaImage::from_fn(width, height, |x, y| {
+        image::Rgba([(x * 255 / width) as u8, (y * 255 / height) as u8, 128, 255])
+    });
+    let mut png = Vec::new();
+    image
+        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .unwrap();
+    png
+}
+
+/// With a skin texture, the `.glb` holds it as the skin's base colour, read through the skin's
+/// UVs, with a white factor so that the texture's colours are the skin's; without one the skin
+/// has its plain colour. Bytes that are not a PNG file are refused, naming the problem.
+#[test]
+fn a_skin_texture_is_the_skins_base_colour() {
+    let model = common::model(0);
+    let state = model.rest_state();
+    let png = gradient_png(16, 8);
+    let bytes = glb::to_glb(model, &state, Default::default(), Some(&png)).unwrap();
+    let (doc, _, images) = gltf::import_slice(&bytes).expect("gltf can import the bytes");
+    let face = doc
+        .meshes()
+        .find(|m| m.name() == Some(glb::FACE_NODE))
+        .unwrap();
+    let prim = face.primitives().next().unwrap();
+    let pbr = prim.material().pbr_metallic_roughness();
+    let info = pbr.base_color_texture().expect("a base colour texture");
+    assert_eq!(info.tex_coord(), 0);
+    assert_eq!(pbr.base_color_factor(), [1.0; 4]);
+    let image = &images[info.texture().source().index()];
+    assert_eq!((image.width, image.height), (16, 8));
+    let decoded = image::load_from_memory(&png).unwrap().to_rgba8();
+    assert_eq!(
+        image.pixels,
+        decoded.into_raw(),
+        "the texture's texels as given"
+    );
+    assert_eq!(doc.images().count(), 1);
+
+    let plain = glb::to_glb(model, &state, Default::default(), None).unwrap();
+    let (doc, _, images) = gltf::import_slice(&plain).unwrap();
+    assert!(images.is_empty());
+    let skin = doc.materials().find(|m| m.name() == Some("skin")).unwrap();
+    assert!(skin.pbr_metallic_roughness().base_color_texture().is_none());
+    assert_eq!(
+        skin.pbr_metallic_roughness().base_color_factor(),
+        [0.80, 0.57, 0.47, 1.0]
+    );
+
+    let jpeg_like = [0xff, 0xd8, 0xff, 0xe0, 0, 0x10];
+    let e = glb::to_glb(model, &state, Default::default(), Some(&jpeg_like)).unwrap_err();
+    assert!(e.to_string().contains("not a PNG file"), "{e}");
+}
+
+/// The validator's report on a `.glb` with a skin texture: no error, no warning and, since the
+/// texture reads the UVs, nothing unused either.
+#[test]
+fn a_textured_glb_passes_the_khronos_gltf_validator() {
+    let Some(validator) = gltf_validator::installed() else {
+        return;
+    };
+    let model = common::model(0);
+    let bytes = glb::to_glb(
+        model,
+        &model.rest_state(),
+        Default::default(),
+        Some(&gradient_png(64, 64)),
+    )
+    .unwrap();
+    let dir = std::env::temp_dir().join(format!("myoface-export-textured-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("face.glb");
+    std::fs::write(&path, bytes).unwrap();
+    let (errors, warnings, lines) = gltf_validator::validate(&validator, &path);
+    assert_eq!((errors, warnings), (0, 0), "{lines:#?}");
+    assert!(lines.is_empty(), "{lines:#?}");
     std::fs::remove_dir_all(&dir).ok();
 }
