@@ -66,7 +66,7 @@ fn sim_writes_a_glb_that_gltf_reads() {
         "{}",
         stderr(&o)
     );
-    let (doc, _, images) = gltf::import(&out).expect("valid glTF");
+    let (doc, buffers, images) = gltf::import(&out).expect("valid glTF");
     let face = doc.meshes().find(|m| m.name() == Some("face")).unwrap();
     let prim = face.primitives().next().unwrap();
     assert_eq!(prim.get(&gltf::Semantic::Positions).unwrap().count(), 468);
@@ -78,6 +78,25 @@ fn sim_writes_a_glb_that_gltf_reads() {
         .expect("the skin texture");
     let image = &images[texture.texture().source().index()];
     assert_eq!((image.width, image.height), (1024, 1024));
+    assert_eq!(image.format, gltf::image::Format::R8G8B8A8);
+    // Read as glTF reads it (v = 0 on the image's first row): the inner lips (13, 14) on the
+    // red of the lips, the cheeks (50, 280) and the forehead (151) on skin.
+    let reader = prim.reader(|b| Some(&buffers[b.index()]));
+    let uvs: Vec<[f32; 2]> = reader.read_tex_coords(0).unwrap().into_f32().collect();
+    let texel = |vertex: usize| {
+        let [u, v] = uvs[vertex];
+        let (x, y) = ((u * 1024.0) as usize, (v * 1024.0) as usize);
+        let at = (y.min(1023) * 1024 + x.min(1023)) * 4;
+        [0, 1, 2].map(|k| f32::from(image.pixels[at + k]))
+    };
+    for lip in [13, 14] {
+        let [r, g, b] = texel(lip);
+        assert!(r > 1.5 * g && r > 1.5 * b, "lip {lip}: {r} {g} {b}");
+    }
+    for skin in [50, 280, 151] {
+        let [r, g, b] = texel(skin);
+        assert!(r > g && g > b && g > 0.7 * r, "skin {skin}: {r} {g} {b}");
+    }
     if let Some(validator) = gltf_validator::installed() {
         let (errors, warnings, lines) = gltf_validator::validate(&validator, &out);
         assert_eq!((errors, warnings), (0, 0), "{lines:#?}");
