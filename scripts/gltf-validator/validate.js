@@ -1,6 +1,6 @@
 // Checks a glTF file with the Khronos glTF-Validator and prints its report as JSON on stdout:
 //   NODE_PATH=DIR/node_modules node scripts/gltf-validator/validate.js FILE.glb
-// where DIR is the folder scripts/setup.sh installs the validator into. Exits 1 when the
+// where DIR is the folder scripts/fetch-gltf-validator.sh installs the validator into. Exits 1 when the
 // validator itself could not run or read the file.
 const fs = require('fs');
 const validator = require('gltf-validator');

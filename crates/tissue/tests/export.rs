@@ -10,11 +10,12 @@ mod shared;
 use std::path::PathBuf;
 
 use myoface_tissue::cpu::{CpuSim, Threads};
+use myoface_tissue::jaw::JawPose;
 use myoface_tissue::{Activations, Simulator, glb, solve_equilibrium};
 
 /// A smile with the jaw a little open, solved at level 1 and written to `DIR/face.glb` in a
-/// fresh scratch folder `DIR` named after `tag`: the state and the folder.
-fn solved_glb(tag: &str) -> (Vec<[f32; 4]>, PathBuf) {
+/// fresh scratch folder `DIR` named after `tag`: the state, the jaw and the folder.
+fn solved_glb(tag: &str) -> (Vec<[f32; 4]>, JawPose, PathBuf) {
     let model = common::model(1);
     let mut sim = CpuSim::new(model, Threads::All);
     let mut a = Activations::neutral();
@@ -25,13 +26,13 @@ fn solved_glb(tag: &str) -> (Vec<[f32; 4]>, PathBuf) {
     let dir = std::env::temp_dir().join(format!("myoface-export-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     glb::write_glb(model, &state, a.jaw(), None, &dir.join("face.glb")).unwrap();
-    (state, dir)
+    (state, a.jaw(), dir)
 }
 
 #[test]
 fn glb_loads_with_the_models_counts_and_bounds() {
     let model = common::model(1);
-    let (state, dir) = solved_glb("counts");
+    let (state, _, dir) = solved_glb("counts");
     let path = dir.join("face.glb");
 
     let (doc, buffers, _) = gltf::import(&path).expect("gltf can import the file");
@@ -182,18 +183,25 @@ fn writing_a_glb_leaves_the_files_beside_it_alone() {
 }
 
 /// The Khronos glTF-Validator (the version of `scripts/gltf-validator`) reports no error and no
-/// warning on the `.glb`. Its one remark today is an info: the UVs are unused, since no
-/// material has a texture. The same file cut short is reported, so the check can fail.
+/// warning on the `.glb`. Without a skin texture its one remark is an info: the UVs are unused;
+/// with one, it has nothing to remark. The same file cut short is reported, so the check can
+/// fail.
 #[test]
 fn glb_passes_the_khronos_gltf_validator() {
     let Some(validator) = gltf_validator::installed() else {
         return;
     };
-    let (_, dir) = solved_glb("validator");
+    let (state, jaw, dir) = solved_glb("validator");
     let path = dir.join("face.glb");
     let (errors, warnings, lines) = gltf_validator::validate(&validator, &path);
     eprintln!("glTF validator: {errors} errors, {warnings} warnings; {lines:#?}");
     assert_eq!((errors, warnings), (0, 0), "{lines:#?}");
+
+    let textured = dir.join("textured.glb");
+    let png = gradient_png(64, 64);
+    glb::write_glb(common::model(1), &state, jaw, Some(&png), &textured).unwrap();
+    let (errors, warnings, lines) = gltf_validator::validate(&validator, &textured);
+    assert_eq!((errors, warnings, lines.len()), (0, 0, 0), "{lines:#?}");
 
     let bytes = std::fs::read(&path).unwrap();
     let cut = dir.join("cut.glb");
@@ -257,29 +265,4 @@ fn a_skin_texture_is_the_skins_base_colour() {
     let jpeg_like = [0xff, 0xd8, 0xff, 0xe0, 0, 0x10];
     let e = glb::to_glb(model, &state, Default::default(), Some(&jpeg_like)).unwrap_err();
     assert!(e.to_string().contains("not a PNG file"), "{e}");
-}
-
-/// The validator's report on a `.glb` with a skin texture: no error, no warning and, since the
-/// texture reads the UVs, nothing unused either.
-#[test]
-fn a_textured_glb_passes_the_khronos_gltf_validator() {
-    let Some(validator) = gltf_validator::installed() else {
-        return;
-    };
-    let model = common::model(0);
-    let bytes = glb::to_glb(
-        model,
-        &model.rest_state(),
-        Default::default(),
-        Some(&gradient_png(64, 64)),
-    )
-    .unwrap();
-    let dir = std::env::temp_dir().join(format!("myoface-export-textured-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("face.glb");
-    std::fs::write(&path, bytes).unwrap();
-    let (errors, warnings, lines) = gltf_validator::validate(&validator, &path);
-    assert_eq!((errors, warnings), (0, 0), "{lines:#?}");
-    assert!(lines.is_empty(), "{lines:#?}");
-    std::fs::remove_dir_all(&dir).ok();
 }
