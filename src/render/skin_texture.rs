@@ -221,7 +221,8 @@ pub fn paint(uvs: &[[f32; 2]], size: u32) -> Vec<u8> {
     // Row by row on rayon's threads: each texel depends on its place alone.
     let row_bytes = size as usize * 4;
     let mut out = vec![0u8; row_bytes * size as usize];
-    out.par_chunks_mut(row_bytes)
+    // (A chunk of at least one texel: rayon refuses chunks of 0 bytes, and size 0 paints none.)
+    out.par_chunks_mut(row_bytes.max(4))
         .enumerate()
         .for_each(|(y, row)| {
             for (x, rgba) in row.chunks_exact_mut(4).enumerate() {
@@ -229,23 +230,6 @@ pub fn paint(uvs: &[[f32; 2]], size: u32) -> Vec<u8> {
             }
         });
     out
-}
-
-/// The texture of [`paint`] as a PNG file (RGBA, 8 bits, sRGB), as `myoface sim` puts it in the
-/// `.glb` for the skin's base colour.
-/// `size` is 1 to 8192.
-pub fn paint_png(uvs: &[[f32; 2]], size: u32) -> crate::Result<Vec<u8>> {
-    let bad_size =
-        || crate::Error::InvalidInput(format!("skin texture of {size} texels: expected 1 to 8192"));
-    if !(1..=8192).contains(&size) {
-        return Err(bad_size());
-    }
-    let image = image::RgbaImage::from_raw(size, size, paint(uvs, size)).ok_or_else(bad_size)?;
-    let mut png = Vec::new();
-    image
-        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-        .map_err(|e| crate::Error::InvalidInput(format!("the skin texture as PNG: {e}")))?;
-    Ok(png)
 }
 
 #[cfg(test)]

@@ -8,33 +8,46 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// Where `scripts/fetch-gltf-validator.sh` installs the Khronos glTF-Validator
-/// (`MYOFACE_GLTF_VALIDATOR`, else the user cache folder), when it did and `node` runs; `None`,
-/// saying why, where not.
+/// (`MYOFACE_GLTF_VALIDATOR`, relative to the checkout, else the user cache folder), when it
+/// did, at the version of the checkout's lock file, and `node` runs. Where not: `None`, saying
+/// why, or a failure where `MYOFACE_REQUIRE_GLTF_VALIDATOR=1` asks for the validator.
 pub fn installed() -> Option<PathBuf> {
-    let dir = std::env::var_os("MYOFACE_GLTF_VALIDATOR")
-        .filter(|d| !d.is_empty())
-        .map(PathBuf::from)
-        .or_else(|| {
-            let cache = std::env::var_os("XDG_CACHE_HOME")
-                .filter(|d| !d.is_empty())
-                .map(PathBuf::from)
-                .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))?;
-            Some(cache.join("myoface/gltf-validator"))
-        })?;
+    let root = crate::shared::workspace_root();
+    let dir = match std::env::var_os("MYOFACE_GLTF_VALIDATOR").filter(|d| !d.is_empty()) {
+        Some(dir) => root.join(dir),
+        None => std::env::var_os("XDG_CACHE_HOME")
+            .filter(|d| !d.is_empty())
+            .map(PathBuf::from)
+            .unwrap_or_else(|| {
+                PathBuf::from(std::env::var_os("HOME").unwrap_or_else(|| "/tmp".into()))
+                    .join(".cache")
+            })
+            .join("myoface/gltf-validator"),
+    };
     let node = Command::new("node").arg("--version").output();
-    if !node.is_ok_and(|o| o.status.success()) {
-        eprintln!("skipped: no `node` to run the glTF validator with (apt-get install npm)");
-        return None;
-    }
-    if !dir.join("node_modules/gltf-validator").is_dir() {
-        eprintln!(
-            "skipped: the glTF validator is not installed in {} (bash scripts/fetch-gltf-validator.sh \
-             installs it where npm is)",
+    let missing = if !node.is_ok_and(|o| o.status.success()) {
+        "no `node` to run the glTF validator with (apt-get install npm)".to_string()
+    } else if !dir
+        .join("node_modules/gltf-validator/package.json")
+        .is_file()
+    {
+        format!("the glTF validator is not installed in {}", dir.display())
+    } else if std::fs::read(dir.join("package-lock.json")).ok()
+        != std::fs::read(root.join("scripts/gltf-validator/package-lock.json")).ok()
+    {
+        format!(
+            "the glTF validator in {} is not the version of scripts/gltf-validator",
             dir.display()
-        );
-        return None;
+        )
+    } else {
+        return Some(dir);
+    };
+    let fix = "bash scripts/fetch-gltf-validator.sh installs it where npm is";
+    if std::env::var_os("MYOFACE_REQUIRE_GLTF_VALIDATOR").is_some_and(|v| v == "1") {
+        panic!("MYOFACE_REQUIRE_GLTF_VALIDATOR=1, but {missing} ({fix})");
     }
-    Some(dir)
+    eprintln!("skipped: {missing} ({fix})");
+    None
 }
 
 /// The validator's report on `file`: (errors, warnings, each issue as a line).

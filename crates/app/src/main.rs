@@ -351,10 +351,9 @@ fn sim(args: SimArgs) -> Result<()> {
         bail!("{}; nothing was written", eq.failure_message(&params));
     }
     // The renderer's skin texture, so that a viewer paints the skin as `myoface render` does.
-    let skin = myoface::render::skin_texture::paint_png(
-        &model.surface.uvs,
-        myoface::render::SKIN_TEXTURE_SIZE,
-    )?;
+    let size = myoface::render::SKIN_TEXTURE_SIZE;
+    let texels = myoface::render::skin_texture::paint(&model.surface.uvs, size);
+    let skin = outputs::png_bytes(&texels, size, size, image::ExtendedColorType::Rgba8)?;
     glb::write_glb(&model, &state, activations.jaw(), Some(&skin), &args.output)?;
     println!("{}", args.output.display());
     Ok(())

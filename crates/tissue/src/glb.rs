@@ -141,25 +141,8 @@ pub fn to_glb(
     let mut skin_pbr = json!({
         "baseColorFactor": SKIN, "metallicFactor": 0.0, "roughnessFactor": SKIN_ROUGHNESS
     });
-    // The texture's images, samplers and textures, for the document's root.
-    let mut textures: Vec<(&str, Value)> = Vec::new();
-    if let Some(png) = skin_texture_png {
-        let view = b.push(png, None);
-        textures = vec![
-            (
-                "images",
-                json!([{"name": "skin", "bufferView": view, "mimeType": "image/png"}]),
-            ),
-            // Trilinear filtering, and no wrap: the UVs stay within the image.
-            (
-                "samplers",
-                json!([{"magFilter": 9729, "minFilter": 9987, "wrapS": 33071, "wrapT": 33071}]),
-            ),
-            (
-                "textures",
-                json!([{"name": "skin", "source": 0, "sampler": 0}]),
-            ),
-        ];
+    let skin_view = skin_texture_png.map(|png| b.push(png, None));
+    if skin_view.is_some() {
         skin_pbr["baseColorFactor"] = json!([1.0, 1.0, 1.0, 1.0]);
         skin_pbr["baseColorTexture"] = json!({"index": 0, "texCoord": 0});
     }
@@ -214,8 +197,12 @@ pub fn to_glb(
         "bufferViews": b.views,
         "accessors": b.accessors,
     });
-    for (key, value) in textures {
-        root[key] = value;
+    if let Some(view) = skin_view {
+        root["images"] = json!([{"name": "skin", "bufferView": view, "mimeType": "image/png"}]);
+        // Trilinear filtering, and no wrap: the UVs stay within the image.
+        root["samplers"] =
+            json!([{"magFilter": 9729, "minFilter": 9987, "wrapS": 33071, "wrapT": 33071}]);
+        root["textures"] = json!([{"name": "skin", "source": 0, "sampler": 0}]);
     }
     let json_bytes = serde_json::to_vec(&root).map_err(|e| TissueError::Export {
         path: "<memory>".into(),

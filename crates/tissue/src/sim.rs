@@ -26,7 +26,11 @@ pub enum StepMode {
     /// against its own force), which also stopped the nodes of a slow, soft mode every time a
     /// stiff neighbour overshot: the six expressions of `data/expressions` took 2,250
     /// iterations from rest with it, 1,700 with the global restart (residual checked every 50
-    /// iterations then; see [`CHECK_EVERY`]).
+    /// iterations then; see [`CHECK_EVERY`]). The bench's light joy from rest took 2,150
+    /// iterations with the scalar Jacobi step, 350 on the GPU and 400 on the twin with the block
+    /// step and the restart node by node, 190 with the global restart and the residual checked
+    /// every 10 iterations, and takes 250 now that converged also holds the nodes' moves
+    /// ([`crate::TissueParams::move_tolerance_mm`]).
     Relax,
 }
 

@@ -196,6 +196,10 @@ fn glb_passes_the_khronos_gltf_validator() {
     let (errors, warnings, lines) = gltf_validator::validate(&validator, &path);
     eprintln!("glTF validator: {errors} errors, {warnings} warnings; {lines:#?}");
     assert_eq!((errors, warnings), (0, 0), "{lines:#?}");
+    assert!(
+        lines.len() == 1 && lines[0].contains("UNUSED_OBJECT") && lines[0].contains("TEXCOORD_0"),
+        "{lines:#?}"
+    );
 
     let textured = dir.join("textured.glb");
     let png = gradient_png(64, 64);
