@@ -244,6 +244,19 @@ mod tests {
         assert!((c.signed_distance(Vec2::new(1.5, 0.5)) - 0.5).abs() < 1e-6);
     }
 
+    /// A texture of `size` x `size` texels has four bytes a texel, and one of none is empty
+    /// (rayon refuses a chunk of 0 bytes, so painting row by row must not ask for one).
+    #[test]
+    fn a_texture_has_four_bytes_a_texel_and_none_at_size_0() {
+        // A stand-in for the skin's UVs: every landmark id the painter reads, spread over [0, 1].
+        let uvs: Vec<[f32; 2]> = (0..468)
+            .map(|i| [(i % 22) as f32 / 21.0, (i / 22) as f32 / 21.0])
+            .collect();
+        assert_eq!(paint(&uvs, 24).len(), 24 * 24 * 4);
+        assert_eq!(paint(&uvs, 1).len(), 4);
+        assert!(paint(&uvs, 0).is_empty());
+    }
+
     #[test]
     fn noise_is_deterministic_and_bounded() {
         for i in 0..1000 {
