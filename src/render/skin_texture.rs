@@ -147,7 +147,9 @@ fn to_srgb8(linear: f32) -> u8 {
 }
 
 /// Paints the texture: `size` x `size` RGBA8, sRGB encoded, row 0 at v = 0. `uvs` are the skin
-/// surface's texture coordinates, indexed by vertex id (landmark ids below 468).
+/// surface's texture coordinates, indexed by vertex id; the painter reads those of landmark
+/// contours, so `uvs` must hold at least the 468 canonical vertices (any subdivision's
+/// [`myoface_tissue::surface::Surface::uvs`] does; a shorter slice panics).
 pub fn paint(uvs: &[[f32; 2]], size: u32) -> Vec<u8> {
     let lips = Contour::new(uvs, &OUTER_LIP, true);
     let brows = [
