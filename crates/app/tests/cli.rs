@@ -414,13 +414,20 @@ fn missing_or_corrupt_assets_name_the_fix() {
     std::fs::create_dir_all(&empty_cache).unwrap();
     std::fs::copy(&real, own.join("face_landmarker.task")).unwrap();
     let own_out = dir.join("own.glb");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_myoface"))
-        .args(["sim", "--cpu", "--subdivision", "0", "-o"])
-        .arg(&own_out)
-        .env("MYOFACE_ASSETS", &own)
-        .env("XDG_CACHE_HOME", &empty_cache)
-        .output()
-        .unwrap();
+    let o = myoface(
+        &[
+            "sim",
+            "--cpu",
+            "--subdivision",
+            "0",
+            "-o",
+            own_out.to_str().unwrap(),
+        ],
+        &[
+            ("MYOFACE_ASSETS", own.to_str().unwrap()),
+            ("XDG_CACHE_HOME", empty_cache.to_str().unwrap()),
+        ],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(own_out.is_file());
 }

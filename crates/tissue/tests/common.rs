@@ -38,15 +38,21 @@ pub fn dist(a: [f32; 4], b: [f32; 4]) -> f32 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
+/// Neutral activations with the values of `(name, value)` set.
+pub fn activations(settings: &[(&str, f32)]) -> Activations {
+    let mut a = Activations::neutral();
+    for (name, v) in settings {
+        a.set(name, *v).unwrap();
+    }
+    a
+}
+
 /// The equilibrium state from rest for activations set by `(name, value)`, on the CPU twin;
 /// the solve must converge.
 pub fn solve(m: &FaceModel, settings: &[(&str, f32)]) -> Vec<[f32; 4]> {
     use myoface_tissue::cpu::{CpuSim, Threads};
     use myoface_tissue::{Simulator, solve_equilibrium};
-    let mut a = Activations::neutral();
-    for (name, v) in settings {
-        a.set(name, *v).unwrap();
-    }
+    let a = activations(settings);
     let mut sim = CpuSim::new(m, Threads::All);
     let eq = solve_equilibrium(&mut sim, &a).unwrap();
     assert!(eq.converged, "{settings:?}: {eq:?}");

@@ -9,20 +9,16 @@ mod shared;
 
 use std::path::PathBuf;
 
-use myoface_tissue::cpu::{CpuSim, Threads};
+use myoface_tissue::glb;
 use myoface_tissue::jaw::JawPose;
-use myoface_tissue::{Activations, Simulator, glb, solve_equilibrium};
 
 /// A smile with the jaw a little open, solved at level 1 and written to `DIR/face.glb` in a
 /// fresh scratch folder `DIR` named after `tag`: the state, the jaw and the folder.
 fn solved_glb(tag: &str) -> (Vec<[f32; 4]>, JawPose, PathBuf) {
     let model = common::model(1);
-    let mut sim = CpuSim::new(model, Threads::All);
-    let mut a = Activations::neutral();
-    a.set("zygomaticus_major", 0.7).unwrap();
-    a.set("jaw_rotation", 0.4).unwrap();
-    solve_equilibrium(&mut sim, &a).unwrap();
-    let state = sim.state().unwrap();
+    let smile = [("zygomaticus_major", 0.7), ("jaw_rotation", 0.4)];
+    let state = common::solve(model, &smile);
+    let a = common::activations(&smile);
     let dir = std::env::temp_dir().join(format!("myoface-export-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     glb::write_glb(model, &state, a.jaw(), None, &dir.join("face.glb")).unwrap();

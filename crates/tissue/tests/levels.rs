@@ -7,9 +7,7 @@ mod common;
 
 use std::collections::BTreeSet;
 
-use myoface_tissue::cpu::{CpuSim, Threads};
 use myoface_tissue::model::LAYERS;
-use myoface_tissue::{Activations, Simulator, solve_equilibrium};
 
 #[test]
 fn every_level_builds_a_sound_model() {
@@ -64,12 +62,7 @@ fn every_level_builds_a_sound_model() {
 /// The finest level is not only built: a muscle's pull reaches equilibrium there too.
 #[test]
 fn level_3_reaches_equilibrium() {
-    let m = common::model(3);
-    let mut a = Activations::neutral();
-    a.set("zygomaticus_major", 0.5).unwrap();
-    let mut sim = CpuSim::new(m, Threads::All);
-    let eq = solve_equilibrium(&mut sim, &a).unwrap();
-    println!("level 3: {eq:?}");
-    assert!(eq.converged, "{eq:?}");
-    assert!(sim.state().unwrap().iter().flatten().all(|v| v.is_finite()));
+    // `common::solve` holds the solve to converging.
+    let state = common::solve(common::model(3), &[("zygomaticus_major", 0.5)]);
+    assert!(state.iter().flatten().all(|v| v.is_finite()));
 }
