@@ -27,6 +27,22 @@ pub enum FrameError {
         /// What the decoder said.
         detail: String,
     },
+    /// The image is larger than [`MAX_DECODED_BYTES`] decoded (a file's header can claim any
+    /// size: 69 bytes of PNG can ask for 30 GB).
+    #[error(
+        "{path}: the image is {width} x {height} pixels, {} MiB as 8-bit RGB, more than the {} \
+         MiB that myoface decodes; scale it down first",
+        rgb_bytes(*width, *height) >> 20,
+        MAX_DECODED_BYTES >> 20
+    )]
+    TooLarge {
+        /// The file.
+        path: String,
+        /// Width its header gives.
+        width: u32,
+        /// Height its header gives.
+        height: u32,
+    },
     /// The image has no pixels.
     #[error("{path}: the image is empty ({width} x {height})")]
     Empty {
@@ -39,9 +55,31 @@ pub enum FrameError {
     },
 }
 
+/// The most bytes an image may take decoded, in its own format or as 8-bit RGB: 512 MiB, the
+/// `image` crate's default allocation limit (a 13,000 x 13,000 photo). The limit is checked
+/// against the header's size before the pixels are decoded.
+pub const MAX_DECODED_BYTES: u64 = 512 << 20;
+
+fn rgb_bytes(width: u32, height: u32) -> u64 {
+    u64::from(width) * u64::from(height) * 3
+}
+
+/// [`FrameError::TooLarge`] when `width` x `height` (or `decoded` bytes in the decoder's own
+/// format) is over [`MAX_DECODED_BYTES`].
+fn check_size(path: &Path, width: u32, height: u32, decoded: u64) -> Result<(), FrameError> {
+    if rgb_bytes(width, height).max(decoded) > MAX_DECODED_BYTES {
+        return Err(FrameError::TooLarge {
+            path: path.display().to_string(),
+            width,
+            height,
+        });
+    }
+    Ok(())
+}
+
 impl Frame {
-    /// Reads any image format the `image` crate decodes (grey, alpha and 16-bit images become
-    /// 8-bit RGB; alpha is dropped, as OpenCV's colour read does). JPEGs are decoded by
+    /// Reads JPEG, PNG, BMP, TIFF, WebP and GIF (its first frame) (grey, alpha and 16-bit images
+    /// become 8-bit RGB; alpha is dropped, as OpenCV's colour read does). JPEGs are decoded by
     /// `jpeg-decoder`, whose pixels are closer to libjpeg-turbo's (see `open_jpeg`). An EXIF
     /// orientation (a phone's rotated photo) is applied, as OpenCV's `imread` applies it, so the
     /// frame is the photo as it is shown and as the MediaPipe reference reads it.
@@ -55,13 +93,20 @@ impl Frame {
                 path: path.display().to_string(),
                 detail: e.to_string(),
             })?;
-        // The `image` crate's default limits stay on (at most 512 MiB decoded): a photo too big
-        // for them is an error that says so, not an exhausted memory.
+        // The `image` crate checks its allocation limit only in `decode`, not on this path
+        // through the decoder (which the orientation needs), so `check_size` does.
         let decode_err = |e: image::ImageError| FrameError::Decode {
             path: path.display().to_string(),
             detail: e.to_string(),
         };
         let mut decoder = img.into_decoder().map_err(decode_err)?;
+        let (width, height) = image::ImageDecoder::dimensions(&decoder);
+        check_size(
+            path,
+            width,
+            height,
+            image::ImageDecoder::total_bytes(&decoder),
+        )?;
         let orientation = image::ImageDecoder::orientation(&mut decoder).map_err(decode_err)?;
         let mut img = image::DynamicImage::from_decoder(decoder).map_err(decode_err)?;
         img.apply_orientation(orientation);
@@ -83,6 +128,14 @@ impl Frame {
             return Ok(None);
         }
         let mut d = jpeg_decoder::Decoder::new(&bytes[..]);
+        d.read_info().map_err(|e| err(format!("JPEG: {e}")))?;
+        if let Some(info) = d.info() {
+            // Its components, before any conversion (CMYK has four).
+            let decoded = rgb_bytes(info.width.into(), info.height.into()) / 3
+                * info.pixel_format.pixel_bytes() as u64;
+            check_size(path, info.width.into(), info.height.into(), decoded)?;
+        }
+        d.set_max_decoding_buffer_size(MAX_DECODED_BYTES as usize);
         let pixels = d.decode().map_err(|e| err(format!("JPEG: {e}")))?;
         let info = d
             .info()
@@ -252,6 +305,85 @@ mod tests {
         out.extend(app1);
         out.extend(&jpeg[2..]);
         out
+    }
+
+    fn crc32(data: &[u8]) -> u32 {
+        let mut c = !0u32;
+        for &b in data {
+            c ^= u32::from(b);
+            for _ in 0..8 {
+                c = if c & 1 == 1 {
+                    0xEDB8_8320 ^ (c >> 1)
+                } else {
+                    c >> 1
+                };
+            }
+        }
+        !c
+    }
+
+    /// A file whose header claims a huge image (a few dozen bytes of PNG or JPEG asking for 30 GB
+    /// and 10 GB) is refused before its pixels are decoded, with the size it claims, instead of
+    /// the process dying on the allocation; an image within the limit still reads.
+    #[test]
+    fn an_image_too_large_to_decode_is_refused_by_its_header() {
+        let dir = std::env::temp_dir().join(format!("myoface-bomb-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let small = image::RgbImage::from_pixel(16, 8, image::Rgb([200, 100, 50]));
+        let mut png = Vec::new();
+        small
+            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .unwrap();
+        // IHDR follows the 8-byte signature: length (4), "IHDR", width, height, ..., CRC.
+        assert_eq!(&png[12..16], b"IHDR");
+        png[16..20].copy_from_slice(&100_000u32.to_be_bytes());
+        png[20..24].copy_from_slice(&100_000u32.to_be_bytes());
+        let crc = crc32(&png[12..29]);
+        png[29..33].copy_from_slice(&crc.to_be_bytes());
+        let mut jpeg = Vec::new();
+        image::codecs::jpeg::JpegEncoder::new(&mut jpeg)
+            .encode_image(&small)
+            .unwrap();
+        // SOF0: marker, length (2), precision (1), height (2), width (2).
+        let sof = jpeg.windows(2).position(|w| w == [0xFF, 0xC0]).unwrap();
+        jpeg[sof + 5..sof + 7].copy_from_slice(&60_000u16.to_be_bytes());
+        jpeg[sof + 7..sof + 9].copy_from_slice(&60_000u16.to_be_bytes());
+        for (name, bytes, size) in [
+            ("bomb.png", &png, "100000 x 100000"),
+            ("bomb.jpg", &jpeg, "60000 x 60000"),
+        ] {
+            let path = dir.join(name);
+            std::fs::write(&path, bytes).unwrap();
+            let err = Frame::open(&path).unwrap_err();
+            assert!(matches!(err, FrameError::TooLarge { .. }), "{name}: {err}");
+            let text = err.to_string();
+            assert!(text.contains(name) && text.contains(size), "{text}");
+        }
+        let path = dir.join("small.png");
+        small.save(&path).unwrap();
+        assert_eq!(Frame::open(&path).unwrap().width, 16);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// The formats `myoface detect` takes from a folder besides JPEG and PNG read too: BMP,
+    /// TIFF and WebP (lossless here) pixel for pixel, GIF (a palette of its own) at its size.
+    #[test]
+    fn bmp_tiff_webp_and_gif_read() {
+        let dir = std::env::temp_dir().join(format!("myoface-formats-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let img = image::RgbImage::from_fn(20, 12, |x, y| {
+            image::Rgb([(x * 12) as u8, (y * 20) as u8, 128])
+        });
+        for ext in ["bmp", "tiff", "webp", "gif"] {
+            let path = dir.join(format!("face.{ext}"));
+            img.save(&path).unwrap();
+            let f = Frame::open(&path).unwrap_or_else(|e| panic!("{ext}: {e}"));
+            assert_eq!((f.width, f.height), (20, 12), "{ext}");
+            if ext != "gif" {
+                assert_eq!(&f.rgb, img.as_raw(), "{ext}");
+            }
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     /// A photo stored on its side with orientation 6 (a phone held upright: rotate 90 degrees

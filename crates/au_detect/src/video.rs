@@ -13,8 +13,13 @@ use crate::frame::Frame;
 #[derive(Debug, thiserror::Error)]
 pub enum VideoError {
     /// `ffmpeg` or `ffprobe` is not installed.
-    #[error("{tool} is not installed or not on PATH; install it (Debian: apt-get install ffmpeg)")]
+    #[error(
+        "{path}: reading a video needs {tool}, which is not installed or not on PATH; install it \
+         (Debian: apt-get install ffmpeg)"
+    )]
     MissingTool {
+        /// The video.
+        path: String,
         /// The program.
         tool: &'static str,
     },
@@ -61,7 +66,10 @@ impl VideoReader {
             .args(["-of", "json"])
             .arg(path)
             .output()
-            .map_err(|_| VideoError::MissingTool { tool: "ffprobe" })?;
+            .map_err(|_| VideoError::MissingTool {
+                path: name.clone(),
+                tool: "ffprobe",
+            })?;
         if !probe.status.success() {
             return Err(bad(String::from_utf8_lossy(&probe.stderr)
                 .trim()
@@ -107,7 +115,10 @@ impl VideoReader {
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
-            .map_err(|_| VideoError::MissingTool { tool: "ffmpeg" })?;
+            .map_err(|_| VideoError::MissingTool {
+                path: name.clone(),
+                tool: "ffmpeg",
+            })?;
         let stdout = child.stdout.take().expect("piped stdout");
         Ok(Self {
             path: name,
