@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
+use myoface::mlp::MlpError;
 use myoface::mlp::train::{DataError, Dataset, LrSchedule, TrainConfig, train};
 use myoface::tissue::muscles;
 
@@ -21,22 +22,22 @@ pub struct TrainArgs {
     #[arg(short, long, value_name = "WEIGHTS.safetensors")]
     output: PathBuf,
     /// Passes over the training pairs.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 100)]
     epochs: usize,
     /// Pairs per Adam step.
-    #[arg(long, default_value_t = 32)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 32)]
     batch_size: usize,
     /// Adam's (initial) step size.
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.01)]
     learning_rate: f64,
     /// `cosine` (decay to 0 over the run) or `constant`.
     #[arg(long, default_value = "cosine")]
     schedule: String,
     /// Share of the pairs held out for validation, in [0, 1).
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.1)]
     validation: f64,
     /// Seed of the split, the initial weights and the shuffles.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0)]
     seed: u64,
     /// Loss curve as CSV [default: the output's name with `.loss.csv`].
     #[arg(long, value_name = "FILE.csv")]
@@ -81,7 +82,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         .clone()
         .unwrap_or_else(|| sibling(&args.output, ".loss.png"));
     crate::check_output_file(&args.output, "safetensors", "safetensors weights")?;
-    crate::check_output_folder(&csv)?;
+    crate::check_output_file(&csv, "csv", "the loss curve as CSV")?;
     crate::check_output_file(&png, "png", "a PNG image")?;
     crate::outputs::check_distinct(
         &[
@@ -97,13 +98,20 @@ pub fn run(args: TrainArgs) -> Result<()> {
         DataError::Io { .. } => anyhow::Error::from(e),
         other => usage(format!("{other:#}")),
     })?;
+    let (held_out, trained_on) = config.split(data.len());
+    let batch = config.batch_for(data.len());
+    if batch < config.batch_size {
+        eprintln!(
+            "myoface: --batch-size {} is more than the {trained_on} pairs trained on; each step \
+             takes all {batch} (full batch)",
+            config.batch_size
+        );
+    }
     eprintln!(
-        "myoface: training on {} pairs from {} ({} held out), {} epochs of batch {}",
+        "myoface: training on {} pairs from {} ({held_out} held out), {} epochs of batch {batch}",
         data.len(),
         args.data.display(),
-        config.split(data.len()).0,
         config.epochs,
-        config.batch_size
     );
     let bar = ProgressBar::new(config.epochs as u64).with_style(
         ProgressStyle::with_template("{bar:40} epoch {pos}/{len} {msg} [{elapsed} < {eta}]")
@@ -118,7 +126,11 @@ pub fn run(args: TrainArgs) -> Result<()> {
         bar.set_message(format!("train MSE {:.3e}{val}", curve.train[i]));
         bar.set_position(epoch as u64);
     })
-    .map_err(usage)?;
+    .map_err(|e| match e {
+        // Settings out of range are bad usage; a run that diverged failed (exit code 1).
+        MlpError::InvalidTrainingSettings(_) => usage(e.to_string()),
+        other => anyhow::Error::from(other),
+    })?;
     bar.finish_and_clear();
     let curve = &trained.curve;
     eprintln!(

@@ -144,6 +144,34 @@ fn bad_data_is_a_usage_error_and_keeps_existing_weights() {
         refused(&data, &out, &[], &[&at, expected]);
     }
 
+    // Two columns for one AU: which to train on would be a guess.
+    let both = dir.join("both.csv");
+    let with_r: Vec<String> = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| format!("{l},{}", if i == 0 { "AU01_r" } else { "1" }))
+        .collect();
+    std::fs::write(&both, with_r.join("\n")).unwrap();
+    refused(
+        &both,
+        &out,
+        &[],
+        &["the columns `AU01` and `AU01_r` both give `AU01`; keep one"],
+    );
+    // OpenFace's `_r` names, in any case, are AU columns.
+    let lower = dir.join("lower.csv");
+    std::fs::write(&lower, text.replacen("AU01", "au01_r", 1)).unwrap();
+    let o = myoface(&[
+        "train",
+        "--data",
+        lower.to_str().unwrap(),
+        "-o",
+        dir.join("lower.safetensors").to_str().unwrap(),
+        "--epochs",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
     // A validation share that leaves one pair to train on.
     refused(
         &good,
@@ -152,8 +180,13 @@ fn bad_data_is_a_usage_error_and_keeps_existing_weights() {
         &["holds out 19 of the 20 pairs and leaves 1 to train on"],
     );
 
-    // Outputs that are the same file, or the data: refused before training.
-    for (loss_csv, expected) in [(&good, "is the --data file"), (&out, "are the same file")] {
+    // A loss curve that is the data, or not named .csv: refused before training.
+    let as_png = dir.join("loss.png");
+    for (loss_csv, expected) in [
+        (&good, "is the --data file"),
+        (&out, "so the name must end in .csv"),
+        (&as_png, "so the name must end in .csv"),
+    ] {
         refused(
             &good,
             &out,
@@ -161,6 +194,39 @@ fn bad_data_is_a_usage_error_and_keeps_existing_weights() {
             &[expected],
         );
     }
+    // A batch bigger than the data is the whole of it, and says so.
+    let o = myoface(&[
+        "train",
+        "--data",
+        good.to_str().unwrap(),
+        "-o",
+        dir.join("full.safetensors").to_str().unwrap(),
+        "--epochs",
+        "2",
+        "--batch-size",
+        "10000000",
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("each step takes all 18 (full batch)"),
+        "{stderr}"
+    );
+    // A run that diverges failed (exit code 1), which is not bad usage, and keeps the weights.
+    let o = myoface(&[
+        "train",
+        "--data",
+        good.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--learning-rate",
+        "1e10",
+        "--epochs",
+        "5",
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("training diverged"), "{stderr}");
     assert_eq!(std::fs::read_to_string(&good).unwrap(), text);
     assert_eq!(std::fs::read(&out).unwrap(), b"previous weights");
 }

@@ -128,6 +128,9 @@ pub enum MlpError {
         /// Samples the output buffer holds.
         outputs: usize,
     },
+    /// A training run's settings are out of range, or too few pairs are given.
+    #[error("invalid training settings: {0}")]
+    InvalidTrainingSettings(String),
     /// Network parts given in memory do not fit the architecture.
     #[error("invalid network: {0}")]
     InvalidNetwork(String),

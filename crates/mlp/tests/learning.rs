@@ -92,6 +92,44 @@ fn training_is_deterministic_for_a_seed() {
     );
 }
 
+/// A batch larger than the training split is the whole split: the same run as a batch of
+/// exactly the split, without memory sized by the number asked for (10 million pairs once took
+/// the CLI to an allocation failure).
+#[test]
+fn a_batch_larger_than_the_data_is_the_whole_training_split() {
+    let pairs = 50;
+    let teacher = common::random_network(3);
+    let aus = common::random_aus(4, pairs);
+    let mut targets = vec![0f32; pairs * OUTPUT_COUNT];
+    teacher.infer_batch(&aus, &mut targets).unwrap();
+    let data = Dataset::new(aus, targets, common::output_names()).unwrap();
+    let config = TrainConfig {
+        epochs: 3,
+        ..Default::default()
+    };
+    let (_, trained_on) = config.split(pairs);
+    assert_eq!(trained_on, 45);
+    let whole = TrainConfig {
+        batch_size: trained_on,
+        ..config.clone()
+    };
+    let huge = TrainConfig {
+        batch_size: usize::MAX / 2,
+        ..config
+    };
+    assert_eq!(huge.batch_for(pairs), trained_on);
+    let a = train(&data, &whole, |_, _| {}).unwrap();
+    let b = train(&data, &huge, |_, _| {}).unwrap();
+    assert_eq!(a.network.layers(), b.network.layers());
+    assert_eq!(a.curve, b.curve);
+    let bad = TrainConfig {
+        batch_size: 0,
+        ..whole
+    };
+    let e = train(&data, &bad, |_, _| {}).unwrap_err().to_string();
+    assert!(e.starts_with("invalid training settings: "), "{e}");
+}
+
 /// A step size that blows the weights up is a named error, not a network of NaNs.
 #[test]
 fn a_run_that_diverges_says_so() {

@@ -45,6 +45,19 @@ pub enum DataError {
         /// The column.
         column: String,
     },
+    /// Two columns of the header give the same value (`AU01` and `AU01_r`, or one name twice):
+    /// which one to train on would be a guess.
+    #[error("{path}: the columns `{first}` and `{second}` both give `{column}`; keep one")]
+    AmbiguousColumn {
+        /// The file.
+        path: PathBuf,
+        /// What they give.
+        column: String,
+        /// The first column's header.
+        first: String,
+        /// The second's.
+        second: String,
+    },
     /// A value is not a finite number in its column's range.
     #[error("{path}: line {line}, column `{column}`: `{value}` is not a finite number in {range}")]
     BadValue {
@@ -137,13 +150,23 @@ impl Dataset {
             .map_err(csv_err)?;
         let header = reader.headers().map_err(csv_err)?.clone();
         let find = |name: &str, alt: Option<String>| {
-            header
-                .iter()
-                .position(|h| h.eq_ignore_ascii_case(name) || alt.as_deref() == Some(h))
-                .ok_or_else(|| DataError::MissingColumn {
+            let mut matching = header.iter().enumerate().filter(|(_, h)| {
+                h.eq_ignore_ascii_case(name)
+                    || alt.as_deref().is_some_and(|a| h.eq_ignore_ascii_case(a))
+            });
+            let (column, first) = matching.next().ok_or_else(|| DataError::MissingColumn {
+                path: path.to_owned(),
+                column: name.to_owned(),
+            })?;
+            match matching.next() {
+                Some((_, second)) => Err(DataError::AmbiguousColumn {
                     path: path.to_owned(),
                     column: name.to_owned(),
-                })
+                    first: first.to_owned(),
+                    second: second.to_owned(),
+                }),
+                None => Ok(column),
+            }
         };
         let au_cols: Vec<usize> = AU_NAMES
             .iter()

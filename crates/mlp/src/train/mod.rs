@@ -27,7 +27,9 @@ use model::{Cache, Params};
 pub struct TrainConfig {
     /// Passes over the training split. Default 100.
     pub epochs: usize,
-    /// Pairs per Adam step (the last batch of an epoch may be smaller). Default 32.
+    /// Pairs per Adam step (the last batch of an epoch may be smaller). Default 32. More than
+    /// the training split holds is the whole split: each step is then full-batch (see
+    /// [`TrainConfig::batch_for`]).
     pub batch_size: usize,
     /// Adam's step size. Default 0.01.
     pub learning_rate: f64,
@@ -66,7 +68,7 @@ impl Default for TrainConfig {
 
 impl TrainConfig {
     fn validate(&self, pairs: usize) -> Result<(), MlpError> {
-        let bad = |m: String| Err(MlpError::InvalidNetwork(format!("training settings: {m}")));
+        let bad = |m: String| Err(MlpError::InvalidTrainingSettings(m));
         if self.epochs == 0 || self.batch_size == 0 {
             return bad("epochs and batch size must be at least 1".into());
         }
@@ -100,6 +102,13 @@ impl TrainConfig {
             ));
         }
         Ok(())
+    }
+
+    /// The batch a run on `pairs` pairs takes: [`TrainConfig::batch_size`], at most the pairs
+    /// it trains on (a larger one would only cost memory: the gradient buffers are sized by
+    /// it).
+    pub fn batch_for(&self, pairs: usize) -> usize {
+        self.batch_size.min(self.split(pairs).1.max(1))
     }
 
     /// How `pairs` pairs split: (held out for validation, trained on).
@@ -190,6 +199,7 @@ pub fn train(
 ) -> Result<Trained, MlpError> {
     let n = data.len();
     config.validate(n)?;
+    let batch_size = config.batch_for(n);
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
     let mut order: Vec<usize> = (0..n).collect();
     order.shuffle(&mut rng);
@@ -228,22 +238,22 @@ pub fn train(
 
     let mut params = Params::<f32>::he_uniform(&mut rng);
     let mut adam = Adam::new(config);
-    let shards_per_batch = config.batch_size.div_ceil(SHARD);
+    let shards_per_batch = batch_size.div_ceil(SHARD);
     let mut shards: Vec<(Cache<f32>, Params<f32>)> = (0..shards_per_batch)
         .map(|_| (Cache::default(), Params::zeros()))
         .collect();
     let mut grad = Params::<f32>::zeros();
     let mut curve = LossCurve::default();
-    let mut xb = Vec::with_capacity(config.batch_size * AU_COUNT);
-    let mut yb = Vec::with_capacity(config.batch_size * OUTPUT_COUNT);
+    let mut xb = Vec::with_capacity(batch_size * AU_COUNT);
+    let mut yb = Vec::with_capacity(batch_size * OUTPUT_COUNT);
     let mut epoch_order: Vec<usize> = (0..train_idx.len()).collect();
-    let total_steps = config.epochs * train_idx.len().div_ceil(config.batch_size);
+    let total_steps = config.epochs * train_idx.len().div_ceil(batch_size);
     let mut step_index = 0usize;
 
     for epoch in 1..=config.epochs {
         epoch_order.shuffle(&mut rng);
         let (mut loss_sum, mut loss_count) = (0f64, 0usize);
-        for batch in epoch_order.chunks(config.batch_size) {
+        for batch in epoch_order.chunks(batch_size) {
             xb.clear();
             yb.clear();
             for &i in batch {
