@@ -21,13 +21,13 @@ pub struct NeckArgs {
     #[arg(long, default_value = "yaw=0,pitch=0,roll=0")]
     target: String,
     /// Simulated time, s.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 2.0)]
     duration: f64,
     /// Rows of the trace per simulated second.
-    #[arg(long, default_value_t = 200.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 200.0)]
     sample_rate: f64,
     /// Co-contraction tone in [0, 1] (baseline activation of every muscle).
-    #[arg(long, default_value_t = ControlParams::default().tone)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = ControlParams::default().tone)]
     tone: f64,
     /// The time series as CSV: time, head yaw/pitch/roll, each joint's rotation, each muscle's
     /// activation.
@@ -40,6 +40,7 @@ pub struct NeckArgs {
 
 fn parse_target(text: &str) -> Result<HeadTarget> {
     let (mut yaw, mut pitch, mut roll) = (0.0, 0.0, 0.0);
+    let mut given: Vec<&str> = Vec::new();
     for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
         let (name, value) = part
             .split_once('=')
@@ -53,6 +54,13 @@ fn parse_target(text: &str) -> Result<HeadTarget> {
                 "--target: {name} = {v} is not a finite angle"
             )));
         }
+        if given.contains(&name.trim()) {
+            return Err(usage(format!(
+                "--target {text}: {} is given twice",
+                name.trim()
+            )));
+        }
+        given.push(name.trim());
         match name.trim() {
             "yaw" => yaw = v,
             "pitch" => pitch = v,
@@ -77,7 +85,7 @@ pub fn run(args: NeckArgs) -> Result<()> {
     }
     if !(args.sample_rate > 0.0 && args.sample_rate <= 4000.0) {
         return Err(usage(format!(
-            "--sample-rate {}: expected up to 4000 per s",
+            "--sample-rate {}: expected more than 0 and at most 4000 per s",
             args.sample_rate
         )));
     }
@@ -117,6 +125,18 @@ pub fn run(args: NeckArgs) -> Result<()> {
         last.head[1].to_degrees(),
         last.head[2].to_degrees()
     );
+    let off_deg = [set.yaw, set.pitch, set.roll]
+        .iter()
+        .zip(&last.head)
+        .map(|(t, h)| (t - h).abs().to_degrees())
+        .fold(0.0, f64::max);
+    if off_deg > 1.0 {
+        eprintln!(
+            "myoface: note: the head ends {off_deg:.1} deg from its target: the run is too short \
+             for it to get there, or (near the edge of the range) the neck's muscles cannot hold \
+             it there"
+        );
+    }
     let muscles: Vec<&str> = data.muscles.iter().map(|m| m.name.as_str()).collect();
     let joints: Vec<&str> = data.joints.iter().map(|j| j.name.as_str()).collect();
     // Both are written before either replaces what was there.

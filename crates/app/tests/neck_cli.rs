@@ -70,8 +70,24 @@ fn bad_targets_are_usage_errors_and_far_targets_are_clamped() {
         ("tilt=10", "unknown angle `tilt`"),
         ("yaw", "not NAME=DEGREES"),
         ("yaw=abc", "not a number"),
+        ("yaw=30,yaw=40", "yaw is given twice"),
     ] {
         let o = myoface(&["neck", "--target", target, "-o", csv.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{target}: {err}");
+        assert!(err.contains(message), "{target}: {err}");
+    }
+    // Numbers out of range, negative ones given without `=` too.
+    for (args, message) in [
+        (["--tone", "-0.1"], "--tone -0.1: expected 0 to 1"),
+        (
+            ["--sample-rate", "0"],
+            "--sample-rate 0: expected more than 0 and at most 4000",
+        ),
+        (["--duration", "-1"], "--duration -1: expected more than 0"),
+    ] {
+        let o = myoface(&[&["neck", "-o", csv.to_str().unwrap()], &args[..]].concat());
+        let target = args.join(" ");
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{target}: {err}");
         assert!(err.contains(message), "{target}: {err}");
@@ -82,7 +98,7 @@ fn bad_targets_are_usage_errors_and_far_targets_are_clamped() {
         "--target",
         "yaw=120",
         "--duration",
-        "0.2",
+        "3",
         "-o",
         csv.to_str().unwrap(),
     ]);
@@ -90,6 +106,20 @@ fn bad_targets_are_usage_errors_and_far_targets_are_clamped() {
     assert!(o.status.success(), "{err}");
     assert!(
         err.contains("target clamped to the neck's range: yaw 65.1"),
+        "{err}"
+    );
+    // The muscles hold the head short of the range's edge, and the run says so.
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let last: Vec<f64> = text
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert!((48.0..56.0).contains(&last[1]), "head yaw {}", last[1]);
+    assert!(
+        err.contains("deg from its target") && err.contains("cannot hold"),
         "{err}"
     );
 }

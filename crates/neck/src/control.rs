@@ -13,7 +13,10 @@
 //!   joint torques at the target (moment arms times active force capacity) and `tau` is what
 //!   gravity, the bushings and the passive muscle forces leave to hold there. Between targets
 //!   the setpoints move from the current posture to the target on a minimum-jerk path of
-//!   [`ControlParams::movement_time`] (0.25 s), as voluntary movements do.
+//!   [`ControlParams::movement_time`] (0.25 s), as voluntary movements do. Once the movement
+//!   is over, the setpoints also carry a correction that integrates what is left of the head's
+//!   error, bounded a little past the head's range ([`ControlParams::correction_reach`]) so
+//!   that a target the muscles cannot hold does not wind it up.
 //! - Reflex controller, every physics step: `u = a_ff + tone + kp e + kd de/dt` for each muscle,
 //!   clamped to `[0, 1]`, where `e` is the muscle's strain from its setpoint (length difference
 //!   over optimal fibre length). Tone is co-contraction: every muscle's baseline rises (and the
@@ -40,6 +43,15 @@ pub struct ControlParams {
     /// Rate at which the voluntary controller corrects a remaining head error once a movement
     /// has ended (it moves the setpoints by this share of the error per second), 1/s. Default 6.
     pub correction_rate: f64,
+    /// How far past the head's range the correction may carry the setpoints, as a share of the
+    /// range, 1. Default 0.25. The bound is the correction's anti-windup: near its range's
+    /// edge the head meets targets that its muscles cannot hold (yaw beyond 52 degrees, where
+    /// a dozen of them saturate), and there an unbounded correction wound up until the head
+    /// fell away (a yaw target of 60 degrees ended 8 s later at yaw 3, pitch 27 degrees). With
+    /// the bound such a target ends where the muscles hold the head (51 to 53 degrees of yaw
+    /// for targets of 54 to 65), and targets the muscles can hold are met as before. A share
+    /// of 0 held a yaw target of 50 degrees at 47.9; 1 let targets above 52 fall back to 42.
+    pub correction_reach: f64,
     /// Reflex gain on strain: excitation per unit strain. Default 30.
     pub kp: f64,
     /// Reflex gain on strain rate: excitation per unit strain per second. Default 3.
@@ -57,6 +69,7 @@ impl Default for ControlParams {
         Self {
             voluntary_rate: 25.0,
             correction_rate: 6.0,
+            correction_reach: 0.25,
             kp: 30.0,
             kd: 3.0,
             tone: 0.02,
@@ -194,6 +207,12 @@ impl Controller {
             let t = self.target;
             let error = DVec3::new(t.roll - roll, t.yaw - yaw, t.pitch - pitch);
             self.correction += error * (self.params.correction_rate * h);
+            // Anti-windup: a target the muscles cannot hold would otherwise wind the
+            // correction up without end.
+            let (lo, hi) = head_range(plant);
+            let want = DVec3::new(t.roll, t.yaw, t.pitch);
+            let reach = 1.0 + self.params.correction_reach;
+            self.correction = (want + self.correction).clamp(lo * reach, hi * reach) - want;
         }
         let correction = spread(plant, self.correction);
         // Setpoints on the minimum-jerk path, at this tick and a little later for the rate.
