@@ -17,7 +17,7 @@ use crate::usage;
 
 #[derive(clap::Args)]
 pub struct DetectArgs {
-    /// Photos (JPEG, PNG, and what else the `image` crate reads), videos (mp4, mov, avi, mkv,
+    /// Photos (JPEG, PNG, BMP, TIFF, WebP, GIF's first frame), videos (mp4, mov, avi, mkv,
     /// webm; decoded by ffmpeg) and folders of photos.
     #[arg(required = true, value_name = "PATH")]
     inputs: Vec<PathBuf>,
@@ -25,13 +25,13 @@ pub struct DetectArgs {
     #[arg(short, long, default_value = "aus.csv")]
     output: PathBuf,
     /// Most faces per photo, strongest first.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 4)]
     max_faces: usize,
     /// Also write each photo (and video frame) with its landmarks drawn into this folder (PNG).
     #[arg(long, value_name = "DIR")]
     overlay: Option<PathBuf>,
     /// Read at most this many frames of each video.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     max_frames: Option<u64>,
 }
 
@@ -78,7 +78,22 @@ pub fn run(args: DetectArgs) -> Result<()> {
     }
     let files = expand(&args.inputs)?;
     if files.is_empty() {
-        return Err(usage("no images among the inputs"));
+        // Only folders can come up empty: every file given is read.
+        let folders: Vec<String> = args
+            .inputs
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect();
+        return Err(usage(format!(
+            "no images among the inputs: the folder{} {} hold{} no {} files",
+            if folders.len() == 1 { "" } else { "s" },
+            folders.join(", "),
+            if folders.len() == 1 { "s" } else { "" },
+            IMAGE_EXTENSIONS.join(", ")
+        )));
+    }
+    if args.max_frames == Some(0) {
+        return Err(usage("--max-frames must be at least 1"));
     }
     crate::check_output_file(&args.output, "csv", "an OpenFace-style CSV")?;
     let inputs: Vec<(&str, &Path)> = files.iter().map(|f| ("input", f.as_path())).collect();
@@ -87,6 +102,7 @@ pub fn run(args: DetectArgs) -> Result<()> {
         crate::outputs::check_distinct(&[("-o", &args.output), ("--overlay", dir)], &[])?;
         check_overlay_names(dir, &files)?;
         crate::outputs::check_output_dir(dir)?;
+        check_overlays_writable(dir, &files)?;
     }
     let bundle = ModelBundle::open_default()?;
     let member = |n: &str| bundle.member(&format!("{n}.tflite"));
@@ -383,6 +399,50 @@ fn check_overlay_names(dir: &Path, files: &[PathBuf]) -> Result<()> {
                 "the overlay {} is the input: writing it would destroy the input",
                 out.display()
             )));
+        }
+    }
+    Ok(())
+}
+
+/// Fails before any work when an overlay would replace a read-only file: a photo's
+/// `DIR/NAME.png`, or any `DIR/STEM_NNNNN.png` of a video's frames (how many it has is known
+/// only once it is read).
+fn check_overlays_writable(dir: &Path, files: &[PathBuf]) -> Result<()> {
+    let refuse = |out: &Path| {
+        Err(usage(format!(
+            "--overlay: {} is read-only and this run would replace it; make it writable, or \
+             give another folder",
+            out.display()
+        )))
+    };
+    for file in files {
+        if !VIDEO_EXTENSIONS.contains(&extension(file).as_str()) {
+            let out = overlay_path(dir, file);
+            if crate::outputs::is_read_only(&out) {
+                return refuse(&out);
+            }
+        }
+    }
+    let stems: std::collections::HashSet<String> = files
+        .iter()
+        .filter(|f| VIDEO_EXTENSIONS.contains(&extension(f).as_str()))
+        .filter_map(|f| f.file_stem().map(|s| s.to_string_lossy().into_owned()))
+        .collect();
+    if stems.is_empty() {
+        return Ok(());
+    }
+    let entries =
+        std::fs::read_dir(dir).with_context(|| format!("could not list {}", dir.display()))?;
+    for entry in entries.filter_map(|e| e.ok()) {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let of_a_video = name
+            .strip_suffix(".png")
+            .and_then(|n| n.rsplit_once('_'))
+            .is_some_and(|(stem, n)| {
+                n.len() == 5 && n.bytes().all(|b| b.is_ascii_digit()) && stems.contains(stem)
+            });
+        if of_a_video && crate::outputs::is_read_only(&entry.path()) {
+            return refuse(&entry.path());
         }
     }
     Ok(())

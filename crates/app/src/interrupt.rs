@@ -2,14 +2,64 @@
 //! first press asks it to stop before its next step: the command then ends with exit code 130
 //! (as a shell reports SIGINT), its hidden folder of frames or partial video removed and the
 //! output as it was before the run. A second press, or a press anywhere else, ends the process
-//! at once, as Ctrl-C does without a handler: the other commands write their outputs only at
-//! the end, each through a temporary file that lives for one write.
+//! at once, as Ctrl-C does without a handler, after removing the hidden files and folders that
+//! are registered with [`remove_on_forced_stop`] (a ramp's frames or partial video): the other
+//! commands write their outputs only at the end, each through a temporary file that lives for
+//! one write.
 
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 static PRESSED: AtomicBool = AtomicBool::new(false);
 /// How many [`Checking`] guards are alive.
 static CHECKING: AtomicUsize = AtomicUsize::new(0);
+/// What a forced stop removes: the paths of the live [`Temporary`] guards.
+static TEMPORARIES: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// A hidden file or folder that a forced stop (the second Ctrl-C) removes before the process
+/// ends, while this guard lives; its owner removes it itself on every other way out.
+pub(crate) struct Temporary(PathBuf);
+
+/// Registers `path` (a file, or a folder with all in it) for removal by a forced stop.
+pub(crate) fn remove_on_forced_stop(path: &Path) -> Temporary {
+    lock_temporaries().push(path.to_owned());
+    Temporary(path.to_owned())
+}
+
+impl Drop for Temporary {
+    fn drop(&mut self) {
+        let mut list = lock_temporaries();
+        if let Some(k) = list.iter().position(|p| *p == self.0) {
+            list.swap_remove(k);
+        }
+    }
+}
+
+fn lock_temporaries() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    // A panic while it was held leaves the list as it was, which is still right.
+    TEMPORARIES.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Ends the process with exit code 130 after removing the registered temporaries. A ramp's
+/// ffmpeg, should it still be running (a terminal's Ctrl-C stops it too), has its partial file
+/// removed under it and ends once its input closes with the process.
+fn stop_at_once() -> ! {
+    let removed: Vec<PathBuf> = lock_temporaries().clone();
+    for path in &removed {
+        let _ = if path.is_dir() {
+            std::fs::remove_dir_all(path)
+        } else {
+            std::fs::remove_file(path)
+        };
+    }
+    if !removed.is_empty() {
+        eprintln!(
+            "\nmyoface: stopped at once by Ctrl-C; the outputs are as they were before the run"
+        );
+    }
+    std::process::exit(130);
+}
 
 /// Held by a loop that calls [`check`] before each step: while one is alive, the first Ctrl-C
 /// only asks it to stop.
@@ -45,7 +95,7 @@ impl std::error::Error for Interrupted {}
 pub(crate) fn install() {
     let handler = || {
         if CHECKING.load(Ordering::SeqCst) == 0 || PRESSED.swap(true, Ordering::SeqCst) {
-            std::process::exit(130);
+            stop_at_once();
         }
         eprintln!("\nmyoface: stopping before the next step (Ctrl-C again to stop at once)");
     };

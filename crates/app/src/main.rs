@@ -83,13 +83,13 @@ pub(crate) struct ActivationArgs {
     #[arg(long = "muscle", value_name = "NAME=VALUE")]
     muscles: Vec<String>,
     /// Jaw opening in [0, 1] (1 = 26 degrees).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     jaw_rotation: Option<f32>,
     /// Jaw protrusion in [0, 1], 0.5 neutral.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     jaw_slide: Option<f32>,
     /// Jaw lateral deviation in [0, 1], 0.5 neutral.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     jaw_twist: Option<f32>,
 }
 
@@ -275,6 +275,10 @@ fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activati
             .trim()
             .parse()
             .map_err(|_| usage(format!("--muscle {m}: `{value}` is not a number")))?;
+        if value.is_infinite() {
+            // 1e40 parses to infinity: say what was typed.
+            return Err(usage(format!("--muscle {m}: `{value}` is outside [0, 1]")));
+        }
         a.set(name.trim(), value).map_err(usage)?;
     }
     for (name, v) in [

@@ -83,27 +83,45 @@ pub(crate) fn check_output_folder(output: &Path) -> Result<()> {
         )));
     }
     let folder = folder_of(output);
-    if !folder.is_dir() {
-        return Err(usage(format!(
-            "{}: the folder {} does not exist",
-            output.display(),
-            folder.display()
-        )));
-    }
+    check_folder_exists(output, folder)?;
     if output.is_dir() {
         return Err(usage(format!(
             "{}: is a folder; give a file name",
             output.display()
         )));
     }
-    // The link itself for a link, which a rename replaces and its target keeps.
-    if std::fs::symlink_metadata(output).is_ok_and(|m| m.permissions().readonly()) {
+    if is_read_only(output) {
         return Err(usage(format!(
             "{}: is read-only; make it writable to have it replaced, or give another name",
             output.display()
         )));
     }
     check_writable(output, folder)
+}
+
+/// Fails when `folder`, where `output` goes, is not a folder: missing, or a file.
+fn check_folder_exists(output: &Path, folder: &Path) -> Result<()> {
+    if folder.is_dir() {
+        Ok(())
+    } else if folder.exists() {
+        Err(usage(format!(
+            "{}: {} is a file, not a folder",
+            output.display(),
+            folder.display()
+        )))
+    } else {
+        Err(usage(format!(
+            "{}: the folder {} does not exist",
+            output.display(),
+            folder.display()
+        )))
+    }
+}
+
+/// Whether `path` is a read-only file: the link itself for a link, which a rename replaces and
+/// its target keeps.
+pub(crate) fn is_read_only(path: &Path) -> bool {
+    std::fs::symlink_metadata(path).is_ok_and(|m| m.permissions().readonly())
 }
 
 /// Whether `folder` takes a new file (for `output`, which names it in the error). The probe is
@@ -135,14 +153,7 @@ pub(crate) fn check_output_dir(dir: &Path) -> Result<()> {
         return Err(usage(format!("{}: is a file, not a folder", dir.display())));
     }
     if !dir.exists() {
-        let parent = folder_of(dir);
-        if !parent.is_dir() {
-            return Err(usage(format!(
-                "{}: the folder {} does not exist",
-                dir.display(),
-                parent.display()
-            )));
-        }
+        check_folder_exists(dir, folder_of(dir))?;
         std::fs::create_dir(dir).map_err(|e| {
             usage(format!(
                 "could not create the folder {}: {e}",
@@ -388,6 +399,13 @@ mod tests {
         let d = scratch("isdir");
         let err = check_output_folder(&d).unwrap_err();
         assert!(format!("{err}").contains("is a folder"), "{err}");
+        let file = d.join("a.glb");
+        std::fs::write(&file, "x").unwrap();
+        let err = check_output_folder(&file.join("x.glb")).unwrap_err();
+        assert!(
+            format!("{err}").ends_with("a.glb is a file, not a folder"),
+            "{err}"
+        );
         std::fs::remove_dir_all(&d).unwrap();
     }
 }

@@ -35,7 +35,12 @@ pub struct RenderArgs {
     expression_file: Option<PathBuf>,
     /// Intensity of the expression in [0, 1] (given alone, with no expression to scale, it is
     /// refused rather than ignored).
-    #[arg(long, default_value_t = 1.0, requires = "chosen_expression")]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 1.0,
+        requires = "chosen_expression"
+    )]
     intensity: f32,
     #[command(flatten)]
     activations: ActivationArgs,
@@ -50,13 +55,13 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     roll: f32,
     /// Image width in pixels (a tile's width with --sheet).
-    #[arg(long, default_value_t = 512)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 512)]
     width: u32,
     /// Image height in pixels (a tile's height with --sheet).
-    #[arg(long, default_value_t = 512)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 512)]
     height: u32,
     /// MSAA samples, 1 or 4.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 4)]
     msaa: u32,
     /// Camera orbit about the vertical axis, degrees.
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
@@ -65,10 +70,10 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     camera_pitch: f32,
     /// Camera distance from the middle of the face, mm.
-    #[arg(long, default_value_t = Camera::default().distance_mm)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = Camera::default().distance_mm)]
     distance: f32,
     /// Vertical field of view, degrees.
-    #[arg(long, default_value_t = Camera::default().fov_y_deg)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = Camera::default().fov_y_deg)]
     fov: f32,
     /// Background colour: `#rrggbb` or `r,g,b` in 0..1.
     #[arg(long, default_value = "#8c8f94")]
@@ -86,10 +91,15 @@ pub struct RenderArgs {
     /// Write the dynamic simulation from neutral to the expression over this time (`2s`,
     /// `1500ms`): the activations rise smoothly over the first half and hold. `-o` is a video
     /// (.mp4, .mov, .mkv, .webm, .avi; needs ffmpeg) or a folder for PNG frames.
-    #[arg(long, value_name = "DURATION")]
+    #[arg(long, value_name = "DURATION", allow_hyphen_values = true)]
     ramp: Option<String>,
     /// Frames per second of a ramp (refused without --ramp rather than ignored).
-    #[arg(long, default_value_t = 30.0, requires = "ramp")]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 30.0,
+        requires = "ramp"
+    )]
     fps: f32,
     /// Loop subdivision level of the face, 0 to 3 (default 1).
     #[arg(long, value_parser = clap::value_parser!(u32).range(0..=3))]
@@ -168,7 +178,19 @@ fn options(args: &RenderArgs) -> Result<RenderOptions> {
         background: parse_background(&args.background)?,
         ..RenderOptions::default()
     };
-    o.validate(8192).map_err(usage)?;
+    o.validate(MAX_SIDE).map_err(usage)?;
+    let (sheet_w, sheet_h) = sheet_size(o.width, o.height);
+    if args.sheet && sheet_w.max(sheet_h) > u64::from(MAX_SIDE) {
+        return Err(usage(format!(
+            "--sheet with tiles of {} x {}: the sheet would be {sheet_w} x {sheet_h} pixels, more \
+             than {MAX_SIDE} a side; give a smaller --width and --height (its {} columns and {} \
+             rows of tiles, each row under a label an eighth of its height)",
+            o.width,
+            o.height,
+            1 + SHEET_INTENSITIES.len(),
+            Expression::ALL.len()
+        )));
+    }
     Ok(o)
 }
 
@@ -298,6 +320,9 @@ pub fn run(args: RenderArgs) -> Result<()> {
         inputs.push(("--expression-file", file));
     }
     crate::outputs::check_distinct(&[("-o", &args.output)], &inputs)?;
+    if ramp_ms.is_some() && args.output.extension().is_none() {
+        check_ramp_folder(&args.output, &inputs)?;
+    }
     let t = Instant::now();
     let (model, params) = load_model(args.subdivision)?;
     let gpu = GpuContext::new().context(
@@ -349,17 +374,39 @@ fn progress(len: u64, what: &str) -> ProgressBar {
     bar
 }
 
+/// The most pixels a side of any image `render` writes: a single render, a frame, or the whole
+/// contact sheet.
+const MAX_SIDE: u32 = 8192;
+
+/// The height of a sheet's label row over tiles `h` pixels high.
+fn sheet_label_height(h: u32) -> u32 {
+    (h / 8).max(14)
+}
+
+/// The contact sheet's size for tiles of `w` x `h`: a column per intensity and neutral, a row
+/// (tiles under their labels) per expression.
+fn sheet_size(w: u32, h: u32) -> (u64, u64) {
+    let cols = 1 + SHEET_INTENSITIES.len() as u64;
+    let rows = Expression::ALL.len() as u64;
+    (
+        cols * u64::from(w),
+        rows * u64::from(h + sheet_label_height(h)),
+    )
+}
+
 fn sheet(scene: &mut Scene<'_>, head: HeadPose, output: &Path) -> Result<()> {
     let (w, h) = (
         scene.renderer.options().width,
         scene.renderer.options().height,
     );
-    let label_h = (h / 8).max(14);
+    let label_h = sheet_label_height(h);
     let cols = 1 + SHEET_INTENSITIES.len() as u32;
     let rows = Expression::ALL.len() as u32;
+    let (sheet_w, sheet_h) = sheet_size(w, h);
+    // At most MAX_SIDE a side (`options` refuses more), so the sides fit a u32.
     let mut sheet = RgbaImage::from_pixel(
-        cols * w,
-        rows * (h + label_h),
+        sheet_w as u32,
+        sheet_h as u32,
         image::Rgba([255, 255, 255, 255]),
     );
     let bar = progress((1 + rows * (cols - 1)) as u64, "sheet");
@@ -432,6 +479,8 @@ fn frame_name(index: usize) -> String {
 struct FrameFolder {
     dir: PathBuf,
     staging: PathBuf,
+    /// A second Ctrl-C removes the hidden folder too.
+    _forced_stop: crate::interrupt::Temporary,
 }
 
 impl FrameFolder {
@@ -440,11 +489,13 @@ impl FrameFolder {
             .with_context(|| format!("could not create the folder {}", dir.display()))?;
         let staging = dir.join(format!(".myoface-{}-frames", std::process::id()));
         let _ = std::fs::remove_dir_all(&staging);
+        let forced_stop = crate::interrupt::remove_on_forced_stop(&staging);
         std::fs::create_dir(&staging)
             .with_context(|| format!("could not create the folder {}", staging.display()))?;
         Ok(Self {
             dir: dir.to_owned(),
             staging,
+            _forced_stop: forced_stop,
         })
     }
 
@@ -493,6 +544,8 @@ struct VideoSink {
     child: Option<std::process::Child>,
     path: PathBuf,
     partial: PathBuf,
+    /// A second Ctrl-C removes the partial file too.
+    _forced_stop: crate::interrupt::Temporary,
 }
 
 impl Drop for VideoSink {
@@ -515,6 +568,15 @@ impl FrameSink {
             .map(str::to_ascii_lowercase);
         match ext {
             Some(e) if VIDEO_EXTENSIONS.contains(&e.as_str()) => {
+                if w % 2 == 1 || h % 2 == 1 {
+                    // yuv420p halves the colour's resolution, so its sides must be even.
+                    eprintln!(
+                        "myoface: the video is {} x {}: its sides must be even, so each frame \
+                         of {w} x {h} gets a black row or column at its bottom or right",
+                        w.next_multiple_of(2),
+                        h.next_multiple_of(2)
+                    );
+                }
                 let partial = crate::outputs::temporary_beside(output, "partial");
                 let child = Command::new("ffmpeg")
                     // -xerror: without it ffmpeg 5.1 exits 0 when it cannot finish the file
@@ -555,6 +617,7 @@ impl FrameSink {
                 Ok(Self::Video(VideoSink {
                     child: Some(child),
                     path: output.to_owned(),
+                    _forced_stop: crate::interrupt::remove_on_forced_stop(&partial),
                     partial,
                 }))
             }
@@ -600,6 +663,41 @@ impl FrameSink {
     }
 }
 
+/// The index of a ramp frame's file name, `frame_NNNNN.png`.
+fn frame_index(name: &std::ffi::OsStr) -> Option<usize> {
+    name.to_str()
+        .and_then(|n| n.strip_prefix("frame_"))
+        .and_then(|n| n.strip_suffix(".png"))
+        .filter(|n| n.len() == 5 && n.bytes().all(|b| b.is_ascii_digit()))
+        .and_then(|n| n.parse::<usize>().ok())
+}
+
+/// Fails before any work when a ramp into `dir` would replace or remove a file it must not: a
+/// ramp replaces each `frame_NNNNN.png` of the folder up to its length and removes those past it
+/// ([`remove_stale_frames`]), so every such file is an output, and none may be read-only or one
+/// of the `inputs`.
+fn check_ramp_folder(dir: &Path, inputs: &[(&str, &Path)]) -> Result<()> {
+    let entries =
+        std::fs::read_dir(dir).with_context(|| format!("could not list {}", dir.display()))?;
+    for entry in entries.filter_map(|e| e.ok()) {
+        if entry.file_type().is_ok_and(|t| t.is_dir()) || frame_index(&entry.file_name()).is_none()
+        {
+            continue;
+        }
+        let path = entry.path();
+        crate::outputs::check_distinct(&[("the ramp's frame", &path)], inputs)?;
+        if crate::outputs::is_read_only(&path) {
+            return Err(usage(format!(
+                "{}: is read-only, and a ramp into {} replaces or removes every frame_NNNNN.png \
+                 in it; make it writable, or give another folder",
+                path.display(),
+                dir.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Removes the frames `frame_NNNNN.png` numbered `frames` and above that an earlier, longer
 /// ramp left in `dir`: beside the new ones they would read as its end. Other files stay.
 fn remove_stale_frames(dir: &Path, frames: usize) -> Result<()> {
@@ -611,14 +709,7 @@ fn remove_stale_frames(dir: &Path, frames: usize) -> Result<()> {
         if entry.file_type().is_ok_and(|t| t.is_dir()) {
             continue;
         }
-        let name = entry.file_name();
-        let index = name
-            .to_str()
-            .and_then(|n| n.strip_prefix("frame_"))
-            .and_then(|n| n.strip_suffix(".png"))
-            .filter(|n| n.len() == 5 && n.bytes().all(|b| b.is_ascii_digit()))
-            .and_then(|n| n.parse::<usize>().ok());
-        if index.is_some_and(|i| i >= frames) {
+        if frame_index(&entry.file_name()).is_some_and(|i| i >= frames) {
             std::fs::remove_file(entry.path())
                 .with_context(|| format!("could not remove {}", entry.path().display()))?;
             removed += 1;

@@ -157,6 +157,26 @@ fn outputs_never_replace_inputs_or_an_earlier_csv() {
         &["detect", &c1, &frame, "--overlay", &overlay],
         "the name of a frame of",
     );
+    // An overlay would replace a read-only file: a photo's, or one of a video's frames.
+    let kept = dir.join("kept");
+    std::fs::create_dir(&kept).unwrap();
+    for name in ["a.png", "clip_00007.png"] {
+        let p = kept.join(name);
+        std::fs::write(&p, b"mine").unwrap();
+        let mut read_only = std::fs::metadata(&p).unwrap().permissions();
+        read_only.set_readonly(true);
+        std::fs::set_permissions(&p, read_only).unwrap();
+    }
+    let k = s(&kept);
+    refused(
+        &["detect", &s(&a_jpg), "--overlay", &k],
+        "a.png is read-only",
+    );
+    refused(
+        &["detect", &c1, "--overlay", &k],
+        "clip_00007.png is read-only",
+    );
+    assert_eq!(std::fs::read(kept.join("a.png")).unwrap(), b"mine");
     assert_eq!(std::fs::read(&a_jpg).unwrap(), b"not really a photo");
     assert_eq!(std::fs::read(&a_png).unwrap(), b"not really a photo either");
     assert!(

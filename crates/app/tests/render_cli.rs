@@ -198,8 +198,14 @@ fn a_ramp_stopped_by_ctrl_c_exits_130_and_leaves_the_output_as_it_was() {
             .filter(|n| n.starts_with('.'))
             .collect()
     };
-    let pairs: [(&std::path::Path, &std::path::Path); 2] = [(&frames, &frames), (&video, &dir)];
-    for (output, folder) in pairs {
+    // Each output with one press, then the frames with two in quick succession (a second press
+    // stops at once, and still removes the hidden folder).
+    let runs: [(&std::path::Path, &std::path::Path, u32); 3] = [
+        (&frames, &frames, 1),
+        (&video, &dir, 1),
+        (&frames, &frames, 2),
+    ];
+    for (output, folder, presses) in runs {
         let child = std::process::Command::new(env!("CARGO_BIN_EXE_myoface"))
             .args([
                 "render",
@@ -224,15 +230,19 @@ fn a_ramp_stopped_by_ctrl_c_exits_130_and_leaves_the_output_as_it_was() {
         }
         std::thread::sleep(std::time::Duration::from_millis(500));
         // The shell's own `kill` (procps's may not be installed).
+        let press = format!("kill -INT {}", child.id());
         let kill = std::process::Command::new("sh")
-            .args(["-c", &format!("kill -INT {}", child.id())])
+            .args(["-c", &vec![press; presses as usize].join("; sleep 0.01; ")])
             .status()
             .unwrap();
         assert!(kill.success());
         let out = child.wait_with_output().unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(130), "{stderr}");
-        assert!(stderr.contains("interrupted by Ctrl-C"), "{stderr}");
+        // Two presses may stop it either way, as the first reaches the ramp before the second.
+        let said = stderr.contains("interrupted by Ctrl-C")
+            || presses == 2 && stderr.contains("stopped at once by Ctrl-C");
+        assert!(said, "{stderr}");
         assert!(
             hidden(folder).is_empty(),
             "left behind: {:?}",
@@ -261,6 +271,11 @@ fn bad_options_exit_2_and_keep_the_existing_output() {
         (vec!["--ramp", "soon"], "--ramp"),
         (vec!["--background", "#12"], "--background"),
         (vec!["--width", "0"], "resolution"),
+        // The whole sheet is held to the limit of a single render's side.
+        (
+            vec!["--sheet", "--width", "4096", "--height", "256"],
+            "the sheet would be 16384 x 1728 pixels, more than 8192 a side",
+        ),
         (vec!["--msaa", "3"], "MSAA"),
         (vec!["--muscle", "procerus=NaN"], "procerus"),
         // The sheet draws the built-in expressions: a chosen one would be silently ignored.
@@ -301,6 +316,29 @@ fn bad_options_exit_2_and_keep_the_existing_output() {
         "{err}"
     );
     assert_eq!(std::fs::read(&out).unwrap(), b"previous");
+    // A ramp into a folder replaces or removes every frame_NNNNN.png in it, so none may be an
+    // input or read-only.
+    let frames = dir.join("frames");
+    std::fs::create_dir(&frames).unwrap();
+    let input = frames.join("frame_00003.png");
+    std::fs::write(&input, r#"{"zygomaticus_major": 0.5}"#).unwrap();
+    let f = frames.to_str().unwrap();
+    let ramp = ["render", "--ramp", "1s", "-o", f];
+    let r = myoface(&[&ramp[..], &["--activations", input.to_str().unwrap()]].concat());
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(err.contains("is the --activations"), "{err}");
+    std::fs::remove_file(&input).unwrap();
+    let kept = frames.join("frame_00009.png");
+    std::fs::write(&kept, "mine").unwrap();
+    let mut read_only = std::fs::metadata(&kept).unwrap().permissions();
+    read_only.set_readonly(true);
+    std::fs::set_permissions(&kept, read_only).unwrap();
+    let r = myoface(&[&ramp[..], &["--expression", "joy"]].concat());
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(err.contains("frame_00009.png: is read-only"), "{err}");
+    assert_eq!(std::fs::read(&kept).unwrap(), b"mine");
     // A write that fails (the file-size limit standing in for a full disk) is an error and
     // leaves the old file: the image crate's file writer used to drop that error for a small
     // PNG, which then replaced the old one cut short.
