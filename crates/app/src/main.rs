@@ -268,16 +268,19 @@ fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activati
         }
     }
     for m in &args.muscles {
-        let (name, value) = m
+        let (name, text) = m
             .split_once('=')
             .ok_or_else(|| usage(format!("--muscle {m}: expected NAME=VALUE")))?;
-        let value: f32 = value
+        let value: f32 = text
             .trim()
             .parse()
-            .map_err(|_| usage(format!("--muscle {m}: `{value}` is not a number")))?;
+            .map_err(|_| usage(format!("--muscle {m}: `{text}` is not a number")))?;
         if value.is_infinite() {
             // 1e40 parses to infinity: say what was typed.
-            return Err(usage(format!("--muscle {m}: `{value}` is outside [0, 1]")));
+            return Err(usage(format!(
+                "--muscle {m}: `{}` is outside [0, 1]",
+                text.trim()
+            )));
         }
         a.set(name.trim(), value).map_err(usage)?;
     }

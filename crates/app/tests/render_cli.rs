@@ -278,6 +278,16 @@ fn bad_options_exit_2_and_keep_the_existing_output() {
         ),
         (vec!["--msaa", "3"], "MSAA"),
         (vec!["--muscle", "procerus=NaN"], "procerus"),
+        // What was typed, not the infinity it parses to.
+        (
+            vec!["--muscle", "procerus=1e40"],
+            "`1e40` is outside [0, 1]",
+        ),
+        // A negative number without `=` is the option's value, out of its range.
+        (
+            vec!["--expression", "joy", "--intensity", "-0.5"],
+            "--intensity -0.5: expected a value in [0, 1]",
+        ),
         // The sheet draws the built-in expressions: a chosen one would be silently ignored.
         (
             vec!["--sheet", "--muscle", "procerus=1"],
