@@ -6,7 +6,9 @@
 //!
 //! A file: `{"expression": "joy", "action_units": [6, 12], "muscles": {"zygomaticus_major":
 //! 1.0, ...}, "jaw_rotation": 0.15}`. Muscle names are those of
-//! [`myoface_tissue::muscles::activation_names`] or a pair's name for both sides.
+//! [`myoface_tissue::muscles::activation_names`] or a pair's name for both sides, applied in the
+//! file's order (so `{"zygomaticus_major": 0.2, "zygomaticus_major_left": 0.9}` sets the left
+//! side to 0.9); a name given twice is an error, where JSON readers keep the last silently.
 
 use std::path::Path;
 
@@ -158,9 +160,40 @@ struct File {
     expression: String,
     #[serde(default)]
     action_units: Vec<u32>,
-    muscles: std::collections::BTreeMap<String, f32>,
+    #[serde(deserialize_with = "unique_entries")]
+    muscles: Vec<(String, f32)>,
     #[serde(default)]
     jaw_rotation: f32,
+}
+
+/// A JSON object's entries in the file's order, for `#[serde(deserialize_with)]`; a key given
+/// twice is an error that names it (serde_json's own maps keep the last value silently).
+pub fn unique_entries<'de, D, V>(deserializer: D) -> std::result::Result<Vec<(String, V)>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    V: serde::Deserialize<'de>,
+{
+    struct Entries<V>(std::marker::PhantomData<V>);
+    impl<'de, V: serde::Deserialize<'de>> serde::de::Visitor<'de> for Entries<V> {
+        type Value = Vec<(String, V)>;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("an object of names and values")
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(
+            self,
+            mut map: A,
+        ) -> std::result::Result<Self::Value, A::Error> {
+            let mut entries: Vec<(String, V)> = Vec::new();
+            while let Some((key, value)) = map.next_entry::<String, V>()? {
+                if entries.iter().any(|(k, _)| *k == key) {
+                    return Err(serde::de::Error::custom(format!("`{key}` is given twice")));
+                }
+                entries.push((key, value));
+            }
+            Ok(entries)
+        }
+    }
+    deserializer.deserialize_map(Entries(std::marker::PhantomData))
 }
 
 impl ExpressionWeights {
@@ -183,7 +216,7 @@ impl ExpressionWeights {
         let weights = Self {
             name: file.expression,
             action_units: file.action_units,
-            muscles: file.muscles.into_iter().collect(),
+            muscles: file.muscles,
             jaw_rotation: file.jaw_rotation,
         };
         // The jaw is not a muscle: its opening is the file's own `jaw_rotation` (which would
@@ -255,6 +288,9 @@ mod tests {
         let e = ExpressionWeights::parse(r#"{"expression":"x","muscles":{"procerus":1.5}}"#, p);
         assert!(e.unwrap_err().to_string().contains("outside [0, 1]"));
         assert!(ExpressionWeights::parse("{", p).is_err());
+        let twice = r#"{"expression":"x","muscles":{"procerus":0.2,"procerus":0.9}}"#;
+        let e = ExpressionWeights::parse(twice, p).unwrap_err().to_string();
+        assert!(e.contains("`procerus` is given twice"), "{e}");
         assert!(Expression::Joy.weights().activations(f32::NAN).is_err());
         // The jaw under `muscles` would be dropped (the opening) or scaled away from its
         // neutral (slide and twist): refused, naming where it goes.

@@ -98,12 +98,17 @@ pub fn run(args: DetectArgs) -> Result<()> {
     crate::check_output_file(&args.output, "csv", "an OpenFace-style CSV")?;
     let inputs: Vec<(&str, &Path)> = files.iter().map(|f| ("input", f.as_path())).collect();
     crate::outputs::check_distinct(&[("-o", &args.output)], &inputs)?;
-    if let Some(dir) = &args.overlay {
-        crate::outputs::check_distinct(&[("-o", &args.output), ("--overlay", dir)], &[])?;
-        check_overlay_names(dir, &files)?;
-        crate::outputs::check_output_dir(dir)?;
-        check_overlays_writable(dir, &files)?;
-    }
+    // The overlay folder, if this run creates it, goes again should nothing be written into it.
+    let _overlay_dir = match &args.overlay {
+        Some(dir) => {
+            crate::outputs::check_distinct(&[("-o", &args.output), ("--overlay", dir)], &[])?;
+            check_overlay_names(dir, &files)?;
+            let created = crate::outputs::check_output_dir(dir)?;
+            check_overlays_writable(dir, &files)?;
+            Some(created)
+        }
+        None => None,
+    };
     let bundle = ModelBundle::open_default()?;
     let member = |n: &str| bundle.member(&format!("{n}.tflite"));
     let landmarker = FaceLandmarker::new(

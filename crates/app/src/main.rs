@@ -76,7 +76,8 @@ enum Command {
 /// jaw options on top.
 #[derive(clap::Args)]
 pub(crate) struct ActivationArgs {
-    /// JSON file: an array of the 56 values, or an object mapping names to values.
+    /// JSON file: an array of the 56 values, or an object mapping names (a pair's name sets both
+    /// sides) to values, applied in the file's order; a name given twice is an error.
     #[arg(long, value_name = "FILE.json")]
     activations: Option<PathBuf>,
     /// A muscle activation in [0, 1], e.g. `zygomaticus_major=0.8`; may be repeated.
@@ -247,8 +248,16 @@ fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activati
                 a = Activations::from_slice(&v)
                     .map_err(|e| usage(format!("{}: {e}", path.display())))?;
             }
-            serde_json::Value::Object(map) => {
-                for (name, value) in map {
+            serde_json::Value::Object(_) => {
+                // Read again as entries: the map above kept only the last of a name given twice.
+                #[derive(serde::Deserialize)]
+                struct Entries(
+                    #[serde(deserialize_with = "myoface::expressions::unique_entries")]
+                    Vec<(String, serde_json::Value)>,
+                );
+                let Entries(entries) = serde_json::from_str(&text)
+                    .map_err(|e| usage(format!("{}: {e}", path.display())))?;
+                for (name, value) in entries {
                     let v = value.as_f64().ok_or_else(|| {
                         usage(format!(
                             "{}: value of `{name}` is not a number",

@@ -147,11 +147,14 @@ fn check_writable(output: &Path, folder: &Path) -> Result<()> {
 }
 
 /// [`check_output_folder`] for a folder of outputs (PNG frames, overlays), which is created
-/// when missing; its parent must exist.
-pub(crate) fn check_output_dir(dir: &Path) -> Result<()> {
+/// when missing; its parent must exist. Keep the returned guard for the run: a folder created
+/// here that is still empty when it drops (the run failed, or wrote nothing into it) is
+/// removed.
+pub(crate) fn check_output_dir(dir: &Path) -> Result<OutputDir> {
     if dir.exists() && !dir.is_dir() {
         return Err(usage(format!("{}: is a file, not a folder", dir.display())));
     }
+    let mut guard = OutputDir { created: None };
     if !dir.exists() {
         check_folder_exists(dir, folder_of(dir))?;
         std::fs::create_dir(dir).map_err(|e| {
@@ -160,8 +163,24 @@ pub(crate) fn check_output_dir(dir: &Path) -> Result<()> {
                 dir.display()
             ))
         })?;
+        guard.created = Some(dir.to_owned());
     }
-    check_writable(dir, dir)
+    check_writable(dir, dir)?;
+    Ok(guard)
+}
+
+/// What [`check_output_dir`] returns: the folder it created, if it did one.
+pub(crate) struct OutputDir {
+    created: Option<PathBuf>,
+}
+
+impl Drop for OutputDir {
+    /// Removes the created folder if it is empty (removing a folder with files in it fails).
+    fn drop(&mut self) {
+        if let Some(dir) = &self.created {
+            let _ = std::fs::remove_dir(dir);
+        }
+    }
 }
 
 /// [`check_output_folder`] for an output file of one format, which must also be named for it

@@ -308,13 +308,16 @@ pub fn run(args: RenderArgs) -> Result<()> {
     }
     // A ramp writes a video or a folder of PNG frames (which it creates); FrameSink checks its
     // kind.
-    if ramp_ms.is_none() {
+    // (A folder created here goes again if the ramp writes nothing into it.)
+    let _frames_dir = if ramp_ms.is_none() {
         crate::check_output_file(&args.output, "png", "a PNG image")?;
+        None
     } else if args.output.extension().is_some() {
         crate::check_output_folder(&args.output)?;
+        None
     } else {
-        crate::outputs::check_output_dir(&args.output)?;
-    }
+        Some(crate::outputs::check_output_dir(&args.output)?)
+    };
     let mut inputs = args.activations.inputs();
     if let Some(file) = &args.expression_file {
         inputs.push(("--expression-file", file));

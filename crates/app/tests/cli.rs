@@ -281,6 +281,18 @@ fn bad_activations_are_usage_errors_and_write_nothing() {
         stderr(&o)
     );
     assert_eq!(std::fs::read_to_string(&odd).unwrap(), "{}");
+    // A name given twice: JSON readers keep the last silently, so which was meant is a guess.
+    std::fs::write(&json, r#"{"procerus": 0.2, "procerus": 0.9}"#).unwrap();
+    let o = myoface(
+        &["sim", "--activations", json.to_str().unwrap(), "-o", o_str],
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("`procerus` is given twice"),
+        "{}",
+        stderr(&o)
+    );
     // A value that is not a number is named as such (it used to read as NaN).
     let mut values = vec!["0".to_string(); 56];
     values[3] = "\"x\"".into();

@@ -184,6 +184,18 @@ fn outputs_never_replace_inputs_or_an_earlier_csv() {
         "nothing made before the checks"
     );
 
+    // Nothing written into an overlay folder the run made: the folder goes again.
+    let fresh = dir.join("fresh");
+    let csv = s(&dir.join("fresh.csv"));
+    let o = common::myoface(&["detect", &s(&a_jpg), "-o", &csv, "--overlay", &s(&fresh)]);
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(!fresh.exists(), "an empty overlay folder was left");
+
     // Every input unreadable: an error, and the CSV of an earlier run stays.
     let o = common::myoface(&["detect", &s(&a_jpg), &s(&a_png), "-o", &s(&table)]);
     let err = String::from_utf8_lossy(&o.stderr);
