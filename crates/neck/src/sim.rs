@@ -76,8 +76,13 @@ impl Neck {
         }
     }
 
-    /// Runs for `duration` s, calling `on_sample` every `every` s (and at the start). Fails,
-    /// naming the time, if the state stops being finite.
+    /// Runs for `duration` s, calling `on_sample` at the start, then at the physics step
+    /// nearest each multiple of `every` s (every step if `every` is shorter), and at the end.
+    /// Fails, naming the time, if the state stops being finite.
+    ///
+    /// The steps nearest the multiples, rather than every `round(every / dt)` steps: at 3 Hz the
+    /// latter put the samples 0.33325 s apart, 0.025 s behind after 100 s, and a last sample at
+    /// 0.99975 s of a 1 s run beside the end's.
     pub fn run(
         &mut self,
         duration: f64,
@@ -86,11 +91,16 @@ impl Neck {
     ) -> Result<(), NeckError> {
         let dt = self.plant.params.dt;
         let steps = (duration / dt).round() as usize;
-        let per_sample = ((every / dt).round() as usize).max(1);
+        // The step of sample k (1-based), strictly increasing in k.
+        let step_of = |k: usize| ((k as f64 * every / dt).round() as usize).max(k);
+        let mut next = 1;
         on_sample(&self.sample());
         for s in 1..=steps {
             self.step();
-            if s % per_sample == 0 || s == steps {
+            if s >= step_of(next) || s == steps {
+                while step_of(next) <= s {
+                    next += 1;
+                }
                 let sample = self.sample();
                 if !sample.head.iter().all(|v| v.is_finite()) {
                     return Err(NeckError::Invalid(format!(

@@ -170,6 +170,21 @@ fn a_target_the_muscles_cannot_hold_ends_where_they_hold_the_head() {
     }
 }
 
+/// A trace's samples fall on the physics steps (0.25 ms) nearest each multiple of the period
+/// asked for, so they keep to the rate: at 3 Hz, 1333 and 2667 steps in, not every 1333 steps
+/// (which ended a 1 s run with samples at 0.99975 s and 1 s).
+#[test]
+fn samples_fall_at_the_steps_nearest_each_period() {
+    let mut n = neck(ControlParams::default());
+    let mut times = Vec::new();
+    n.run(1.0, 1.0 / 3.0, |s| times.push(s.time)).unwrap();
+    let expected = [0.0, 0.33325, 0.66675, 1.0];
+    assert_eq!(times.len(), expected.len(), "{times:?}");
+    for (t, e) in times.iter().zip(expected) {
+        assert!((t - e).abs() < 1e-9, "{times:?}");
+    }
+}
+
 /// The rates of design section 6: physics and reflex every 0.25 ms step (4 kHz), the
 /// voluntary controller every 40 ms (25 Hz), during a turn.
 #[test]
