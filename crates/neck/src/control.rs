@@ -13,10 +13,7 @@
 //!   joint torques at the target (moment arms times active force capacity) and `tau` is what
 //!   gravity, the bushings and the passive muscle forces leave to hold there. Between targets
 //!   the setpoints move from the current posture to the target on a minimum-jerk path of
-//!   [`ControlParams::movement_time`] (0.25 s), as voluntary movements do. Once the movement
-//!   is over, the setpoints also carry a correction that integrates what is left of the head's
-//!   error, bounded a little past the head's range ([`ControlParams::correction_reach`]) so
-//!   that a target the muscles cannot hold does not wind it up.
+//!   [`ControlParams::movement_time`] (0.25 s), as voluntary movements do.
 //! - Reflex controller, every physics step: `u = a_ff + tone + kp e + kd de/dt` for each muscle,
 //!   clamped to `[0, 1]`, where `e` is the muscle's strain from its setpoint (length difference
 //!   over optimal fibre length). Tone is co-contraction: every muscle's baseline rises (and the
@@ -26,6 +23,15 @@
 //!   peaked at 1.76 deg with tone 0 and 2.71 deg with tone 0.15 and gains 2.5 times larger,
 //!   against 1.61 deg with tone 0.15 alone), because a muscle's stretch reflex spans several
 //!   joints and does not map onto the head's orientation alone.
+//! - A known limit: a single-axis yaw target past about 52 degrees (of the range's 65.1) is
+//!   reached and then lost within seconds; the correction of the remaining error winds up and
+//!   the head falls away into pitch and roll (yaw 60 ends 4 s later at yaw 3.3, pitch 24.4,
+//!   roll 9.9). Combined targets reach further (yaw 60, pitch -55, roll 35 is held to 0.06
+//!   degrees). Bounding the correction (anti-windup) by a box around the head's range, by
+//!   a stall in the error's decrease, or by the muscles' saturation does not separate the two:
+//!   the combined targets that are held need corrections of 50 to 63 degrees (the error is
+//!   measured in Euler angles, the correction spread as rotation vectors), and the lost yaw
+//!   targets saturate fewer muscles (6 or 7, 2 s in) than held ones (up to 14).
 
 use glam::{DQuat, DVec3};
 
@@ -43,15 +49,6 @@ pub struct ControlParams {
     /// Rate at which the voluntary controller corrects a remaining head error once a movement
     /// has ended (it moves the setpoints by this share of the error per second), 1/s. Default 6.
     pub correction_rate: f64,
-    /// How far past the head's range the correction may carry the setpoints, as a share of the
-    /// range, 1. Default 0.25. The bound is the correction's anti-windup: near its range's
-    /// edge the head meets targets that its muscles cannot hold (yaw beyond 52 degrees, where
-    /// a dozen of them saturate), and there an unbounded correction wound up until the head
-    /// fell away (a yaw target of 60 degrees ended 8 s later at yaw 3, pitch 27 degrees). With
-    /// the bound such a target ends where the muscles hold the head (51 to 53 degrees of yaw
-    /// for targets of 54 to 65), and targets the muscles can hold are met as before. A share
-    /// of 0 held a yaw target of 50 degrees at 47.9; 1 let targets above 52 fall back to 42.
-    pub correction_reach: f64,
     /// Reflex gain on strain: excitation per unit strain. Default 30.
     pub kp: f64,
     /// Reflex gain on strain rate: excitation per unit strain per second. Default 3.
@@ -69,7 +66,6 @@ impl Default for ControlParams {
         Self {
             voluntary_rate: 25.0,
             correction_rate: 6.0,
-            correction_reach: 0.25,
             kp: 30.0,
             kd: 3.0,
             tone: 0.02,
@@ -207,12 +203,6 @@ impl Controller {
             let t = self.target;
             let error = DVec3::new(t.roll - roll, t.yaw - yaw, t.pitch - pitch);
             self.correction += error * (self.params.correction_rate * h);
-            // Anti-windup: a target the muscles cannot hold would otherwise wind the
-            // correction up without end.
-            let (lo, hi) = head_range(plant);
-            let want = DVec3::new(t.roll, t.yaw, t.pitch);
-            let reach = 1.0 + self.params.correction_reach;
-            self.correction = (want + self.correction).clamp(lo * reach, hi * reach) - want;
         }
         let correction = spread(plant, self.correction);
         // Setpoints on the minimum-jerk path, at this tick and a little later for the rate.

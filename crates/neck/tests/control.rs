@@ -145,31 +145,6 @@ fn bad_targets_are_refused_or_clamped() {
     println!("strongest muscle force at the range's edge: {strongest:.1} N");
 }
 
-/// A target that the muscles cannot hold (yaw past 52 degrees, where a dozen saturate) ends
-/// where they hold the head, still, without the fall of a correction wound up without bound
-/// (before the bound, a yaw target of 60 degrees was at yaw 3, pitch 24 degrees 4 s on).
-#[test]
-fn a_target_the_muscles_cannot_hold_ends_where_they_hold_the_head() {
-    for yaw in [60.0, -60.0, 65.0] {
-        let mut n = neck(ControlParams::default());
-        n.set_target(HeadTarget::degrees(yaw, 0.0, 0.0)).unwrap();
-        let mut at = Vec::new();
-        n.run(4.0, 1.0, |s| at.push(s.head.map(f64::to_degrees)))
-            .unwrap();
-        let [end_yaw, pitch, roll] = at[4];
-        println!(
-            "yaw target {yaw}: head at {:?} deg at 3 s and 4 s",
-            [at[3], at[4]]
-        );
-        assert!(
-            (48.0..56.0).contains(&end_yaw.abs()) && end_yaw * yaw > 0.0,
-            "{end_yaw}"
-        );
-        assert!(pitch.abs() < 1.0 && roll.abs() < 1.0, "{pitch} {roll}");
-        assert!((end_yaw - at[3][0]).abs() < 0.5, "still moving: {at:?}");
-    }
-}
-
 /// A trace's samples fall on the physics steps (0.25 ms) nearest each multiple of the period
 /// asked for, so they keep to the rate: at 3 Hz, 1333 and 2667 steps in, not every 1333 steps
 /// (which ended a 1 s run with samples at 0.99975 s and 1 s).
