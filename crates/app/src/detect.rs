@@ -270,10 +270,12 @@ fn detect_video(
             (index - 1) as f64 / reader.fps,
         ));
         if let Some(dir) = overlay {
+            // Named with an extension, which `overlay_path` takes off: `my.clip_00001` alone
+            // would lose `.clip_00001` as if it were one.
             draw_overlay(
                 &frame,
                 &faces,
-                Path::new(&format!("{stem}_{index:05}")),
+                Path::new(&format!("{stem}_{index:05}.png")),
                 dir,
             )?;
         }
@@ -349,6 +351,14 @@ fn overlay_path(dir: &Path, file: &Path) -> PathBuf {
     dir.join(format!("{stem}.png"))
 }
 
+/// The video stem of a frame overlay's name `STEM_NNNNN` (five digits or more: frame 100000 on
+/// has six), or `None` for another name.
+fn video_of_frame(name: &str) -> Option<&str> {
+    name.rsplit_once('_')
+        .filter(|(_, n)| n.len() >= 5 && n.bytes().all(|b| b.is_ascii_digit()))
+        .map(|(stem, _)| stem)
+}
+
 /// Fails before any work when two photos would write the same overlay (`a.jpg` and `a.png`),
 /// or an overlay would replace one of the photos (the overlay folder is the photos' folder).
 fn check_overlay_names(dir: &Path, files: &[PathBuf]) -> Result<()> {
@@ -371,10 +381,7 @@ fn check_overlay_names(dir: &Path, files: &[PathBuf]) -> Result<()> {
     }
     for file in files.iter().filter(|f| !is_video(f)) {
         let s = stem(file).unwrap_or_default();
-        let frame_of = s
-            .rsplit_once('_')
-            .filter(|(_, n)| n.len() == 5 && n.bytes().all(|b| b.is_ascii_digit()))
-            .and_then(|(v, _)| videos.get(v));
+        let frame_of = video_of_frame(&s).and_then(|v| videos.get(v));
         if let Some(video) = frame_of {
             return Err(usage(format!(
                 "--overlay: {} would write {}/{s}.png, the name of a frame of {}; put them in \
@@ -442,10 +449,8 @@ fn check_overlays_writable(dir: &Path, files: &[PathBuf]) -> Result<()> {
         let name = entry.file_name().to_string_lossy().into_owned();
         let of_a_video = name
             .strip_suffix(".png")
-            .and_then(|n| n.rsplit_once('_'))
-            .is_some_and(|(stem, n)| {
-                n.len() == 5 && n.bytes().all(|b| b.is_ascii_digit()) && stems.contains(stem)
-            });
+            .and_then(video_of_frame)
+            .is_some_and(|stem| stems.contains(stem));
         if of_a_video && crate::outputs::is_read_only(&entry.path()) {
             return refuse(&entry.path());
         }
@@ -473,3 +478,20 @@ impl std::fmt::Display for OverlayWriteError {
 }
 
 impl std::error::Error for OverlayWriteError {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A video's frame overlays keep the whole stem, dots included (`my.clip.mp4` wrote every
+    /// frame to `my.png`), and are told from other names past frame 99999.
+    #[test]
+    fn frame_overlays_are_named_by_the_whole_stem() {
+        let out = overlay_path(Path::new("o"), Path::new("my.clip_00001.png"));
+        assert_eq!(out, Path::new("o/my.clip_00001.png"));
+        assert_eq!(video_of_frame("my.clip_00001"), Some("my.clip"));
+        assert_eq!(video_of_frame("clip_123456"), Some("clip"));
+        assert_eq!(video_of_frame("clip_0001"), None);
+        assert_eq!(video_of_frame("clip_0000x"), None);
+    }
+}

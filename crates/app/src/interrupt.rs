@@ -5,7 +5,8 @@
 //! at once, as Ctrl-C does without a handler, after removing the hidden files and folders that
 //! are registered with [`remove_on_forced_stop`] (a ramp's frames or partial video): the other
 //! commands write their outputs only at the end, each through a temporary file that lives for
-//! one write.
+//! one write. While finished outputs are being renamed into place ([`Committing`]), a press
+//! waits for the renames.
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -14,6 +15,8 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 static PRESSED: AtomicBool = AtomicBool::new(false);
 /// How many [`Checking`] guards are alive.
 static CHECKING: AtomicUsize = AtomicUsize::new(0);
+/// How many [`Committing`] guards are alive.
+static COMMITTING: AtomicUsize = AtomicUsize::new(0);
 /// What a forced stop removes: the paths of the live [`Temporary`] guards.
 static TEMPORARIES: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 
@@ -45,15 +48,19 @@ fn lock_temporaries() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
 /// ffmpeg, should it still be running (a terminal's Ctrl-C stops it too), has its partial file
 /// removed under it and ends once its input closes with the process.
 fn stop_at_once() -> ! {
-    let removed: Vec<PathBuf> = lock_temporaries().clone();
-    for path in &removed {
-        let _ = if path.is_dir() {
-            std::fs::remove_dir_all(path)
-        } else {
-            std::fs::remove_file(path)
-        };
-    }
-    if !removed.is_empty() {
+    let paths: Vec<PathBuf> = lock_temporaries().clone();
+    // Only what was still there: a partial video already renamed into place is the output.
+    let removed = paths
+        .iter()
+        .filter(|path| {
+            if path.is_dir() {
+                std::fs::remove_dir_all(path).is_ok()
+            } else {
+                std::fs::remove_file(path).is_ok()
+            }
+        })
+        .count();
+    if removed > 0 {
         eprintln!(
             "\nmyoface: stopped at once by Ctrl-C; the outputs are as they were before the run"
         );
@@ -78,6 +85,24 @@ impl Drop for Checking {
     }
 }
 
+/// Held while finished outputs are moved into place (a few renames): Ctrl-C then waits for
+/// the moves, so that it never leaves some outputs new and others old. The command then ends as
+/// it would have without the press.
+pub(crate) struct Committing(());
+
+impl Committing {
+    pub(crate) fn begin() -> Self {
+        COMMITTING.fetch_add(1, Ordering::SeqCst);
+        Self(())
+    }
+}
+
+impl Drop for Committing {
+    fn drop(&mut self) {
+        COMMITTING.fetch_sub(1, Ordering::SeqCst);
+    }
+}
+
 /// The error of a command stopped by Ctrl-C.
 #[derive(Debug)]
 pub(crate) struct Interrupted;
@@ -94,7 +119,12 @@ impl std::error::Error for Interrupted {}
 /// failure is a warning.
 pub(crate) fn install() {
     let handler = || {
-        if CHECKING.load(Ordering::SeqCst) == 0 || PRESSED.swap(true, Ordering::SeqCst) {
+        let again = PRESSED.swap(true, Ordering::SeqCst);
+        if COMMITTING.load(Ordering::SeqCst) > 0 {
+            eprintln!("\nmyoface: Ctrl-C while the outputs are moved into place: they are, first");
+            return;
+        }
+        if CHECKING.load(Ordering::SeqCst) == 0 || again {
             stop_at_once();
         }
         eprintln!("\nmyoface: stopping before the next step (Ctrl-C again to stop at once)");

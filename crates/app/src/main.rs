@@ -284,8 +284,10 @@ fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activati
             .trim()
             .parse()
             .map_err(|_| usage(format!("--muscle {m}: `{text}` is not a number")))?;
-        if value.is_infinite() {
-            // 1e40 parses to infinity: say what was typed.
+        // The name first; then a value out of range as it was typed (1e40 parses to infinity,
+        // 1e38 prints with 39 digits). NaN is `set`'s to refuse.
+        Activations::indices_of(name.trim()).map_err(usage)?;
+        if !value.is_nan() && !(0.0..=1.0).contains(&value) {
             return Err(usage(format!(
                 "--muscle {m}: `{}` is outside [0, 1]",
                 text.trim()

@@ -91,7 +91,7 @@ pub struct RenderArgs {
     /// Write the dynamic simulation from neutral to the expression over this time (`2s`,
     /// `1500ms`): the activations rise smoothly over the first half and hold. `-o` is a video
     /// (.mp4, .mov, .mkv, .webm, .avi; needs ffmpeg) or a folder for PNG frames.
-    #[arg(long, value_name = "DURATION", allow_hyphen_values = true)]
+    #[arg(long, value_name = "DURATION")]
     ramp: Option<String>,
     /// Frames per second of a ramp (refused without --ramp rather than ignored).
     #[arg(
@@ -184,7 +184,8 @@ fn options(args: &RenderArgs) -> Result<RenderOptions> {
         return Err(usage(format!(
             "--sheet with tiles of {} x {}: the sheet would be {sheet_w} x {sheet_h} pixels, more \
              than {MAX_SIDE} a side; give a smaller --width and --height (its {} columns and {} \
-             rows of tiles, each row under a label an eighth of its height)",
+             rows of tiles, each row under a label of an eighth of its height, at least 14 \
+             pixels)",
             o.width,
             o.height,
             1 + SHEET_INTENSITIES.len(),
@@ -516,6 +517,7 @@ impl FrameFolder {
     /// Moves frames `0..frames` into the folder and removes the ones an earlier, longer ramp
     /// left beyond them.
     fn commit(self, frames: usize) -> Result<PathBuf> {
+        let _committing = crate::interrupt::Committing::begin();
         for index in 0..frames {
             let (from, to) = (
                 self.staging.join(frame_name(index)),
@@ -658,6 +660,7 @@ impl FrameSink {
                     let _ = std::fs::remove_file(&v.partial);
                     bail!("ffmpeg failed ({status}) writing {}", v.path.display());
                 }
+                let _committing = crate::interrupt::Committing::begin();
                 std::fs::rename(&v.partial, &v.path)
                     .with_context(|| format!("could not write {}", v.path.display()))?;
                 Ok(v.path.clone())
@@ -678,17 +681,27 @@ fn frame_index(name: &std::ffi::OsStr) -> Option<usize> {
 /// Fails before any work when a ramp into `dir` would replace or remove a file it must not: a
 /// ramp replaces each `frame_NNNNN.png` of the folder up to its length and removes those past it
 /// ([`remove_stale_frames`]), so every such file is an output, and none may be read-only or one
-/// of the `inputs`.
+/// of the `inputs`, nor a folder.
 fn check_ramp_folder(dir: &Path, inputs: &[(&str, &Path)]) -> Result<()> {
     let entries =
         std::fs::read_dir(dir).with_context(|| format!("could not list {}", dir.display()))?;
     for entry in entries.filter_map(|e| e.ok()) {
-        if entry.file_type().is_ok_and(|t| t.is_dir()) || frame_index(&entry.file_name()).is_none()
-        {
+        if frame_index(&entry.file_name()).is_none() {
             continue;
         }
         let path = entry.path();
-        crate::outputs::check_distinct(&[("the ramp's frame", &path)], inputs)?;
+        let kind = entry.file_type().ok();
+        if kind.is_some_and(|t| t.is_dir()) {
+            // A frame's rename onto it would fail halfway through the ramp's commit.
+            return Err(usage(format!(
+                "{}: is a folder named like a ramp's frame; move it, or give another folder",
+                path.display()
+            )));
+        }
+        // A link is replaced by the frame's rename, and what it points to stays.
+        if !kind.is_some_and(|t| t.is_symlink()) {
+            crate::outputs::check_distinct(&[("the ramp's frame", &path)], inputs)?;
+        }
         if crate::outputs::is_read_only(&path) {
             return Err(usage(format!(
                 "{}: is read-only, and a ramp into {} replaces or removes every frame_NNNNN.png \

@@ -98,6 +98,10 @@ pub fn run(args: TrainArgs) -> Result<()> {
         DataError::Io { .. } => anyhow::Error::from(e),
         other => usage(format!("{other:#}")),
     })?;
+    // Before the notes below, which assume settings in range.
+    config
+        .validate(data.len())
+        .map_err(|e| usage(e.to_string()))?;
     let (held_out, trained_on) = config.split(data.len());
     let batch = config.batch_for(data.len());
     if batch < config.batch_size {

@@ -198,6 +198,15 @@ fn bad_activations_are_usage_errors_and_write_nothing() {
             vec!["sim", "--muscle", "zygomaticus_major=1.5", "-o", o_str],
             "outside [0, 1]",
         ),
+        // The name before the value, and the value as typed.
+        (
+            vec!["sim", "--muscle", "zygomatic=1e40", "-o", o_str],
+            "unknown muscle",
+        ),
+        (
+            vec!["sim", "--muscle", "zygomaticus_major=1e38", "-o", o_str],
+            "`1e38` is outside [0, 1]",
+        ),
         (
             vec!["sim", "--muscle", "zygomaticus_major=nan", "-o", o_str],
             "finite number",

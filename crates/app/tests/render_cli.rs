@@ -339,6 +339,17 @@ fn bad_options_exit_2_and_keep_the_existing_output() {
     assert_eq!(r.status.code(), Some(2), "{err}");
     assert!(err.contains("is the --activations"), "{err}");
     std::fs::remove_file(&input).unwrap();
+    // A folder named like a frame: the frame's rename onto it would fail halfway.
+    let folder = frames.join("frame_00002.png");
+    std::fs::create_dir(&folder).unwrap();
+    let r = myoface(&[&ramp[..], &["--expression", "joy"]].concat());
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("is a folder named like a ramp's frame"),
+        "{err}"
+    );
+    std::fs::remove_dir(&folder).unwrap();
     let kept = frames.join("frame_00009.png");
     std::fs::write(&kept, "mine").unwrap();
     let mut read_only = std::fs::metadata(&kept).unwrap().permissions();

@@ -30,9 +30,9 @@ pub enum FrameError {
     /// The image is larger than [`MAX_DECODED_BYTES`] decoded (a file's header can claim any
     /// size: 69 bytes of PNG can ask for 30 GB).
     #[error(
-        "{path}: the image is {width} x {height} pixels, {} MiB as 8-bit RGB, more than the {} \
-         MiB that myoface decodes; scale it down first",
-        rgb_bytes(*width, *height) >> 20,
+        "{path}: the image is {width} x {height} pixels, {} MiB decoded, more than the {} MiB \
+         that myoface decodes; scale it down first",
+        bytes >> 20,
         MAX_DECODED_BYTES >> 20
     )]
     TooLarge {
@@ -42,6 +42,8 @@ pub enum FrameError {
         width: u32,
         /// Height its header gives.
         height: u32,
+        /// Bytes it takes decoded: in its own format or as 8-bit RGB, whichever is more.
+        bytes: u64,
     },
     /// The image has no pixels.
     #[error("{path}: the image is empty ({width} x {height})")]
@@ -67,11 +69,13 @@ fn rgb_bytes(width: u32, height: u32) -> u64 {
 /// [`FrameError::TooLarge`] when `width` x `height` (or `decoded` bytes in the decoder's own
 /// format) is over [`MAX_DECODED_BYTES`].
 fn check_size(path: &Path, width: u32, height: u32, decoded: u64) -> Result<(), FrameError> {
-    if rgb_bytes(width, height).max(decoded) > MAX_DECODED_BYTES {
+    let bytes = rgb_bytes(width, height).max(decoded);
+    if bytes > MAX_DECODED_BYTES {
         return Err(FrameError::TooLarge {
             path: path.display().to_string(),
             width,
             height,
+            bytes,
         });
     }
     Ok(())
@@ -322,24 +326,35 @@ mod tests {
         !c
     }
 
-    /// A file whose header claims a huge image (a few dozen bytes of PNG or JPEG asking for 30 GB
-    /// and 10 GB) is refused before its pixels are decoded, with the size it claims, instead of
-    /// the process dying on the allocation; an image within the limit still reads.
+    /// A file whose header claims a huge image (PNGs and a JPEG of a few hundred bytes whose
+    /// headers ask for up to 30 GB) is refused before its pixels are decoded, with the size it
+    /// claims, instead of the process dying on the allocation; an image within the limit still
+    /// reads. The size is the larger of the decoder's own and 8-bit RGB's: 549 MiB for a
+    /// 12,000 x 12,000 RGBA PNG, which takes 411 MiB as RGB.
     #[test]
     fn an_image_too_large_to_decode_is_refused_by_its_header() {
         let dir = std::env::temp_dir().join(format!("myoface-bomb-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let small = image::RgbImage::from_pixel(16, 8, image::Rgb([200, 100, 50]));
-        let mut png = Vec::new();
-        small
-            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-            .unwrap();
-        // IHDR follows the 8-byte signature: length (4), "IHDR", width, height, ..., CRC.
-        assert_eq!(&png[12..16], b"IHDR");
-        png[16..20].copy_from_slice(&100_000u32.to_be_bytes());
-        png[20..24].copy_from_slice(&100_000u32.to_be_bytes());
-        let crc = crc32(&png[12..29]);
-        png[29..33].copy_from_slice(&crc.to_be_bytes());
+        // `image` as a PNG whose header says `side` x `side`.
+        let png_claiming = |image: image::DynamicImage, side: u32| {
+            let mut png = Vec::new();
+            image
+                .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+                .unwrap();
+            // IHDR follows the 8-byte signature: length (4), "IHDR", width, height, ..., CRC.
+            assert_eq!(&png[12..16], b"IHDR");
+            png[16..20].copy_from_slice(&side.to_be_bytes());
+            png[20..24].copy_from_slice(&side.to_be_bytes());
+            let crc = crc32(&png[12..29]);
+            png[29..33].copy_from_slice(&crc.to_be_bytes());
+            png
+        };
+        let png = png_claiming(small.clone().into(), 100_000);
+        let rgba = png_claiming(
+            image::DynamicImage::ImageRgba8(image::RgbaImage::new(4, 4)),
+            12_000,
+        );
         let mut jpeg = Vec::new();
         image::codecs::jpeg::JpegEncoder::new(&mut jpeg)
             .encode_image(&small)
@@ -349,8 +364,9 @@ mod tests {
         jpeg[sof + 5..sof + 7].copy_from_slice(&60_000u16.to_be_bytes());
         jpeg[sof + 7..sof + 9].copy_from_slice(&60_000u16.to_be_bytes());
         for (name, bytes, size) in [
-            ("bomb.png", &png, "100000 x 100000"),
-            ("bomb.jpg", &jpeg, "60000 x 60000"),
+            ("bomb.png", &png, "100000 x 100000 pixels, 28610 MiB"),
+            ("bomb.jpg", &jpeg, "60000 x 60000 pixels, 10299 MiB"),
+            ("rgba.png", &rgba, "12000 x 12000 pixels, 549 MiB"),
         ] {
             let path = dir.join(name);
             std::fs::write(&path, bytes).unwrap();

@@ -67,7 +67,9 @@ impl Default for TrainConfig {
 }
 
 impl TrainConfig {
-    fn validate(&self, pairs: usize) -> Result<(), MlpError> {
+    /// Whether the settings are in range for a run on `pairs` pairs (as [`train`] checks them
+    /// first): [`MlpError::InvalidTrainingSettings`] says what is not.
+    pub fn validate(&self, pairs: usize) -> Result<(), MlpError> {
         let bad = |m: String| Err(MlpError::InvalidTrainingSettings(m));
         if self.epochs == 0 || self.batch_size == 0 {
             return bad("epochs and batch size must be at least 1".into());
