@@ -5,7 +5,7 @@
 //! at once, as Ctrl-C does without a handler, after removing the hidden files and folders that
 //! are registered with [`remove_on_forced_stop`] (a ramp's frames or partial video): the other
 //! commands write their outputs only at the end, each through a temporary file that lives for
-//! one write. While finished outputs are being renamed into place ([`Committing`]), a press
+//! one write. While finished outputs are being renamed into place ([`committing`]), a press
 //! waits for the renames.
 
 use std::path::{Path, PathBuf};
@@ -13,9 +13,9 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 static PRESSED: AtomicBool = AtomicBool::new(false);
-/// How many [`Checking`] guards are alive.
+/// How many [`checking`] guards are alive.
 static CHECKING: AtomicUsize = AtomicUsize::new(0);
-/// How many [`Committing`] guards are alive.
+/// How many [`committing`] guards are alive.
 static COMMITTING: AtomicUsize = AtomicUsize::new(0);
 /// What a forced stop removes: the paths of the live [`Temporary`] guards.
 static TEMPORARIES: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
@@ -68,39 +68,33 @@ fn stop_at_once() -> ! {
     std::process::exit(130);
 }
 
-/// Held by a loop that calls [`check`] before each step: while one is alive, the first Ctrl-C
-/// only asks it to stop.
-pub(crate) struct Checking(());
+/// Counts itself in one of the counters above while it lives.
+pub(crate) struct Guard(&'static AtomicUsize);
 
-impl Checking {
-    pub(crate) fn begin() -> Self {
-        CHECKING.fetch_add(1, Ordering::SeqCst);
-        Self(())
+impl Guard {
+    fn new(counter: &'static AtomicUsize) -> Self {
+        counter.fetch_add(1, Ordering::SeqCst);
+        Self(counter)
     }
 }
 
-impl Drop for Checking {
+impl Drop for Guard {
     fn drop(&mut self) {
-        CHECKING.fetch_sub(1, Ordering::SeqCst);
+        self.0.fetch_sub(1, Ordering::SeqCst);
     }
+}
+
+/// Held by a loop that calls [`check`] before each step: while one is alive, the first Ctrl-C
+/// only asks it to stop.
+pub(crate) fn checking() -> Guard {
+    Guard::new(&CHECKING)
 }
 
 /// Held while finished outputs are moved into place (a few renames): Ctrl-C then waits for
 /// the moves, so that it never leaves some outputs new and others old. The command then ends as
 /// it would have without the press.
-pub(crate) struct Committing(());
-
-impl Committing {
-    pub(crate) fn begin() -> Self {
-        COMMITTING.fetch_add(1, Ordering::SeqCst);
-        Self(())
-    }
-}
-
-impl Drop for Committing {
-    fn drop(&mut self) {
-        COMMITTING.fetch_sub(1, Ordering::SeqCst);
-    }
+pub(crate) fn committing() -> Guard {
+    Guard::new(&COMMITTING)
 }
 
 /// The error of a command stopped by Ctrl-C.

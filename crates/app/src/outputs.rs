@@ -259,7 +259,7 @@ impl Staged {
     /// the error names the one that failed, and the staging files left are removed. Where the
     /// file system makes no hard links, an output replaced before the failure stays replaced.
     pub(crate) fn commit(mut self) -> Result<()> {
-        let _committing = crate::interrupt::Committing::begin();
+        let _committing = crate::interrupt::committing();
         let files = std::mem::take(&mut self.files);
         // Per output: whether it was there, and its backup if one could be made.
         let backups: Vec<(bool, Option<PathBuf>)> = files

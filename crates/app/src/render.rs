@@ -350,7 +350,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     let target = target.expect("set unless --sheet");
     if let Some(ms) = ramp_ms {
         // The frames take long: the first Ctrl-C stops them tidily (see `interrupt`).
-        let _checking = crate::interrupt::Checking::begin();
+        let _checking = crate::interrupt::checking();
         return crate::interrupt::or_interrupted(ramp(
             &mut scene,
             &target,
@@ -517,7 +517,7 @@ impl FrameFolder {
     /// Moves frames `0..frames` into the folder and removes the ones an earlier, longer ramp
     /// left beyond them.
     fn commit(self, frames: usize) -> Result<PathBuf> {
-        let _committing = crate::interrupt::Committing::begin();
+        let _committing = crate::interrupt::committing();
         for index in 0..frames {
             let (from, to) = (
                 self.staging.join(frame_name(index)),
@@ -660,7 +660,7 @@ impl FrameSink {
                     let _ = std::fs::remove_file(&v.partial);
                     bail!("ffmpeg failed ({status}) writing {}", v.path.display());
                 }
-                let _committing = crate::interrupt::Committing::begin();
+                let _committing = crate::interrupt::committing();
                 std::fs::rename(&v.partial, &v.path)
                     .with_context(|| format!("could not write {}", v.path.display()))?;
                 Ok(v.path.clone())

@@ -78,9 +78,8 @@ fn train_writes_weights_and_loss_curves() {
     );
 }
 
-/// Runs `myoface train --data DATA -o OUT EXTRA...` and checks that it is refused as bad
-/// usage (exit 2) with every one of `expected` in its message.
-fn refused(data: &std::path::Path, out: &std::path::Path, extra: &[&str], expected: &[&str]) {
+/// Runs `myoface train --data DATA -o OUT EXTRA...`.
+fn train(data: &std::path::Path, out: &std::path::Path, extra: &[&str]) -> std::process::Output {
     let args = [
         &[
             "train",
@@ -92,8 +91,15 @@ fn refused(data: &std::path::Path, out: &std::path::Path, extra: &[&str], expect
         extra,
     ]
     .concat();
-    let o = myoface(&args);
+    myoface(&args)
+}
+
+/// Runs `myoface train --data DATA -o OUT EXTRA...` and checks that it is refused as bad
+/// usage (exit 2) with every one of `expected` in its message.
+fn refused(data: &std::path::Path, out: &std::path::Path, extra: &[&str], expected: &[&str]) {
+    let o = train(data, out, extra);
     let stderr = String::from_utf8_lossy(&o.stderr);
+    let args = (data, out, extra);
     assert_eq!(o.status.code(), Some(2), "{args:?}: {stderr}");
     for e in expected {
         assert!(stderr.contains(e), "{args:?}: `{e}` not in {stderr}");
@@ -161,15 +167,7 @@ fn bad_data_is_a_usage_error_and_keeps_existing_weights() {
     // OpenFace's `_r` names, in any case, are AU columns.
     let lower = dir.join("lower.csv");
     std::fs::write(&lower, text.replacen("AU01", "au01_r", 1)).unwrap();
-    let o = myoface(&[
-        "train",
-        "--data",
-        lower.to_str().unwrap(),
-        "-o",
-        dir.join("lower.safetensors").to_str().unwrap(),
-        "--epochs",
-        "1",
-    ]);
+    let o = train(&lower, &dir.join("lower.safetensors"), &["--epochs", "1"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 
     // A validation share that leaves one pair to train on.
@@ -195,17 +193,8 @@ fn bad_data_is_a_usage_error_and_keeps_existing_weights() {
         );
     }
     // A batch bigger than the data is the whole of it, and says so.
-    let o = myoface(&[
-        "train",
-        "--data",
-        good.to_str().unwrap(),
-        "-o",
-        dir.join("full.safetensors").to_str().unwrap(),
-        "--epochs",
-        "2",
-        "--batch-size",
-        "10000000",
-    ]);
+    let full = dir.join("full.safetensors");
+    let o = train(&good, &full, &["--epochs", "2", "--batch-size", "10000000"]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{stderr}");
     assert!(
@@ -213,17 +202,7 @@ fn bad_data_is_a_usage_error_and_keeps_existing_weights() {
         "{stderr}"
     );
     // A run that diverges failed (exit code 1), which is not bad usage, and keeps the weights.
-    let o = myoface(&[
-        "train",
-        "--data",
-        good.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--learning-rate",
-        "1e10",
-        "--epochs",
-        "5",
-    ]);
+    let o = train(&good, &out, &["--learning-rate", "1e10", "--epochs", "5"]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("training diverged"), "{stderr}");

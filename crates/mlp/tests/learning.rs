@@ -67,14 +67,19 @@ fn student_learns_a_random_teacher() {
     );
 }
 
-#[test]
-fn training_is_deterministic_for_a_seed() {
-    let pairs = 300;
+/// `pairs` pairs of random AUs and a random network's outputs for them.
+fn random_teacher_pairs(pairs: usize) -> Dataset {
     let teacher = common::random_network(3);
     let aus = common::random_aus(4, pairs);
     let mut targets = vec![0f32; pairs * OUTPUT_COUNT];
     teacher.infer_batch(&aus, &mut targets).unwrap();
-    let data = Dataset::new(aus, targets, common::output_names()).unwrap();
+    Dataset::new(aus, targets, common::output_names()).unwrap()
+}
+
+#[test]
+fn training_is_deterministic_for_a_seed() {
+    let pairs = 300;
+    let data = random_teacher_pairs(pairs);
     let config = TrainConfig {
         epochs: 3,
         seed: 5,
@@ -98,11 +103,7 @@ fn training_is_deterministic_for_a_seed() {
 #[test]
 fn a_batch_larger_than_the_data_is_the_whole_training_split() {
     let pairs = 50;
-    let teacher = common::random_network(3);
-    let aus = common::random_aus(4, pairs);
-    let mut targets = vec![0f32; pairs * OUTPUT_COUNT];
-    teacher.infer_batch(&aus, &mut targets).unwrap();
-    let data = Dataset::new(aus, targets, common::output_names()).unwrap();
+    let data = random_teacher_pairs(pairs);
     let config = TrainConfig {
         epochs: 3,
         ..Default::default()
