@@ -290,31 +290,27 @@ fn bad_activations_are_usage_errors_and_write_nothing() {
         stderr(&o)
     );
     assert_eq!(std::fs::read_to_string(&odd).unwrap(), "{}");
+    // An activations file `text` is refused as bad usage, with `expected` in the message.
+    let refused_file = |text: &str, expected: &str| {
+        std::fs::write(&json, text).unwrap();
+        let o = myoface(
+            &["sim", "--activations", json.to_str().unwrap(), "-o", o_str],
+            &[],
+        );
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains(expected), "{}", stderr(&o));
+    };
     // A name given twice: JSON readers keep the last silently, so which was meant is a guess.
-    std::fs::write(&json, r#"{"procerus": 0.2, "procerus": 0.9}"#).unwrap();
-    let o = myoface(
-        &["sim", "--activations", json.to_str().unwrap(), "-o", o_str],
-        &[],
-    );
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("`procerus` is given twice"),
-        "{}",
-        stderr(&o)
+    refused_file(
+        r#"{"procerus": 0.2, "procerus": 0.9}"#,
+        "`procerus` is given twice",
     );
     // A value that is not a number is named as such (it used to read as NaN).
     let mut values = vec!["0".to_string(); 56];
     values[3] = "\"x\"".into();
-    std::fs::write(&json, format!("[{}]", values.join(","))).unwrap();
-    let o = myoface(
-        &["sim", "--activations", json.to_str().unwrap(), "-o", o_str],
-        &[],
-    );
-    assert_eq!(o.status.code(), Some(2));
-    assert!(
-        stderr(&o).contains("value 3 (frontalis_lateral_right) is \"x\", not a number"),
-        "{}",
-        stderr(&o)
+    refused_file(
+        &format!("[{}]", values.join(",")),
+        "value 3 (frontalis_lateral_right) is \"x\", not a number",
     );
     assert_eq!(
         std::fs::read(&out).unwrap(),
