@@ -45,6 +45,11 @@ fn extension(p: &Path) -> String {
         .to_ascii_lowercase()
 }
 
+/// Whether `p` is read as a video (by its extension).
+fn is_video(p: &Path) -> bool {
+    VIDEO_EXTENSIONS.contains(&extension(p).as_str())
+}
+
 /// The files to read: files as given, folders' images sorted by name.
 fn expand(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
@@ -142,7 +147,7 @@ pub fn run(args: DetectArgs) -> Result<()> {
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default(),
         );
-        if VIDEO_EXTENSIONS.contains(&extension(file).as_str()) {
+        if is_video(file) {
             let video = detect_video(
                 &landmarker,
                 &solver,
@@ -363,7 +368,6 @@ fn video_of_frame(name: &str) -> Option<&str> {
 /// or an overlay would replace one of the photos (the overlay folder is the photos' folder).
 fn check_overlay_names(dir: &Path, files: &[PathBuf]) -> Result<()> {
     let stem = |f: &Path| f.file_stem().map(|s| s.to_string_lossy().into_owned());
-    let is_video = |f: &Path| VIDEO_EXTENSIONS.contains(&extension(f).as_str());
     // A video writes STEM_00001.png, STEM_00002.png, ...: two videos of one stem, or a photo
     // named like one of those frames, would overwrite each other.
     let mut videos: std::collections::HashMap<String, &Path> = std::collections::HashMap::new();
@@ -428,7 +432,7 @@ fn check_overlays_writable(dir: &Path, files: &[PathBuf]) -> Result<()> {
         )))
     };
     for file in files {
-        if !VIDEO_EXTENSIONS.contains(&extension(file).as_str()) {
+        if !is_video(file) {
             let out = overlay_path(dir, file);
             if crate::outputs::is_read_only(&out) {
                 return refuse(&out);
@@ -437,7 +441,7 @@ fn check_overlays_writable(dir: &Path, files: &[PathBuf]) -> Result<()> {
     }
     let stems: std::collections::HashSet<String> = files
         .iter()
-        .filter(|f| VIDEO_EXTENSIONS.contains(&extension(f).as_str()))
+        .filter(|f| is_video(f))
         .filter_map(|f| f.file_stem().map(|s| s.to_string_lossy().into_owned()))
         .collect();
     if stems.is_empty() {

@@ -19,6 +19,21 @@ fn myoface(args: &[&str], env: &[(&str, &str)]) -> Output {
     cmd.output().expect("the binary runs")
 }
 
+/// `myoface sim --cpu --subdivision 0 -o OUT` at rest: the quickest solve that writes a `.glb`.
+fn quick_sim(out: &std::path::Path, env: &[(&str, &str)]) -> Output {
+    myoface(
+        &[
+            "sim",
+            "--cpu",
+            "--subdivision",
+            "0",
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        env,
+    )
+}
+
 fn scratch(name: &str) -> common::Scratch {
     common::scratch("cli", name)
 }
@@ -105,17 +120,7 @@ fn sim_writes_a_glb_that_gltf_reads() {
     // The CPU twin gives the same topology through --cpu: the same meshes with the same vertex
     // and index counts (the file sizes may differ by the digits of the bounds).
     let out_cpu = dir.join("cpu.glb");
-    let o = myoface(
-        &[
-            "sim",
-            "--cpu",
-            "--subdivision",
-            "0",
-            "-o",
-            out_cpu.to_str().unwrap(),
-        ],
-        &[],
-    );
+    let o = quick_sim(&out_cpu, &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(!stderr(&o).contains("--cpu"), "{}", stderr(&o));
     let topology = |path: &std::path::Path| -> Vec<(String, usize, usize)> {
@@ -431,15 +436,8 @@ fn missing_or_corrupt_assets_name_the_fix() {
     std::fs::create_dir_all(&empty_cache).unwrap();
     std::fs::copy(&real, own.join("face_landmarker.task")).unwrap();
     let own_out = dir.join("own.glb");
-    let o = myoface(
-        &[
-            "sim",
-            "--cpu",
-            "--subdivision",
-            "0",
-            "-o",
-            own_out.to_str().unwrap(),
-        ],
+    let o = quick_sim(
+        &own_out,
         &[
             ("MYOFACE_ASSETS", own.to_str().unwrap()),
             ("XDG_CACHE_HOME", empty_cache.to_str().unwrap()),
