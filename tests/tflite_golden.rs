@@ -167,3 +167,63 @@ fn truncated_or_corrupt_model_files_are_errors() {
     }
     println!("{rejected} of 300 single-byte corruptions in the first eighth were rejected");
 }
+
+/// Parses `bytes`, prepares the interpreter and runs it once on an input of 0.5 everywhere.
+fn parse_prepare_run(bytes: &[u8]) -> Result<(), myoface::au_detect::tflite::TfliteError> {
+    let model = Model::from_bytes(bytes)?;
+    let inputs: Vec<Tensor> = model
+        .inputs
+        .iter()
+        .map(|&i| {
+            let shape = model.tensors[i].shape.clone();
+            let n = shape.iter().product();
+            Tensor::f32(shape, vec![0.5; n])
+        })
+        .collect();
+    Interpreter::new(model)?.run(&inputs).map(drop)
+}
+
+/// A corrupt model that still parses is refused when it is prepared or run, and never panics
+/// or aborts on an allocation: each of these single flipped bytes of the verified bundle's
+/// networks did one or the other (a constant's DEQUANTIZE given a larger shape, a convolution's
+/// bias swapped for another tensor, a width of 16.7 million pixels), and a sweep of flipped
+/// bytes over every network runs to an answer or an error.
+#[test]
+fn corrupt_models_are_errors_when_prepared_or_run() {
+    let bundle = ModelBundle::open_default().unwrap_or_else(|e| panic!("{e}"));
+    let known = [
+        ("face_detector.tflite", 209_812, 0x80u8),
+        ("face_detector.tflite", 215_424, 0x10),
+        ("face_detector.tflite", 198_802, 0xff),
+        ("face_landmarks_detector.tflite", 2_466_768, 0x10),
+        ("face_landmarks_detector.tflite", 2_468_257, 0x80),
+    ];
+    for (name, at, flip) in known {
+        let mut bytes = bundle.member(name).unwrap();
+        bytes[at] ^= flip;
+        let outcome = std::panic::catch_unwind(|| parse_prepare_run(&bytes));
+        match outcome {
+            Ok(Err(e)) => println!("{name}, byte {at} ^ {flip:#x}: {e}"),
+            Ok(Ok(())) => panic!("{name} with byte {at} ^ {flip:#x} ran as if it were whole"),
+            Err(_) => panic!("{name} with byte {at} ^ {flip:#x} panicked"),
+        }
+    }
+    for name in [
+        "face_detector.tflite",
+        "face_landmarks_detector.tflite",
+        "face_blendshapes.tflite",
+    ] {
+        let original = bundle.member(name).unwrap();
+        let mut errors = 0;
+        for k in 0..150usize {
+            let mut bytes = original.clone();
+            let at = k.wrapping_mul(2_654_435_761) % bytes.len();
+            bytes[at] ^= [0xA5u8, 0x01, 0x80, 0xFF, 0x10][k % 5];
+            match std::panic::catch_unwind(|| parse_prepare_run(&bytes)) {
+                Ok(r) => errors += usize::from(r.is_err()),
+                Err(_) => panic!("{name} with byte {at} flipped panicked"),
+            }
+        }
+        println!("{name}: {errors} of 150 flipped bytes gave an error, none a panic");
+    }
+}

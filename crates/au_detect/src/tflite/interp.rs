@@ -277,7 +277,7 @@ impl Interpreter {
                         [kh, kw],
                         w.to_vec(),
                         bias(2).map_or_else(|| vec![0.0; cout], <[f32]>::to_vec),
-                    ))
+                    )?)
                 }
                 _ => Prepared::None,
             });

@@ -13,6 +13,21 @@ pub enum Data {
     I32(Vec<i32>),
 }
 
+impl Data {
+    /// Number of elements.
+    pub fn len(&self) -> usize {
+        match self {
+            Self::F32(v) => v.len(),
+            Self::I32(v) => v.len(),
+        }
+    }
+
+    /// Whether there are no elements.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
 /// A tensor as declared in the model.
 #[derive(Debug, Clone)]
 pub struct TensorInfo {
@@ -413,6 +428,16 @@ impl Model {
                     if let (Some(i), Some(&out)) = (src, outs.first())
                         && let Some(c) = tensors[i].constant.clone()
                     {
+                        // The constant takes the output's shape, so its size must be that
+                        // shape's (the kernels index the data by the shape).
+                        let (len, want) = (c.len(), tensors[out].shape.iter().product::<usize>());
+                        if len != want {
+                            return Err(TfliteError::Corrupt(format!(
+                                "DEQUANTIZE of {} gives {len} values to {}, whose shape {:?} \
+                                 holds {want}",
+                                tensors[i].name, tensors[out].name, tensors[out].shape
+                            )));
+                        }
                         tensors[out].constant = Some(c);
                         continue;
                     }

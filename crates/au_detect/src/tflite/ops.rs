@@ -52,6 +52,14 @@ impl PackedConv {
             return Err(TfliteError::Shape(format!("conv filter shape {shape:?}")));
         };
         let (cout, kh, kw, cin) = (*cout, *kh, *kw, *cin);
+        check_filter(
+            "conv",
+            filter.len(),
+            cout * kh * kw * cin,
+            shape,
+            bias,
+            cout,
+        )?;
         let mut w = vec![0.0; filter.len()];
         for o in 0..cout {
             for y in 0..kh {
@@ -71,6 +79,32 @@ impl PackedConv {
             matrix: PackedMatrix::new(&w, kh * kw * cin, cout, &bias),
         })
     }
+}
+
+/// A filter's data must fill its shape and a bias must have one value per output channel
+/// (a model whose tensors were mixed up by corruption has neither).
+fn check_filter(
+    what: &str,
+    len: usize,
+    want: usize,
+    shape: &[usize],
+    bias: Option<&[f32]>,
+    cout: usize,
+) -> Result<(), TfliteError> {
+    if len != want {
+        return Err(TfliteError::Shape(format!(
+            "{what} filter of shape {shape:?} with {len} values"
+        )));
+    }
+    if let Some(b) = bias
+        && b.len() != cout
+    {
+        return Err(TfliteError::Shape(format!(
+            "{what} bias of {} values for {cout} output channels",
+            b.len()
+        )));
+    }
+    Ok(())
 }
 
 /// The sliding-window geometry of a convolution or pool over an `[n, h, w, c]` input.
@@ -227,11 +261,11 @@ pub fn conv2d(
         )));
     }
     if f.k == [1, 1] && win.stride == [1, 1] {
-        let out = output_buffer(buffer, n * h * w * f.cout);
+        let out = output_buffer(buffer, &[n, h, w, f.cout])?;
         return Ok((pointwise(x, f, epilogue, out), vec![n, h, w, f.cout]));
     }
     let taps = f.k[0] * f.k[1] * c;
-    let mut out = output_buffer(buffer, n * oh * ow * co);
+    let mut out = output_buffer(buffer, &[n, oh, ow, co])?;
     // Where the taps of an output pixel sit in the input, from the pixel's first tap, as
     // runs of consecutive floats (a kernel row without dilation is one run): the filter
     // matrix's rows, in [kh][kw][cin] order.
@@ -325,15 +359,36 @@ fn copy_short(dst: &mut [f32], src: &[f32]) {
     }
 }
 
-/// `buffer` made `len` long for an operator that writes every element: its old values stay
-/// (only a part that grows is zeroed), so a recycled tensor costs no pass over memory.
-fn output_buffer(mut buffer: Vec<f32>, len: usize) -> Vec<f32> {
+/// The most elements an operator's output may have: 2^26 (256 MiB of `f32`), 91 times the
+/// largest tensor that MediaPipe's three networks declare (a 1434 x 2 x 2 x 128 filter of the
+/// landmark network). A corrupt shape or padding asks for more (a flipped byte of the detector
+/// made a 16.7-million-pixel-wide output), and the allocation would abort the process.
+pub const MAX_TENSOR_ELEMENTS: usize = 1 << 26;
+
+/// The number of elements of a tensor of shape `dims`, if it is within
+/// [`MAX_TENSOR_ELEMENTS`].
+pub fn checked_elements(dims: &[usize]) -> Result<usize, TfliteError> {
+    dims.iter()
+        .try_fold(1usize, |n, &d| n.checked_mul(d))
+        .filter(|&n| n <= MAX_TENSOR_ELEMENTS)
+        .ok_or_else(|| {
+            TfliteError::Shape(format!(
+                "an output of shape {dims:?} is above the interpreter's limit of \
+                 {MAX_TENSOR_ELEMENTS} elements"
+            ))
+        })
+}
+
+/// `buffer` made the size of `dims` for an operator that writes every element: its old values
+/// stay (only a part that grows is zeroed), so a recycled tensor costs no pass over memory.
+fn output_buffer(mut buffer: Vec<f32>, dims: &[usize]) -> Result<Vec<f32>, TfliteError> {
+    let len = checked_elements(dims)?;
     if buffer.len() >= len {
         buffer.truncate(len);
     } else {
         buffer.resize(len, 0.0);
     }
-    buffer
+    Ok(buffer)
 }
 
 /// How many rows (of `work` multiply-adds each) one task of a parallel loop takes: enough
@@ -386,16 +441,31 @@ pub struct PackedDepthwise {
 
 impl PackedDepthwise {
     /// From TFLite's `[1, kh, kw, cout]` filter data and a bias of `cout`.
-    pub fn new(cout: usize, mult: usize, k: [usize; 2], w: Vec<f32>, bias: Vec<f32>) -> Self {
+    pub fn new(
+        cout: usize,
+        mult: usize,
+        k: [usize; 2],
+        w: Vec<f32>,
+        bias: Vec<f32>,
+    ) -> Result<Self, TfliteError> {
+        let shape = [1, k[0], k[1], cout];
+        check_filter(
+            "depthwise",
+            w.len(),
+            k[0] * k[1] * cout,
+            &shape,
+            Some(&bias),
+            cout,
+        )?;
         let padded = (mult == 1).then(|| PaddedFilter::new(&w, cout, &bias));
-        Self {
+        Ok(Self {
             cout,
             mult,
             k,
             w,
             bias,
             padded,
-        }
+        })
     }
 }
 
@@ -422,7 +492,7 @@ pub fn depthwise(
     let g = Geometry::new(h, w, f.k, win);
     let [oh, ow] = g.out;
     let co = f.cout;
-    let mut out = output_buffer(buffer, n * oh * ow * co);
+    let mut out = output_buffer(buffer, &[n, oh, ow, co])?;
     out.par_chunks_mut(ow * co)
         .with_min_len(rows_per_task(ow * co * f.k[0] * f.k[1]))
         .enumerate()
@@ -493,7 +563,7 @@ pub fn max_pool(
         },
     );
     let [oh, ow] = g.out;
-    let mut out = output_buffer(buffer, n * oh * ow * c);
+    let mut out = output_buffer(buffer, &[n, oh, ow, c])?;
     out.fill(f32::NEG_INFINITY);
     // Output rows in parallel. `if s > v` (not `f32::max`, whose NaN rule costs a blend per
     // element) is one vector maximum; a NaN input is passed over, as TFLite's comparison does.
@@ -581,7 +651,7 @@ pub fn binary(
     f: impl Fn(f32, f32) -> f32 + Sync,
 ) -> Result<(Vec<f32>, Vec<usize>), TfliteError> {
     let shape = broadcast_shape(sa, sb)?;
-    let count: usize = shape.iter().product();
+    let count = checked_elements(&shape)?;
     if sa == sb {
         return Ok((a.iter().zip(b).map(|(&x, &y)| f(x, y)).collect(), shape));
     }
@@ -695,7 +765,7 @@ pub fn pad(
     let out_shape: Vec<usize> = (0..r)
         .map(|i| shape[i] + pads[2 * i] as usize + pads[2 * i + 1] as usize)
         .collect();
-    let mut out = output_buffer(buffer, out_shape.iter().product());
+    let mut out = output_buffer(buffer, &out_shape)?;
     let inner = shape[r - 1];
     if r > 0 && pads[..2 * (r - 1)].iter().all(|&p| p == 0) {
         // Only the channels padded (the widened shortcuts): pixel after pixel, each element
@@ -1167,7 +1237,7 @@ mod tests {
             let x: Vec<f32> = (0..2 * h * w * c).map(|i| value(i, 1)).collect();
             let filt: Vec<f32> = (0..k * k * c).map(|i| value(i, 2)).collect();
             let bias: Vec<f32> = (0..c).map(|i| value(i, 3)).collect();
-            let f = PackedDepthwise::new(c, 1, [k, k], filt.clone(), bias.clone());
+            let f = PackedDepthwise::new(c, 1, [k, k], filt.clone(), bias.clone()).unwrap();
             let win = Window {
                 padding,
                 stride: [stride, stride],
