@@ -30,7 +30,12 @@ pub enum StepMode {
     /// iterations with the scalar Jacobi step, 350 on the GPU and 400 on the twin with the block
     /// step and the restart node by node, 190 with the global restart and the residual checked
     /// every 10 iterations, and takes 250 now that converged also holds the nodes' moves
-    /// ([`crate::TissueParams::move_tolerance_mm`]).
+    /// ([`crate::TissueParams::move_tolerance_mm`]). A start from the solve at level 0, its
+    /// displacements carried to level 1 (each new vertex the mean of its edge's two), took
+    /// longer (2026-12-21, on the twin): the light joy 330 iterations at level 0 and then 420 at
+    /// level 1, against 250 from rest, and the app's joy 990 and then 620, against 980; the
+    /// level-1 solves from the two starts ended 1.9 and 3.3 mm apart at the skin, where the
+    /// equilibrium is soft or not unique (see [`crate::TissueParams::residual_tolerance_mm`]).
     Relax,
 }
 
