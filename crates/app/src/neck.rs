@@ -17,10 +17,10 @@ use crate::usage;
 pub struct NeckArgs {
     /// Head target in degrees relative to the torso, e.g. `yaw=30,pitch=-10`: yaw turns the
     /// face to the left, pitch lifts it (negative bows the head), roll tilts the head to the
-    /// right. Missing angles are 0; a target beyond the neck's range is clamped to it. A known
-    /// limit: a yaw past about 52 degrees with little pitch or roll is reached and then lost
-    /// within seconds (yaw=60 ends 4 s later at yaw 3, pitch 24), while combined targets reach
-    /// further (yaw=60,pitch=-55,roll=35 is held).
+    /// right. Missing angles are 0; a target beyond the neck's range is clamped to it. The
+    /// muscles do not hold every target of that range: a yaw with little pitch or roll stops
+    /// short at about 51 degrees (yaw=60 ends at 50.5), while combined targets reach further
+    /// (yaw=60,pitch=-55,roll=35 is held).
     #[arg(long, default_value = "yaw=0,pitch=0,roll=0")]
     target: String,
     /// Simulated time, s.
@@ -136,8 +136,8 @@ pub fn run(args: NeckArgs) -> Result<()> {
     if off_deg > 1.0 {
         eprintln!(
             "myoface: note: the head ends {off_deg:.1} deg from its target: the run may be too \
-             short for it to get there, or the target one the controller does not hold (a yaw \
-             past about 52 degrees with little pitch or roll: see `myoface neck --help`)"
+             short for it to get there, or the target one the muscles do not hold (a yaw past \
+             about 51 degrees with little pitch or roll: see `myoface neck --help`)"
         );
     }
     let muscles: Vec<&str> = data.muscles.iter().map(|m| m.name.as_str()).collect();

@@ -23,21 +23,28 @@
 //!   peaked at 1.76 deg with tone 0 and 2.71 deg with tone 0.15 and gains 2.5 times larger,
 //!   against 1.61 deg with tone 0.15 alone), because a muscle's stretch reflex spans several
 //!   joints and does not map onto the head's orientation alone.
-//! - A known limit: a single-axis yaw target past about 52 degrees (of the range's 65.1) is
-//!   reached and then lost within seconds; the correction of the remaining error winds up and
-//!   the head falls away into pitch and roll (yaw 60 ends 4 s later at yaw 3.3, pitch 24.4,
-//!   roll 9.9). Combined targets reach further (yaw 60, pitch -55, roll 35 is held to 0.06
-//!   degrees). Bounding the correction (anti-windup) by a box around the head's range, by
-//!   a stall in the error's decrease, or by the muscles' saturation does not separate the two:
-//!   the combined targets that are held need corrections of 50 to 63 degrees (the error is
-//!   measured in Euler angles, the correction spread as rotation vectors), and the lost yaw
-//!   targets saturate fewer muscles (6 or 7, 2 s in) than held ones (up to 14).
+//! - The correction: once a movement has ended, the head's remaining error (the rotation from
+//!   the head to the target, as a rotation vector) is integrated into a correction of the
+//!   setpoints, each component held to [`ControlParams::max_correction`]. A target is spread as
+//!   the rotation vector of the rotation it names (yaw, then pitch, then roll), not as its three
+//!   angles taken for one, so a combined target needs less correction.
+//! - A known limit: the muscles cannot hold every target of the joints' summed range. A single-axis
+//!   yaw stops short at about 51 degrees (yaw 60 ends at 50.5, 8 s in; 54 at 51.6), as do some
+//!   combined targets (65, 30, 0 ends 22 degrees off). Without the correction's bound these were
+//!   reached for a moment and then lost: the correction wound up to thousands of degrees, most
+//!   likely past where more of it turns the head further, and the head fell away into pitch and
+//!   roll (yaw 60 ended 4 s later at yaw 3.3, pitch 24.4, roll 9.9). The targets held before are
+//!   still held; those measured needed corrections of at most 37 degrees a component (45, -40,
+//!   -35). Over 80 random targets (yaw -65 to 65, pitch -60 to 45, roll -40 to 40 degrees, 8 s
+//!   each) 58 end within a degree, against 57 before, and the other 22 end 1.5 to 18 degrees off,
+//!   against 9.6 to 242 for the other 23 before. A box bound around the head's range (tried before
+//!   this one) broke combined targets that need setpoints past it.
 
-use glam::{DQuat, DVec3};
+use glam::{DQuat, DVec3, EulerRot};
 
 use crate::NeckError;
 use crate::multibody::{JOINTS, JointState};
-use crate::plant::Plant;
+use crate::plant::{Plant, rotation_vector};
 use crate::spatial::Force;
 use crate::vector::{Isa, dispatch};
 
@@ -59,6 +66,11 @@ pub struct ControlParams {
     pub effort: f64,
     /// Duration of the setpoints' minimum-jerk path to a new target, s. Default 0.25.
     pub movement_time: f64,
+    /// Largest correction of the head target, per rotation-vector component, rad. Default
+    /// 0.698 (40 degrees): the held targets measured needed up to 37, and bounds of 30, 40 and
+    /// 50 degrees stopped yaw 60 at 52.3, 50.5 and 47.1 degrees (a larger correction turns the
+    /// head less once the setpoints are past the range).
+    pub max_correction: f64,
 }
 
 impl Default for ControlParams {
@@ -71,6 +83,7 @@ impl Default for ControlParams {
             tone: 0.02,
             effort: 1e-4,
             movement_time: 0.25,
+            max_correction: 40f64.to_radians(),
         }
     }
 }
@@ -102,6 +115,12 @@ impl HeadTarget {
             roll: roll.to_radians(),
         }
     }
+
+    /// The rotation it names: yaw, then pitch, then roll, intrinsic (as
+    /// [`Plant::head_orientation`] reads them).
+    pub fn rotation(&self) -> DQuat {
+        DQuat::from_euler(EulerRot::YZX, self.yaw, self.pitch, self.roll)
+    }
 }
 
 /// The controller's state.
@@ -110,6 +129,8 @@ pub struct Controller {
     /// Settings.
     pub params: ControlParams,
     target: HeadTarget,
+    /// The rotation the target names, relative to the torso.
+    target_rotation: DQuat,
     /// The target's joint rotation vectors.
     goal: [DVec3; JOINTS],
     /// Joint rotation vectors where the current movement started.
@@ -138,6 +159,7 @@ impl Controller {
         Self {
             params,
             target: HeadTarget::NEUTRAL,
+            target_rotation: DQuat::IDENTITY,
             goal: [DVec3::ZERO; JOINTS],
             start: [DVec3::ZERO; JOINTS],
             movement_start: 0.0,
@@ -179,7 +201,8 @@ impl Controller {
             yaw: want.y,
             pitch: want.z,
         };
-        self.goal = spread(plant, want);
+        self.target_rotation = clamped.rotation();
+        self.goal = spread(plant, rotation_vector(self.target_rotation).clamp(lo, hi));
         self.correction = DVec3::ZERO;
         self.start =
             std::array::from_fn(|i| crate::plant::rotation_vector(plant.state().rotation[i]));
@@ -199,10 +222,10 @@ impl Controller {
         let h = 1.0 / self.params.voluntary_rate;
         // Once the movement is over, what is left of the head error moves the setpoints.
         if plant.time >= self.movement_start + self.params.movement_time {
-            let [yaw, pitch, roll] = plant.head_orientation();
-            let t = self.target;
-            let error = DVec3::new(t.roll - roll, t.yaw - yaw, t.pitch - pitch);
-            self.correction += error * (self.params.correction_rate * h);
+            let error = rotation_vector(self.target_rotation * plant.head_rotation().inverse());
+            let max = DVec3::splat(self.params.max_correction.max(0.0));
+            self.correction =
+                (self.correction + error * (self.params.correction_rate * h)).clamp(-max, max);
         }
         let correction = spread(plant, self.correction);
         // Setpoints on the minimum-jerk path, at this tick and a little later for the rate.

@@ -479,10 +479,14 @@ impl Plant {
     /// positive lifts the face, extension) and x (anterior; positive tilts the head to the
     /// right).
     pub fn head_orientation(&self) -> [f64; 3] {
-        let k = self.body.kinematics(&self.state);
-        let q = DQuat::from_mat3(&k.world_rotation[JOINTS - 1]);
-        let (y, z, x) = q.to_euler(EulerRot::YZX);
+        let (y, z, x) = self.head_rotation().to_euler(EulerRot::YZX);
         [y, z, x]
+    }
+
+    /// The skull's rotation relative to the torso.
+    pub fn head_rotation(&self) -> DQuat {
+        let k = self.body.kinematics(&self.state);
+        DQuat::from_mat3(&k.world_rotation[JOINTS - 1])
     }
 }
 

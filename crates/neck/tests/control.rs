@@ -189,3 +189,44 @@ fn voluntary_at_25_hz_reflex_and_physics_at_4_khz() {
         "excitations changed at {changed_steps} of 4000 steps"
     );
 }
+
+/// A target past what the muscles hold is approached and held short of it, not lost: with an
+/// unbounded correction yaw 60 reached 53 degrees, then fell away to yaw 3, pitch 27 within
+/// 4 s. Combined targets that need large corrections are still held.
+#[test]
+fn a_target_past_the_muscles_reach_is_held_short_of_it_and_combined_ones_are_held() {
+    let mut n = neck(ControlParams::default());
+    let t = n.set_target(HeadTarget::degrees(60.0, 0.0, 0.0)).unwrap();
+    let (mut lowest, mut tilt, mut at_4) = (f64::INFINITY, 0.0f64, 0.0);
+    n.run(8.0, 0.05, |s| {
+        if s.time >= 1.0 {
+            lowest = lowest.min(s.head[0].to_degrees());
+            tilt = tilt.max(s.head[1].abs().max(s.head[2].abs()).to_degrees());
+        }
+        if (s.time - 4.0).abs() < 1e-6 {
+            at_4 = s.head[0].to_degrees();
+        }
+    })
+    .unwrap();
+    let end = n.sample().head[0].to_degrees();
+    println!("yaw 60: at least {lowest:.2} after 1 s, {at_4:.2} at 4 s, {end:.2} at 8 s");
+    assert!(lowest >= 45.0, "the head keeps its yaw: {lowest}");
+    assert!(tilt <= 2.0, "and does not fall into pitch or roll: {tilt}");
+    assert!(
+        (end - at_4).abs() <= 1.0,
+        "and stays: {at_4} at 4 s, {end} at 8 s"
+    );
+    assert!(end < t.yaw.to_degrees(), "short of the target");
+    for a in [
+        [60.0, -55.0, 35.0],
+        [30.0, -55.0, -35.0],
+        [45.0, -40.0, -35.0],
+    ] {
+        let mut n = neck(ControlParams::default());
+        let t = n.set_target(HeadTarget::degrees(a[0], a[1], a[2])).unwrap();
+        n.run(8.0, 1.0, |_| {}).unwrap();
+        let e = error_deg(n.sample().head, t);
+        println!("{a:?}: {e:.3} deg off at 8 s");
+        assert!(e <= 0.5, "{a:?} is held: {e} deg off");
+    }
+}
