@@ -3,9 +3,10 @@
 //! 8-bit RGB on its standard output, one frame at a time. Rotated phone videos come out upright
 //! (ffmpeg's default autorotation), as OpenCV reads them.
 
-use std::io::Read;
+use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
-use std::process::{Child, ChildStdout, Command, Stdio};
+use std::process::{Child, ChildStderr, ChildStdout, Command, Stdio};
+use std::thread::JoinHandle;
 
 use crate::frame::Frame;
 
@@ -38,6 +39,10 @@ pub struct VideoReader {
     path: String,
     child: Child,
     stdout: ChildStdout,
+    /// ffmpeg's error log, read on its own thread as it comes: left in its pipe, a damaged
+    /// video's messages (850 KB for a 200 s clip with corrupt packets) filled the pipe and
+    /// ffmpeg stopped writing frames while this reader waited for them.
+    errors: Option<JoinHandle<ErrorLog>>,
     /// Frame width after rotation, pixels.
     pub width: usize,
     /// Frame height after rotation, pixels.
@@ -50,6 +55,37 @@ pub struct VideoReader {
 
 fn run_tool(tool: &'static str) -> Command {
     Command::new(tool)
+}
+
+/// What ffmpeg printed at `-v error`: how many lines, the first and the last.
+#[derive(Debug, Default)]
+struct ErrorLog {
+    lines: usize,
+    first: Option<String>,
+    last: Option<String>,
+}
+
+impl ErrorLog {
+    /// Reads `stderr` to its end on a thread of its own.
+    fn collect(stderr: ChildStderr) -> JoinHandle<Self> {
+        std::thread::spawn(move || {
+            let mut log = Self::default();
+            for line in BufReader::new(stderr).split(b'\n') {
+                let Ok(line) = line else { break };
+                let line = String::from_utf8_lossy(&line).trim().to_owned();
+                if line.is_empty() {
+                    continue;
+                }
+                log.lines += 1;
+                if log.first.is_none() {
+                    log.first = Some(line);
+                } else {
+                    log.last = Some(line);
+                }
+            }
+            log
+        })
+    }
 }
 
 impl VideoReader {
@@ -120,10 +156,12 @@ impl VideoReader {
                 tool: "ffmpeg",
             })?;
         let stdout = child.stdout.take().expect("piped stdout");
+        let errors = child.stderr.take().map(ErrorLog::collect);
         Ok(Self {
             path: name,
             child,
             stdout,
+            errors,
             width,
             height,
             fps,
@@ -160,24 +198,23 @@ impl VideoReader {
             path: self.path.clone(),
             detail: e.to_string(),
         })?;
-        let mut err = String::new();
-        if let Some(mut s) = self.child.stderr.take() {
-            let _ = s.read_to_string(&mut err);
-        }
+        let log = self
+            .errors
+            .take()
+            .and_then(|t| t.join().ok())
+            .unwrap_or_default();
         // At `-v error` ffmpeg prints nothing for a sound file; anything it prints means the
         // file is damaged even when it exits 0 (a truncated file with its index at the start
         // gives its first frames and "partial file"; corrupt slices are concealed, decoded
         // wrong, and reported), so the frames given may be short or wrong.
-        let errors: Vec<&str> = err.trim().lines().collect();
-        if !status.success() || filled != 0 || !errors.is_empty() {
-            let detail = match errors.first() {
+        if !status.success() || filled != 0 || log.lines > 0 {
+            let detail = match &log.first {
                 None => format!("ffmpeg stopped after {} frames", self.frames_read),
                 Some(first) if self.frames_read > 0 => format!(
                     "damaged: ffmpeg reported {} decoding errors by frame {}, the first: {first}",
-                    errors.len(),
-                    self.frames_read
+                    log.lines, self.frames_read
                 ),
-                Some(_) => errors.last().copied().unwrap_or_default().to_owned(),
+                Some(first) => log.last.clone().unwrap_or_else(|| first.clone()),
             };
             return Err(VideoError::Unreadable {
                 path: self.path.clone(),
