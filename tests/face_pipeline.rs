@@ -397,3 +397,59 @@ fn unusual_images_work() {
     );
     std::fs::remove_dir_all(&tmp).ok();
 }
+
+/// A frame built by hand whose bytes do not fit its size is an error from the detector and
+/// the landmark network, not a panic in the crop; and a suppression threshold that no overlap
+/// exceeds (1, NaN) runs, where it once looped forever allocating.
+#[test]
+fn hand_built_frames_and_odd_options_give_errors_or_answers() {
+    let lm = landmarker();
+    let short = Frame {
+        width: 4,
+        height: 4,
+        rgb: vec![0; 3],
+    };
+    let e = lm.detect(&short).unwrap_err().to_string();
+    assert!(e.contains("4 x 4 pixels with 3 bytes"), "{e}");
+    let region = myoface::au_detect::landmarker::NormRect {
+        x: 0.5,
+        y: 0.5,
+        width: 0.5,
+        height: 0.5,
+        rotation: 0.0,
+    };
+    let d = myoface::au_detect::detect::Detection {
+        xmin: 0.25,
+        ymin: 0.25,
+        width: 0.5,
+        height: 0.5,
+        keypoints: [[0.5, 0.5]; 6],
+        score: 0.9,
+    };
+    assert!(lm.landmarks_in(&short, d, region).is_err());
+    let Some(dir) = shared_data() else {
+        println!("skipped the photo: ../shared (or MYOFACE_SHARED) has no faces and golden");
+        return;
+    };
+    let photo = Frame::open(&dir.join("faces/pyfeat/single_face.jpg")).unwrap();
+    let b = ModelBundle::open_default().unwrap_or_else(|e| panic!("{e}"));
+    let m = |n: &str| b.member(&format!("{n}.tflite")).unwrap();
+    for min_suppression_iou in [1.0, f32::NAN] {
+        let lm = FaceLandmarker::new(
+            &m("face_detector"),
+            &m("face_landmarks_detector"),
+            &m("face_blendshapes"),
+            LandmarkerOptions {
+                min_suppression_iou,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let faces = lm.detect(&photo).unwrap();
+        println!(
+            "min_suppression_iou {min_suppression_iou}: {} faces",
+            faces.len()
+        );
+        assert!(!faces.is_empty());
+    }
+}

@@ -196,20 +196,18 @@ fn iou(a: &Detection, b: &Detection) -> f32 {
 
 /// Weighted non-maximum suppression: the strongest detection takes every remaining one that
 /// overlaps it by more than `min_iou`, and its box and keypoints become their score-weighted
-/// mean; it keeps its own score.
+/// mean; it keeps its own score. The strongest is always in its own cluster, whatever its
+/// overlap with itself (none for an empty box, or a `min_iou` of 1 or NaN), so each pass takes
+/// at least one detection out.
 pub fn weighted_nms(mut dets: Vec<Detection>, min_iou: f32) -> Vec<Detection> {
     dets.sort_by(|a, b| b.score.total_cmp(&a.score));
     let mut out = Vec::new();
     while !dets.is_empty() {
-        let top = dets[0].clone();
-        let (cluster, rest): (Vec<Detection>, Vec<Detection>) =
+        let top = dets.remove(0);
+        let (mut cluster, rest): (Vec<Detection>, Vec<Detection>) =
             dets.into_iter().partition(|d| iou(&top, d) > min_iou);
         dets = rest;
-        let cluster = if cluster.is_empty() {
-            vec![top.clone()]
-        } else {
-            cluster
-        };
+        cluster.insert(0, top.clone());
         let total: f32 = cluster.iter().map(|d| d.score).sum();
         let mut m = top.clone();
         let avg = |f: &dyn Fn(&Detection) -> f32| {
@@ -247,5 +245,42 @@ mod tests {
         assert_eq!(a[1], a[0], "two anchors per cell on the first layer");
         assert_eq!(a[512].x, 0.5 / 8.0);
         assert_eq!(a[895].x, 7.5 / 8.0);
+    }
+
+    fn detection(xmin: f32, width: f32, score: f32) -> Detection {
+        Detection {
+            xmin,
+            ymin: 0.1,
+            width,
+            height: width,
+            keypoints: [[xmin, 0.1]; 6],
+            score,
+        }
+    }
+
+    /// Boxes that overlap merge into a score-weighted mean; a box with no area, and a threshold
+    /// no overlap exceeds (1, NaN), leave every detection on its own. Each of these looped
+    /// forever, allocating, when the strongest had to overlap itself to leave the list.
+    #[test]
+    fn weighted_nms_merges_overlaps_and_ends_on_empty_boxes_and_any_threshold() {
+        let merged = weighted_nms(
+            vec![detection(0.1, 0.2, 0.9), detection(0.11, 0.2, 0.6)],
+            0.5,
+        );
+        assert_eq!(merged.len(), 1);
+        assert!((merged[0].xmin - (0.1 * 0.9 + 0.11 * 0.6) / 1.5).abs() < 1e-6);
+        assert_eq!(merged[0].score, 0.9);
+        let empty = weighted_nms(
+            vec![detection(0.3, 0.0, 0.8), detection(0.3, 0.0, 0.7)],
+            0.5,
+        );
+        assert_eq!(empty.len(), 2);
+        for min_iou in [1.0, f32::NAN, 2.0] {
+            let kept = weighted_nms(
+                vec![detection(0.1, 0.2, 0.9), detection(0.12, 0.2, 0.8)],
+                min_iou,
+            );
+            assert_eq!(kept.len(), 2, "{min_iou}");
+        }
     }
 }

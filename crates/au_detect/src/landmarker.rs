@@ -151,6 +151,24 @@ pub struct FaceLandmarker {
     pub options: LandmarkerOptions,
 }
 
+/// A frame's fields are public, so its bytes may not be its size's: an error, not a panic in
+/// the crop.
+fn check_frame(frame: &Frame) -> Result<(), TfliteError> {
+    let want = frame
+        .width
+        .checked_mul(frame.height)
+        .and_then(|n| n.checked_mul(3));
+    if want != Some(frame.rgb.len()) {
+        return Err(TfliteError::Shape(format!(
+            "a frame of {} x {} pixels with {} bytes of RGB",
+            frame.width,
+            frame.height,
+            frame.rgb.len()
+        )));
+    }
+    Ok(())
+}
+
 fn one_output(outputs: &[Tensor], i: usize, what: &str) -> Result<Vec<f32>, TfliteError> {
     outputs
         .get(i)
@@ -190,6 +208,7 @@ impl FaceLandmarker {
     /// The detector's faces and their landmark regions, strongest first, at most
     /// [`LandmarkerOptions::max_faces`].
     pub fn detect_regions(&self, frame: &Frame) -> Result<Vec<(Detection, NormRect)>, TfliteError> {
+        check_frame(frame)?;
         let (w, h) = (frame.width as f32, frame.height as f32);
         // The whole image, padded to a centred square (the letterbox), at 128 x 128 in [-1, 1].
         let side = w.max(h);
@@ -234,6 +253,7 @@ impl FaceLandmarker {
         detection: Detection,
         r: NormRect,
     ) -> Result<Option<Face>, TfliteError> {
+        check_frame(frame)?;
         let (w, h) = (frame.width as f32, frame.height as f32);
         let rect = RotatedRect {
             cx: r.x * w,
