@@ -5,7 +5,8 @@ A weight file is safetensors: an 8-byte little-endian header length, a JSON head
 raw tensor bytes. The header names each tensor's dtype, shape and byte range, and its
 "__metadata__" holds strings: "inputs" and "outputs" (JSON name lists), "au_mean" and "au_std"
 (JSON number lists). The network is relu(W x + b) for layers.0 to layers.3 and W x + b for
-layers.4, on x = (aus - au_mean) / au_std.
+layers.4, on x = (aus - au_mean) / au_std, with x = 0 for an AU whose au_std is at most 1e-6
+(one that never varied in training).
 
 As a module:   net = load("weights.safetensors"); y = infer(net, aus)   # aus: (n, 17)
 From a shell:  myoface_mlp.py infer WEIGHTS IN.f32 OUT.f32   (raw little-endian float32, n x 17
@@ -51,9 +52,15 @@ def load(path):
     }
 
 
+# AuNormalization::MIN_STD: an AU whose deviation is this or less never varied in training.
+MIN_STD = 1e-6
+
+
 def infer(net, aus):
     """Outputs (n, 56) for AU intensities (n, 17), computed in float64."""
-    x = (np.asarray(aus, dtype=np.float64) - net["au_mean"]) / net["au_std"]
+    std = net["au_std"].astype(np.float64)
+    varied = std > np.float32(MIN_STD)
+    x = np.where(varied, (np.asarray(aus, dtype=np.float64) - net["au_mean"]) / std, 0.0)
     for k in range(LAYERS):
         x = x @ net["weights"][k].astype(np.float64).T + net["biases"][k]
         if k + 1 < LAYERS:

@@ -3,7 +3,8 @@
 
 use crate::{AU_COUNT, AU_NAMES, MlpError};
 
-/// Per-AU standardisation applied to the network's inputs: `x' = (x - mean) / std`.
+/// Per-AU standardisation applied to the network's inputs: `x' = (x - mean) / std`, and 0 for
+/// an AU that never varied in training (`std` at most [`AuNormalization::MIN_STD`]).
 ///
 /// Computed from the training split by the trainer and stored in the weight file's metadata
 /// (`au_mean`, `au_std`), so a network always sees inputs scaled as in training.
@@ -16,8 +17,11 @@ pub struct AuNormalization {
 }
 
 impl AuNormalization {
-    /// Smallest standard deviation stored: an AU that never varied in the training set gets this
-    /// (so it is centred but not blown up; the network learnt nothing from it anyway).
+    /// Smallest standard deviation stored: an AU that never varied in the training set gets
+    /// this, and [`AuNormalization::apply`] gives it 0 whatever its value. The network learnt
+    /// nothing from it, and dividing by this instead scaled a new value by a million into
+    /// weights never trained on it: a network trained with AU45 always 0 gave activations of
+    /// -2.0e5 to 2.7e5 for AU45 = 5.
     pub const MIN_STD: f32 = 1e-6;
 
     /// No scaling: mean 0, standard deviation 1.
@@ -74,11 +78,15 @@ impl AuNormalization {
         Ok(())
     }
 
-    /// Standardises one sample in place.
+    /// Standardises one sample in place (0 for an AU that never varied in training).
     #[inline]
     pub fn apply(&self, aus: &mut [f32; AU_COUNT]) {
         for ((a, mean), std) in aus.iter_mut().zip(self.mean).zip(self.std) {
-            *a = (*a - mean) / std;
+            *a = if std > Self::MIN_STD {
+                (*a - mean) / std
+            } else {
+                0.0
+            };
         }
     }
 }
@@ -170,5 +178,9 @@ mod tests {
         assert_eq!(n.std[0], 1.0);
         assert_eq!(n.std[1], AuNormalization::MIN_STD);
         assert!(AuNormalization::from_samples(&s[..5]).is_err());
+        // AU 1 never varied: whatever it is later, the network sees 0.
+        let mut x = [5.0f32; AU_COUNT];
+        n.apply(&mut x);
+        assert_eq!((x[0], x[1]), (3.0, 0.0));
     }
 }

@@ -9,7 +9,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use myoface_mlp::{AU_COUNT, Network, OUTPUT_COUNT};
+use myoface_mlp::{AU_COUNT, AuNormalization, Network, OUTPUT_COUNT};
 
 fn script() -> PathBuf {
     Path::new(
@@ -51,7 +51,16 @@ fn read_f32(path: &Path) -> Vec<f32> {
 fn numpy_reads_the_file_and_reproduces_the_inference() {
     let dir = std::env::temp_dir().join(format!("myoface-mlp-py-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let net = common::random_network(21);
+    // AU04 never varied in this network's training: both sides give it 0.
+    let random = common::random_network(21);
+    let mut normalization = random.normalization().clone();
+    normalization.std[3] = AuNormalization::MIN_STD;
+    let net = Network::from_layers(
+        random.layers().to_vec(),
+        normalization,
+        random.output_names().to_vec(),
+    )
+    .unwrap();
     let weights = dir.join("weights.safetensors");
     net.save(&weights).unwrap();
 
