@@ -75,12 +75,27 @@ pub enum CsvError {
         detail: String,
     },
     /// A needed column is missing.
-    #[error("{path}: no column `{column}` (is this an OpenFace CSV?)")]
+    #[error("{path}: no column `{column}` (is this {layout}?)")]
     MissingColumn {
         /// The file.
         path: PathBuf,
         /// The column.
         column: String,
+        /// The layout the reader expected: "an OpenFace CSV" or "a Live Link Face CSV".
+        layout: &'static str,
+    },
+    /// A Live Link Face timecode that is neither `HH:MM:SS:FF` nor `HH:MM:SS.sss`.
+    #[error(
+        "{path}: line {line}: the timecode `{value}` is neither HH:MM:SS:FF (frames at 60 per \
+         second) nor HH:MM:SS.sss"
+    )]
+    BadTimecode {
+        /// The file.
+        path: PathBuf,
+        /// Line number, 1-based.
+        line: usize,
+        /// The text.
+        value: String,
     },
     /// A value is not a number.
     #[error("{path}: line {line}, column `{column}`: `{value}` is not a number")]
@@ -154,11 +169,34 @@ pub fn write_csv(path: &Path, rows: &[AuFrame]) -> Result<(), CsvError> {
     myoface_files::write_replacing(path, to_csv(rows).as_bytes()).map_err(io)
 }
 
+/// The file's text, without the byte-order mark that spreadsheet programs put first (it
+/// would be part of the first column's name).
 fn read_text(path: &Path) -> Result<String, CsvError> {
-    std::fs::read_to_string(path).map_err(|e| CsvError::Io {
+    let text = std::fs::read_to_string(path).map_err(|e| CsvError::Io {
         path: path.to_owned(),
         detail: e.to_string(),
+    })?;
+    Ok(match text.strip_prefix('\u{feff}') {
+        Some(rest) => rest.to_owned(),
+        None => text,
     })
+}
+
+/// Seconds of a Live Link Face timecode: `HH:MM:SS:FF` with frames at 60 per second (a
+/// sub-frame part after a dot is dropped), or `HH:MM:SS.sss`. Every part must be a number of
+/// at least 0, minutes and seconds below 60 and frames below 60.
+fn timecode_seconds(t: &str) -> Option<f64> {
+    let parts: Vec<&str> = t.trim().split(':').collect();
+    let number = |p: &str| p.parse::<f64>().ok().filter(|v| v.is_finite() && *v >= 0.0);
+    let whole = |p: &str| p.parse::<u32>().ok().map(f64::from);
+    let (hours, minutes) = (whole(parts.first()?)?, whole(parts.get(1)?)?);
+    let (seconds, frames) = match parts[..] {
+        [_, _, s] => (number(s)?, 0.0),
+        [_, _, s, f] => (whole(s)?, whole(f.split('.').next()?)?),
+        _ => return None,
+    };
+    (minutes < 60.0 && seconds < 60.0 && frames < 60.0)
+        .then(|| hours * 3600.0 + minutes * 60.0 + seconds + frames / 60.0)
 }
 
 /// Splits one CSV line (double quotes allowed around fields).
@@ -192,6 +230,7 @@ pub fn read_csv(path: &Path) -> Result<Vec<AuFrame>, CsvError> {
         col(name).ok_or_else(|| CsvError::MissingColumn {
             path: path.to_owned(),
             column: name.to_owned(),
+            layout: "an OpenFace CSV",
         })
     };
     let frame_col = need("frame")?;
@@ -339,6 +378,9 @@ mod tests {
         std::fs::write(&path, format!("{head}\n{}\n", fields.join(","))).unwrap();
         let e = read_csv(&path).unwrap_err().to_string();
         assert!(e.contains("line 2, column `AU01_r`: `abc`"), "{e}");
+        // A spreadsheet's byte-order mark before the header is not part of `frame`.
+        std::fs::write(&path, format!("\u{feff}{text}")).unwrap();
+        assert_eq!(read_csv(&path).unwrap().len(), 1);
         std::fs::remove_dir_all(&dir).ok();
     }
 }
@@ -347,7 +389,9 @@ mod tests {
 /// then one column per blendshape (`EyeBlinkLeft`, `JawOpen`, ...; matched to the ARKit names
 /// without regard to case) and head and eye angles, which are ignored. One face per row; frames
 /// are numbered from 1; the timestamp is read from the `HH:MM:SS:FF` timecode at 60 frames per
-/// second (Live Link Face's rate), or is the row's index / 60 where the timecode does not parse.
+/// second (Live Link Face's rate) or an `HH:MM:SS.sss` one, and a timecode that is neither is
+/// an error; without a `Timecode` column it is the row's index / 60. A byte-order mark before
+/// the header is skipped.
 /// AUs come from the blendshapes ([`crate::aus::from_blendshapes`]).
 pub fn read_arkit_csv(path: &Path) -> Result<Vec<AuFrame>, CsvError> {
     let text = read_text(path)?;
@@ -361,6 +405,7 @@ pub fn read_arkit_csv(path: &Path) -> Result<Vec<AuFrame>, CsvError> {
         return Err(CsvError::MissingColumn {
             path: path.to_owned(),
             column: BLENDSHAPE_NAMES[k + 1].to_owned(),
+            layout: "a Live Link Face CSV",
         });
     }
     let time_col = header
@@ -388,18 +433,17 @@ pub fn read_arkit_csv(path: &Path) -> Result<Vec<AuFrame>, CsvError> {
                     value: v.to_owned(),
                 })?;
         }
-        let timestamp = time_col
-            .and_then(|c| f.get(c))
-            .and_then(|t| {
-                let parts: Vec<f64> = t
-                    .split([':', '.'])
-                    .take(4)
-                    .map(|p| p.parse().ok())
-                    .collect::<Option<_>>()?;
-                (parts.len() == 4)
-                    .then(|| parts[0] * 3600.0 + parts[1] * 60.0 + parts[2] + parts[3] / 60.0)
-            })
-            .unwrap_or(i as f64 / 60.0);
+        let timestamp = match time_col {
+            Some(c) => {
+                let t = f.get(c).map(String::as_str).unwrap_or("");
+                timecode_seconds(t).ok_or_else(|| CsvError::BadTimecode {
+                    path: path.to_owned(),
+                    line: i + 2,
+                    value: t.to_owned(),
+                })?
+            }
+            None => i as f64 / 60.0,
+        };
         let intensity = crate::aus::from_blendshapes(&b, None);
         rows.push(AuFrame {
             input: input.clone(),
@@ -444,7 +488,7 @@ mod arkit_tests {
         let dir = std::env::temp_dir().join(format!("myoface-arkit-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("take.csv");
-        std::fs::write(&path, text).unwrap();
+        std::fs::write(&path, &text).unwrap();
         let rows = read_arkit_csv(&path).unwrap();
         assert_eq!(rows.len(), 1);
         assert!(
@@ -454,12 +498,21 @@ mod arkit_tests {
         assert!(
             (rows[0].timestamp - (10.0 * 3600.0 + 20.0 * 60.0 + 30.0 + 15.0 / 60.0)).abs() < 1e-9
         );
+        // Excel's byte-order mark, and timecodes with seconds and milliseconds.
+        let seconds = text.replace("10:20:30:15.123", "00:00:01.500");
+        std::fs::write(&path, format!("\u{feff}{seconds}")).unwrap();
+        let rows = read_arkit_csv(&path).unwrap();
+        assert_eq!(rows[0].timestamp, 1.5);
+        for bad in ["-01:00:00:00", "00:61:00:00", "1e308:00:00:00", "soon"] {
+            std::fs::write(&path, text.replace("10:20:30:15.123", bad)).unwrap();
+            let e = read_arkit_csv(&path).unwrap_err().to_string();
+            assert!(e.contains(&format!("line 2: the timecode `{bad}`")), "{e}");
+        }
         std::fs::write(&path, "Timecode,EyeBlinkLeft\n1,2\n").unwrap();
+        let e = read_arkit_csv(&path).unwrap_err().to_string();
         assert!(
-            read_arkit_csv(&path)
-                .unwrap_err()
-                .to_string()
-                .contains("no column")
+            e.contains("no column") && e.contains("Live Link Face"),
+            "{e}"
         );
         std::fs::remove_dir_all(&dir).ok();
     }
