@@ -88,6 +88,50 @@ impl Default for ControlParams {
     }
 }
 
+impl ControlParams {
+    /// Checks every field's range; the error names the field.
+    pub fn validate(&self) -> Result<(), NeckError> {
+        let checks = [
+            (
+                "voluntary_rate",
+                self.voluntary_rate,
+                self.voluntary_rate > 0.0,
+            ),
+            (
+                "correction_rate",
+                self.correction_rate,
+                self.correction_rate >= 0.0,
+            ),
+            ("kp", self.kp, self.kp >= 0.0),
+            ("kd", self.kd, self.kd >= 0.0),
+            ("tone", self.tone, (0.0..=1.0).contains(&self.tone)),
+            ("effort", self.effort, self.effort >= 0.0),
+            (
+                "movement_time",
+                self.movement_time,
+                self.movement_time > 0.0,
+            ),
+            (
+                "max_correction",
+                self.max_correction,
+                self.max_correction >= 0.0,
+            ),
+        ];
+        check_fields("controller", &checks)
+    }
+}
+
+/// The first of `checks` (name, value, in range) that is out of range or not finite, as an
+/// error naming `what` and the field.
+pub(crate) fn check_fields(what: &str, checks: &[(&str, f64, bool)]) -> Result<(), NeckError> {
+    match checks.iter().find(|(_, v, ok)| !(v.is_finite() && *ok)) {
+        Some((name, v, _)) => Err(NeckError::Invalid(format!(
+            "{what} setting {name} = {v} is out of its range (see its docs)"
+        ))),
+        None => Ok(()),
+    }
+}
+
 /// A head orientation relative to the torso, rad (see [`Plant::head_orientation`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HeadTarget {

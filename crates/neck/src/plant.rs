@@ -29,6 +29,38 @@ pub struct PlantParams {
     pub activation: ActivationDynamics,
 }
 
+impl PlantParams {
+    /// Checks every field's range; the error names the field.
+    pub fn validate(&self) -> Result<(), crate::NeckError> {
+        let a = &self.activation;
+        let checks = [
+            ("dt", self.dt, self.dt > 0.0),
+            (
+                "damping_scale",
+                self.damping_scale,
+                self.damping_scale >= 0.0,
+            ),
+            (
+                "stiffness_scale",
+                self.stiffness_scale,
+                self.stiffness_scale >= 0.0,
+            ),
+            (
+                "limit_stiffness",
+                self.limit_stiffness,
+                self.limit_stiffness >= 0.0,
+            ),
+            ("tau_activation", a.tau_activation, a.tau_activation > 0.0),
+            (
+                "tau_deactivation",
+                a.tau_deactivation,
+                a.tau_deactivation > 0.0,
+            ),
+        ];
+        crate::control::check_fields("plant", &checks)
+    }
+}
+
 impl Default for PlantParams {
     fn default() -> Self {
         Self {

@@ -78,7 +78,10 @@ impl Neck {
 
     /// Runs for `duration` s, calling `on_sample` at the start, then at the physics step
     /// nearest each multiple of `every` s (every step if `every` is shorter), and at the end.
-    /// Fails, naming the time, if the state stops being finite.
+    /// Fails, naming the time, if the state stops being finite, and before any step if a
+    /// plant or controller setting is out of its range ([`PlantParams::validate`],
+    /// [`ControlParams::validate`]), the duration is not finite or below 0, or the period not
+    /// above 0. ([`Neck::step`] checks nothing.)
     ///
     /// The steps nearest the multiples, rather than every `round(every / dt)` steps: at 3 Hz the
     /// latter put the samples 0.33325 s apart, 0.025 s behind after 100 s, and a last sample at
@@ -89,6 +92,14 @@ impl Neck {
         every: f64,
         mut on_sample: impl FnMut(&Sample),
     ) -> Result<(), NeckError> {
+        self.plant.params.validate()?;
+        self.controller.params.validate()?;
+        if !(duration.is_finite() && duration >= 0.0 && every.is_finite() && every > 0.0) {
+            return Err(NeckError::Invalid(format!(
+                "a run of {duration} s sampled every {every} s: the duration must be finite and \
+                 at least 0, the period finite and above 0"
+            )));
+        }
         let dt = self.plant.params.dt;
         let steps = (duration / dt).round() as usize;
         // The step of sample k (1-based), strictly increasing in k.

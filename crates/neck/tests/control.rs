@@ -230,3 +230,70 @@ fn a_target_past_the_muscles_reach_is_held_short_of_it_and_combined_ones_are_hel
         assert!(e <= 0.5, "{a:?} is held: {e} deg off");
     }
 }
+
+/// Settings out of range are refused by `run` before any step, naming the field; they used to
+/// run, a NaN tone turning every muscle off while the head sagged to pitch -35 degrees.
+#[test]
+fn out_of_range_settings_and_runs_are_refused() {
+    for (control, field) in [
+        (
+            ControlParams {
+                tone: f64::NAN,
+                ..Default::default()
+            },
+            "tone",
+        ),
+        (
+            ControlParams {
+                kp: f64::NAN,
+                ..Default::default()
+            },
+            "kp",
+        ),
+        (
+            ControlParams {
+                voluntary_rate: -25.0,
+                ..Default::default()
+            },
+            "voluntary_rate",
+        ),
+        (
+            ControlParams {
+                effort: -1.0,
+                ..Default::default()
+            },
+            "effort",
+        ),
+        (
+            ControlParams {
+                tone: 5.0,
+                ..Default::default()
+            },
+            "tone",
+        ),
+    ] {
+        let mut n = neck(control);
+        let e = n.run(0.1, 0.01, |_| {}).unwrap_err().to_string();
+        assert!(e.contains(&format!("controller setting {field} =")), "{e}");
+        assert_eq!(n.plant.time, 0.0, "no step taken");
+    }
+    for dt in [f64::NAN, -1.0, 0.0] {
+        let plant = PlantParams {
+            dt,
+            ..Default::default()
+        };
+        let mut n = Neck::new(&NeckData::default_model(), plant, ControlParams::default());
+        let e = n.run(0.1, 0.01, |_| {}).unwrap_err().to_string();
+        assert!(e.contains("plant setting dt ="), "{e}");
+    }
+    let mut n = neck(ControlParams::default());
+    for (duration, every) in [
+        (f64::INFINITY, 0.01),
+        (-1.0, 0.01),
+        (1.0, 0.0),
+        (1.0, f64::NAN),
+    ] {
+        let e = n.run(duration, every, |_| {}).unwrap_err().to_string();
+        assert!(e.contains("must be finite"), "{e}");
+    }
+}
