@@ -187,7 +187,8 @@ impl Equilibrium {
 /// The largest jaw change (in activation units) applied at once by [`solve_equilibrium`].
 pub const JAW_INCREMENT: f32 = 0.1;
 /// Most relaxation iterations after each jaw increment (it stops early once the residual is
-/// within ten times the tolerance).
+/// within ten times the tolerance). They count against
+/// [`crate::TissueParams::max_iterations`], as the final relaxation's do.
 pub const JAW_INCREMENT_ITERATIONS: u32 = 500;
 
 /// Iterations between two residual checks of [`solve_equilibrium`]. A check costs the GPU one
@@ -217,6 +218,8 @@ pub fn solve_equilibrium(
     let before = sim.state()?;
     let p = sim.model().params.clone();
     let mut iterations = 0;
+    // What the solve reports if the jaw's increments use up the budget.
+    let mut last_residual = f32::INFINITY;
     // Large jaw moves are taken in increments, each relaxed before the next.
     if let Some(last) = sim.jaw() {
         let target = activations.jaw();
@@ -236,11 +239,13 @@ pub fn solve_equilibrium(
             a.set("jaw_twist", last.twist + (target.twist - last.twist) * t)?;
             sim.set_activations(&a)?;
             sim.zero_velocities()?;
-            // Relax each increment most of the way before the next.
+            // Relax each increment most of the way before the next, within the budget.
             let mut spent = 0;
-            while spent < JAW_INCREMENT_ITERATIONS {
-                let r = sim.run(CHECK_EVERY, StepMode::Relax)?;
-                spent += CHECK_EVERY;
+            while spent < JAW_INCREMENT_ITERATIONS && iterations + spent < p.max_iterations {
+                let batch = CHECK_EVERY.min(p.max_iterations - iterations - spent);
+                let r = sim.run(batch, StepMode::Relax)?;
+                last_residual = r;
+                spent += batch;
                 if !r.is_finite() {
                     sim.set_state(&before)?;
                     return Err(TissueError::Unstable(format!(
@@ -256,7 +261,7 @@ pub fn solve_equilibrium(
     }
     sim.set_activations(activations)?;
     sim.zero_velocities()?;
-    let mut residual = f32::INFINITY;
+    let mut residual = last_residual;
     let mut checks_below = 0;
     while iterations < p.max_iterations {
         let batch = CHECK_EVERY.min(p.max_iterations - iterations);
