@@ -272,7 +272,7 @@ fn detect_video(
             &frame,
             &input,
             index,
-            (index - 1) as f64 / reader.fps,
+            reader.frame_time(index - 1),
         ));
         if let Some(dir) = overlay {
             // Named with an extension, which `overlay_path` takes off: `my.clip_00001` alone

@@ -1,7 +1,8 @@
 //! Video frames through an `ffmpeg` subprocess (Debian's `ffmpeg`, which `scripts/setup.sh`
-//! installs): `ffprobe` for the size, rotation and frame rate, then `ffmpeg` decoding to raw
-//! 8-bit RGB on its standard output, one frame at a time. Rotated phone videos come out upright
-//! (ffmpeg's default autorotation), as OpenCV reads them.
+//! installs): `ffprobe` for the size, rotation, frame rate and the frames' presentation times,
+//! then `ffmpeg` decoding to raw 8-bit RGB on its standard output, one frame at a time, each
+//! decoded frame once. Rotated phone videos come out upright (ffmpeg's default autorotation),
+//! as OpenCV reads them.
 
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
@@ -51,10 +52,43 @@ pub struct VideoReader {
     pub fps: f64,
     /// Frames read so far.
     pub frames_read: u64,
+    /// The frames' presentation times from the first, s, in order ([`Self::frame_time`]).
+    times: Vec<f64>,
 }
 
 fn run_tool(tool: &'static str) -> Command {
     Command::new(tool)
+}
+
+/// The distinct presentation times of the video stream's packets that are shown (not those
+/// marked to be discarded, as an edit list's lead-in is), in order and from the first, s: one
+/// per frame that ffmpeg gives. Read by ffprobe without decoding. (ffmpeg drops a frame whose
+/// time rounds to the one before in its own time base, so a file with times closer than that
+/// can have fewer frames than these, and its later frames take the times of earlier ones.)
+fn presentation_times(path: &Path, name: &str) -> Result<Vec<f64>, VideoError> {
+    let probe = run_tool("ffprobe")
+        .args(["-v", "error", "-select_streams", "v:0", "-show_entries"])
+        .args(["packet=pts_time,flags", "-of", "csv=p=0"])
+        .arg(path)
+        .output()
+        .map_err(|_| VideoError::MissingTool {
+            path: name.to_owned(),
+            tool: "ffprobe",
+        })?;
+    let mut times: Vec<f64> = String::from_utf8_lossy(&probe.stdout)
+        .lines()
+        .filter_map(|l| {
+            let (t, flags) = l.split_once(',')?;
+            (!flags.contains('D')).then(|| t.parse::<f64>().ok())?
+        })
+        .filter(|t| t.is_finite())
+        .collect();
+    times.sort_by(f64::total_cmp);
+    times.dedup();
+    if let Some(&first) = times.first() {
+        times.iter_mut().for_each(|t| *t -= first);
+    }
+    Ok(times)
 }
 
 /// What ffmpeg printed at `-v error`: how many lines, the first and the last.
@@ -143,10 +177,18 @@ impl VideoReader {
         let fps = rate("avg_frame_rate")
             .or_else(|| rate("r_frame_rate"))
             .unwrap_or(30.0);
+        let times = presentation_times(path, &name)?;
+        // Every decoded frame once, at its own time (`vfr`; a frame at the time of the one
+        // before is dropped): without it ffmpeg made the raw output constant-rate, repeating
+        // and dropping frames of a variable-rate video (20 frames over 3.7 s became 39).
+        // `passthrough` keeps frames of equal times too, which the raw muxer then reports as
+        // errors. `-vsync` rather than 5.1's `-fps_mode`, which older ffmpeg lacks; at
+        // `-v error` it prints no deprecation note.
         let mut child = run_tool("ffmpeg")
             .args(["-v", "error", "-nostdin", "-i"])
             .arg(path)
-            .args(["-map", "0:v:0", "-f", "rawvideo", "-pix_fmt", "rgb24", "-"])
+            .args(["-map", "0:v:0", "-vsync", "vfr"])
+            .args(["-f", "rawvideo", "-pix_fmt", "rgb24", "-"])
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -162,11 +204,24 @@ impl VideoReader {
             child,
             stdout,
             errors,
+            times,
             width,
             height,
             fps,
             frames_read: 0,
         })
+    }
+
+    /// The time of frame `index` (0 for the first), s from the first frame: its presentation
+    /// time as the container gives it (so a variable-rate video's frames keep their own
+    /// times); past the last time known, one frame period per frame after it.
+    pub fn frame_time(&self, index: u64) -> f64 {
+        let known = self.times.len() as u64;
+        match self.times.last() {
+            Some(_) if index < known => self.times[index as usize],
+            Some(last) => last + (index + 1 - known) as f64 / self.fps,
+            None => index as f64 / self.fps,
+        }
     }
 
     /// The next frame, or `None` at the end. A damaged video (truncated, corrupt: anything

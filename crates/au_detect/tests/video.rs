@@ -1,8 +1,5 @@
-//! A video whose packets are corrupt all through: ffmpeg reports an error for nearly every
-//! frame, far more than a pipe holds, and the reader still reaches the end and says the video is
-//! damaged. (It used to hang: ffmpeg's error log was read only after the last frame, and
-//! ffmpeg stopped sending frames once the log's pipe was full.) Needs ffmpeg, which
-//! `scripts/setup.sh` installs.
+//! Videos made by ffmpeg: one whose packets are corrupt all through, and one whose frame rate
+//! varies. Needs ffmpeg, which `scripts/setup.sh` installs.
 
 use std::process::Command;
 use std::sync::mpsc;
@@ -19,6 +16,10 @@ fn ffmpeg(args: &[&str]) {
     assert!(status.success(), "ffmpeg {args:?}");
 }
 
+/// ffmpeg reports an error for nearly every frame, far more than a pipe holds, and the reader
+/// still reaches the end and says the video is damaged. (It used to hang: ffmpeg's error log
+/// was read only after the last frame, and ffmpeg stopped sending frames once the log's pipe
+/// was full.)
 #[test]
 fn a_video_with_corrupt_packets_throughout_is_read_to_its_end() {
     let dir = std::env::temp_dir().join(format!("myoface-damaged-video-{}", std::process::id()));
@@ -75,5 +76,47 @@ fn a_video_with_corrupt_packets_throughout_is_read_to_its_end() {
     println!("{frames} frames, then: {e}");
     assert!(e.contains("noisy.mp4") && e.contains("damaged"), "{e}");
     assert!(frames > 0, "the frames ffmpeg decoded come first");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A variable-rate video gives each of its frames once, at its own time: ten frames 0.1 s
+/// apart, then ten 0.3 s apart. (They came out at a constant 10 per second before: 39 frames,
+/// repeated ones among them, timed by their index.)
+#[test]
+fn a_variable_rate_video_gives_each_frame_once_at_its_time() {
+    let dir = std::env::temp_dir().join(format!("myoface-vfr-video-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let video = dir.join("vfr.mkv");
+    ffmpeg(&[
+        "-f",
+        "lavfi",
+        "-i",
+        "testsrc=s=64x48:r=10:d=2",
+        "-vf",
+        "setpts='if(lt(N,10),N,N*3-20)/10/TB'",
+        "-vsync",
+        "vfr",
+        "-c:v",
+        "libx264",
+        "-pix_fmt",
+        "yuv420p",
+        video.to_str().unwrap(),
+    ]);
+    let mut reader = VideoReader::open(&video).unwrap();
+    let mut times = Vec::new();
+    while reader.next_frame().unwrap().is_some() {
+        times.push(reader.frame_time(reader.frames_read - 1));
+    }
+    // The encoder moves some of the later times by up to 0.1 s (the file holds 1.8 s where
+    // 1.9 was asked): the checks are the first ten's, the gaps after and the last.
+    assert_eq!(times.len(), 20, "{times:?}");
+    for (n, t) in times.iter().take(10).enumerate() {
+        assert!((t - n as f64 / 10.0).abs() < 1e-3, "{times:?}");
+    }
+    assert!(
+        times.windows(2).skip(10).all(|w| w[1] - w[0] >= 0.19),
+        "{times:?}"
+    );
+    assert!((times[19] - 3.7).abs() < 1e-3, "{times:?}");
     std::fs::remove_dir_all(&dir).ok();
 }
