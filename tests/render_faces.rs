@@ -27,6 +27,7 @@ use myoface::au_detect::tflite::{Interpreter, Model, Tensor};
 use myoface::render::normals::{VertexTriangles, cpu_normals, crease_reference};
 use myoface::render::{HeadPose, RenderOptions, Renderer};
 use myoface::tissue::assets::ModelBundle;
+use myoface::tissue::jaw::JawPose;
 use myoface::{FaceModel, GpuContext, TissueParams};
 use render_set::Solved;
 use shared::crate_dir;
@@ -760,6 +761,22 @@ fn bad_states_options_and_poses_are_errors_that_name_the_problem() {
     let mut c = d;
     c.skin.crease_gain = f32::NAN;
     assert!(bad(c).unwrap().contains("crease"));
+    // Each of these rendered a dark face without a word.
+    let mut c = d;
+    c.skin.specular = f32::NAN;
+    assert!(bad(c).unwrap().contains("skin specular"));
+    let mut c = d;
+    c.skin.shininess = 0.0;
+    assert!(bad(c).unwrap().contains("skin shininess"));
+    let mut c = d;
+    c.lights.key.direction = [0.0; 3];
+    assert!(bad(c).unwrap().contains("key light direction"));
+    let mut c = d;
+    c.lights.fill.color[1] = f32::INFINITY;
+    assert!(bad(c).unwrap().contains("fill light colour"));
+    let mut c = d;
+    c.lights.ambient_ground[0] = -0.1;
+    assert!(bad(c).unwrap().contains("ground ambient"));
     let mut r = Renderer::new(
         &f.gpu,
         &f.model,
@@ -787,6 +804,14 @@ fn bad_states_options_and_poses_are_errors_that_name_the_problem() {
     };
     let e = r.render_state(&s.state, s.jaw, turned).unwrap_err();
     assert!(e.to_string().contains("yaw"), "{e}");
+    let open = JawPose {
+        rotation: f32::NAN,
+        ..s.jaw
+    };
+    let e = r
+        .render_state(&s.state, open, HeadPose::default())
+        .unwrap_err();
+    assert!(e.to_string().contains("jaw rotation NaN"), "{e}");
     // After the refusals the renderer still draws.
     let img = r
         .render_state(&s.state, s.jaw, HeadPose::default())

@@ -295,6 +295,44 @@ impl RenderOptions {
                 k.crease_gain, k.crease_max
             ));
         }
+        for (name, v) in [
+            ("wrap", k.wrap),
+            ("specular", k.specular),
+            ("subsurface", k.subsurface),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return bad(format!("skin {name} {v}: expected 0 to 1"));
+            }
+        }
+        if !(k.shininess.is_finite() && k.shininess > 0.0) {
+            return bad(format!(
+                "skin shininess {}: expected a finite exponent above 0",
+                k.shininess
+            ));
+        }
+        let l = &self.lights;
+        for (name, light) in [("key", l.key), ("fill", l.fill), ("rim", l.rim)] {
+            let d = Vec3::from(light.direction);
+            if !(d.is_finite() && d.length() > 1e-6) {
+                return bad(format!(
+                    "{name} light direction {:?}: expected a finite, non-zero vector",
+                    light.direction
+                ));
+            }
+            if light.color.iter().any(|c| !(c.is_finite() && *c >= 0.0)) {
+                return bad(format!(
+                    "{name} light colour {:?}: expected finite values of at least 0",
+                    light.color
+                ));
+            }
+        }
+        for (name, c) in [("sky", l.ambient_sky), ("ground", l.ambient_ground)] {
+            if c.iter().any(|c| !(c.is_finite() && *c >= 0.0)) {
+                return bad(format!(
+                    "{name} ambient {c:?}: expected finite values of at least 0"
+                ));
+            }
+        }
         if self.background.iter().any(|v| !(0.0..=1.0).contains(v)) {
             return bad(format!(
                 "background {:?}: each channel must be in [0, 1]",
@@ -807,6 +845,17 @@ impl Renderer {
     /// submits it; the image stays on the GPU ([`Renderer::color_view`]).
     pub fn draw(&mut self, state: &wgpu::Buffer, jaw: JawPose, head: HeadPose) -> Result<()> {
         head.validate()?;
+        for (name, v) in [
+            ("rotation", jaw.rotation),
+            ("slide", jaw.slide),
+            ("twist", jaw.twist),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(Error::InvalidInput(format!(
+                    "jaw {name} {v}: expected 0 to 1, as in the activation vector"
+                )));
+            }
+        }
         if state.size() < (self.vertex_count * 16) as u64 {
             return Err(Error::InvalidInput(format!(
                 "the state buffer holds {} bytes, fewer than the {} skin vertices need",
