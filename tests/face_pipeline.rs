@@ -399,8 +399,9 @@ fn unusual_images_work() {
 }
 
 /// A frame built by hand whose bytes do not fit its size is an error from the detector and
-/// the landmark network, not a panic in the crop; and a suppression threshold that no overlap
-/// exceeds (1, NaN) runs, where it once looped forever allocating.
+/// the landmark network, not a panic in the crop; the head pose of non-finite sizes or
+/// landmarks is none; and a suppression threshold that no overlap exceeds (1, NaN) runs,
+/// where it once looped forever allocating.
 #[test]
 fn hand_built_frames_and_odd_options_give_errors_or_answers() {
     let lm = landmarker();
@@ -427,6 +428,17 @@ fn hand_built_frames_and_odd_options_give_errors_or_answers() {
         score: 0.9,
     };
     assert!(lm.landmarks_in(&short, d, region).is_err());
+    // A pose from NaN or infinite sizes or landmarks is no pose (it was a matrix of NaN).
+    let solver = pose_solver();
+    let flat: Vec<[f32; 3]> = (0..468)
+        .map(|i| [(i % 20) as f32 / 20.0, (i / 20) as f32 / 24.0, 0.0])
+        .collect();
+    assert!(solver.solve(&flat, 640.0, 480.0).is_some());
+    assert!(solver.solve(&flat, f32::NAN, 480.0).is_none());
+    assert!(solver.solve(&flat, 640.0, f32::INFINITY).is_none());
+    let mut nan = flat.clone();
+    nan[7][2] = f32::NAN;
+    assert!(solver.solve(&nan, 640.0, 480.0).is_none());
     let Some(dir) = shared_data() else {
         println!("skipped the photo: ../shared (or MYOFACE_SHARED) has no faces and golden");
         return;

@@ -76,7 +76,9 @@ impl HeadPoseSolver {
     /// The pose of a face from its landmarks (normalised to a `width` x `height` image; only the
     /// first 468 are used). `None` when the landmarks collapse to a point or the fit fails.
     pub fn solve(&self, landmarks: &[[f32; 3]], width: f32, height: f32) -> Option<HeadPose> {
-        if landmarks.len() < 468 || width <= 0.0 || height <= 0.0 {
+        let finite = landmarks.iter().flatten().all(|v| v.is_finite());
+        let size = |v: f32| v.is_finite() && v > 0.0;
+        if landmarks.len() < 468 || !finite || !size(width) || !size(height) {
             return None;
         }
         let pts: Vec<[f64; 3]> = landmarks[..468].iter().map(|p| p.map(f64::from)).collect();
@@ -125,6 +127,9 @@ impl HeadPoseSolver {
             m[i][3] = tr[i] as f32;
         }
         m[3][3] = 1.0;
+        if m.iter().flatten().any(|v| !v.is_finite()) {
+            return None;
+        }
         Some(HeadPose {
             matrix: m,
             scale: s as f32,

@@ -114,10 +114,11 @@ pub fn normalize_sequence(frames: &mut [[f32; AU_COUNT]]) -> Result<(), MlpError
             .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), f| {
                 (lo.min(f[k]), hi.max(f[k]))
             });
-        let range = hi - lo;
+        // In f64: the range of values near f32's limits overflows f32.
+        let (lo, range) = (f64::from(lo), f64::from(hi) - f64::from(lo));
         for f in frames.iter_mut() {
             f[k] = if range > 0.0 {
-                ((f[k] - lo) / range).clamp(0.0, 1.0)
+                ((f64::from(f[k]) - lo) / range).clamp(0.0, 1.0) as f32
             } else {
                 0.0
             };
@@ -156,6 +157,15 @@ mod tests {
         assert_eq!([frames[0][0], frames[1][0], frames[2][0]], [0.0, 1.0, 0.5]);
         assert_eq!([frames[0][5], frames[1][5], frames[2][5]], [0.0, 1.0, 0.0]);
         assert!(frames.iter().all(|f| f[16] == 0.0));
+    }
+
+    #[test]
+    fn sequence_at_the_limits_of_f32_maps_to_unit_range() {
+        let mut frames = [[0.0; AU_COUNT]; 3];
+        frames[0][2] = -3e38;
+        frames[1][2] = 3e38;
+        normalize_sequence(&mut frames).unwrap();
+        assert_eq!([frames[0][2], frames[1][2], frames[2][2]], [0.0, 1.0, 0.5]);
     }
 
     #[test]
