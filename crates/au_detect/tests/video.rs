@@ -27,34 +27,13 @@ fn a_video_with_corrupt_packets_throughout_is_read_to_its_end() {
     let clean = dir.join("clean.mp4");
     let noisy = dir.join("noisy.mp4");
     // 40 s of intra-only frames at 160 x 120: about 150 KB of error messages once corrupted.
-    ffmpeg(
-        &[
-            "-f",
-            "lavfi",
-            "-i",
-            "testsrc=s=160x120:r=30:d=40",
-            "-c:v",
-            "libx264",
-            "-g",
-            "1",
-        ]
-        .into_iter()
-        .chain([clean.to_str().unwrap()])
-        .collect::<Vec<_>>(),
-    );
-    ffmpeg(
-        &[
-            "-i",
-            clean.to_str().unwrap(),
-            "-c",
-            "copy",
-            "-bsf:v",
-            "noise=amount=200",
-        ]
-        .into_iter()
-        .chain([noisy.to_str().unwrap()])
-        .collect::<Vec<_>>(),
-    );
+    let (clean_arg, noisy_arg) = (clean.to_str().unwrap(), noisy.to_str().unwrap());
+    let source = "testsrc=s=160x120:r=30:d=40";
+    ffmpeg(&[
+        "-f", "lavfi", "-i", source, "-c:v", "libx264", "-g", "1", clean_arg,
+    ]);
+    let noise = "noise=amount=200";
+    ffmpeg(&["-i", clean_arg, "-c", "copy", "-bsf:v", noise, noisy_arg]);
     let (send, receive) = mpsc::channel();
     let path = noisy.clone();
     std::thread::spawn(move || {
