@@ -241,8 +241,9 @@ fn frame_rows(
         .collect()
 }
 
-/// Every frame of a video (frames numbered from 1, timestamps from the frame rate). Rows of the
-/// frames read before a decoding error are kept.
+/// Every frame of a video (frames numbered from 1, timestamps from
+/// [`myoface::au_detect::video::VideoReader::frame_time`]). Rows of the frames read before a
+/// decoding error are kept.
 fn detect_video(
     landmarker: &FaceLandmarker,
     solver: &HeadPoseSolver,

@@ -1,8 +1,8 @@
 //! Video frames through an `ffmpeg` subprocess (Debian's `ffmpeg`, which `scripts/setup.sh`
 //! installs): `ffprobe` for the size, rotation, frame rate and the frames' presentation times,
-//! then `ffmpeg` decoding to raw 8-bit RGB on its standard output, one frame at a time, each
-//! decoded frame once. Rotated phone videos come out upright (ffmpeg's default autorotation),
-//! as OpenCV reads them.
+//! then `ffmpeg` decoding to raw 8-bit RGB on its standard output, one frame at a time (a
+//! variable-rate video's decoded frames each once, at their own times). Rotated phone videos
+//! come out upright (ffmpeg's default autorotation), as OpenCV reads them.
 
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
@@ -52,7 +52,8 @@ pub struct VideoReader {
     pub fps: f64,
     /// Frames read so far.
     pub frames_read: u64,
-    /// The frames' presentation times from the first, s, in order ([`Self::frame_time`]).
+    /// A variable-rate video's presentation times from the first, s, in order; empty for a
+    /// constant rate ([`Self::frame_time`]).
     times: Vec<f64>,
 }
 
@@ -89,6 +90,18 @@ fn presentation_times(path: &Path, name: &str) -> Result<Vec<f64>, VideoError> {
         times.iter_mut().for_each(|t| *t -= first);
     }
     Ok(times)
+}
+
+/// Whether the frames' intervals differ by more than a timestamp's rounding: any interval
+/// under half or over one and a half times the median.
+fn is_variable_rate(times: &[f64]) -> bool {
+    let mut gaps: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
+    if gaps.is_empty() {
+        return false;
+    }
+    gaps.sort_by(f64::total_cmp);
+    let median = gaps[gaps.len() / 2];
+    gaps[0] < 0.5 * median || gaps[gaps.len() - 1] > 1.5 * median
 }
 
 /// What ffmpeg printed at `-v error`: how many lines, the first and the last.
@@ -177,17 +190,28 @@ impl VideoReader {
         let fps = rate("avg_frame_rate")
             .or_else(|| rate("r_frame_rate"))
             .unwrap_or(30.0);
-        let times = presentation_times(path, &name)?;
-        // Every decoded frame once, at its own time (`vfr`; a frame at the time of the one
-        // before is dropped): without it ffmpeg made the raw output constant-rate, repeating
-        // and dropping frames of a variable-rate video (20 frames over 3.7 s became 39).
-        // `passthrough` keeps frames of equal times too, which the raw muxer then reports as
-        // errors. `-vsync` rather than 5.1's `-fps_mode`, which older ffmpeg lacks; at
-        // `-v error` it prints no deprecation note.
+        // A variable-rate video gives every decoded frame once, at its own time (`vfr`; a
+        // frame at the time of the one before is dropped): at ffmpeg's default constant rate
+        // its frames were repeated and dropped (20 frames over 3.7 s became 39). A
+        // constant-rate one keeps the default, which fills a frame that does not decode with
+        // the one before, so a damaged video's later frames keep their times (with `vfr` a
+        // clip that lost 40 of 1,200 frames had its later rows up to 1.3 s early). `-vsync`
+        // rather than 5.1's `-fps_mode`, which older ffmpeg lacks; at `-v error` it prints no
+        // deprecation note.
+        let mut times = presentation_times(path, &name)?;
+        let variable = is_variable_rate(&times);
+        if !variable {
+            times.clear();
+        }
         let mut child = run_tool("ffmpeg")
             .args(["-v", "error", "-nostdin", "-i"])
             .arg(path)
-            .args(["-map", "0:v:0", "-vsync", "vfr"])
+            .args(["-map", "0:v:0"])
+            .args(if variable {
+                &["-vsync", "vfr"][..]
+            } else {
+                &[]
+            })
             .args(["-f", "rawvideo", "-pix_fmt", "rgb24", "-"])
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
@@ -212,9 +236,11 @@ impl VideoReader {
         })
     }
 
-    /// The time of frame `index` (0 for the first), s from the first frame: its presentation
-    /// time as the container gives it (so a variable-rate video's frames keep their own
-    /// times); past the last time known, one frame period per frame after it.
+    /// The time of frame `index` (0 for the first), s from the first frame: `index / fps` for
+    /// a video of a constant rate; for a variable-rate one its presentation time as the
+    /// container gives it, and past the last time known, one frame period per frame after it.
+    /// (A variable-rate video's frame that does not decode is left out, so the frames after
+    /// it take the times of the ones before.)
     pub fn frame_time(&self, index: u64) -> f64 {
         let known = self.times.len() as u64;
         match self.times.last() {

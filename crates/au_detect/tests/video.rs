@@ -37,24 +37,30 @@ fn a_video_with_corrupt_packets_throughout_is_read_to_its_end() {
     let (send, receive) = mpsc::channel();
     let path = noisy.clone();
     std::thread::spawn(move || {
-        let mut frames = 0u64;
+        let (mut frames, mut last) = (0u64, f64::NAN);
         let end = VideoReader::open(&path).and_then(|mut r| {
             while r.next_frame()?.is_some() {
                 frames += 1;
+                last = r.frame_time(frames - 1);
             }
             Ok(())
         });
-        let _ = send.send((frames, end));
+        let _ = send.send((frames, last, end));
     });
-    let (frames, end) = receive
+    let (frames, last, end) = receive
         .recv_timeout(Duration::from_secs(120))
         .expect("the reader reaches the end of the video within 120 s instead of hanging");
     let e = end
         .expect_err("a video corrupt all through is an error")
         .to_string();
-    println!("{frames} frames, then: {e}");
+    println!("{frames} frames, the last at {last} s, then: {e}");
     assert!(e.contains("noisy.mp4") && e.contains("damaged"), "{e}");
     assert!(frames > 0, "the frames ffmpeg decoded come first");
+    // Frames that do not decode are filled, so the last keeps its time in the 40 s clip.
+    assert!(
+        (last - (40.0 - 1.0 / 30.0)).abs() < 0.05,
+        "{frames} frames, the last at {last}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 
