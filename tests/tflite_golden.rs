@@ -176,18 +176,19 @@ fn parse_prepare_run(bytes: &[u8]) -> Result<(), myoface::au_detect::tflite::Tfl
         .iter()
         .map(|&i| {
             let shape = model.tensors[i].shape.clone();
-            let n = shape.iter().product();
-            Tensor::f32(shape, vec![0.5; n])
+            // A flipped input shape is refused here, not allocated.
+            let n = myoface::au_detect::tflite::ops::checked_elements(&shape)?;
+            Ok(Tensor::f32(shape, vec![0.5; n]))
         })
-        .collect();
+        .collect::<Result<_, myoface::au_detect::tflite::TfliteError>>()?;
     Interpreter::new(model)?.run(&inputs).map(drop)
 }
 
 /// A corrupt model that still parses is refused when it is prepared or run, and never panics
 /// or aborts on an allocation: each of these single flipped bytes of the verified bundle's
 /// networks did one or the other (a constant's DEQUANTIZE given a larger shape, a convolution's
-/// bias swapped for another tensor, a width of 16.7 million pixels), and a sweep of flipped
-/// bytes over every network runs to an answer or an error.
+/// bias swapped for another tensor, a width of 16.7 million pixels, a transpose's axis past
+/// the rank), and a sweep of flipped bytes over every network runs to an answer or an error.
 #[test]
 fn corrupt_models_are_errors_when_prepared_or_run() {
     let bundle = ModelBundle::open_default().unwrap_or_else(|e| panic!("{e}"));
@@ -197,6 +198,9 @@ fn corrupt_models_are_errors_when_prepared_or_run() {
         ("face_detector.tflite", 198_802, 0xff),
         ("face_landmarks_detector.tflite", 2_466_768, 0x10),
         ("face_landmarks_detector.tflite", 2_468_257, 0x80),
+        // A TRANSPOSE's permutation with an axis past the rank (found by a review).
+        ("face_blendshapes.tflite", 5_156, 0x10),
+        ("face_blendshapes.tflite", 5_159, 0x80),
     ];
     for (name, at, flip) in known {
         let mut bytes = bundle.member(name).unwrap();

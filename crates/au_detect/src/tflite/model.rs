@@ -430,11 +430,16 @@ impl Model {
                     {
                         // The constant takes the output's shape, so its size must be that
                         // shape's (the kernels index the data by the shape).
-                        let (len, want) = (c.len(), tensors[out].shape.iter().product::<usize>());
-                        if len != want {
+                        let len = c.len();
+                        let fits = tensors[out]
+                            .shape
+                            .iter()
+                            .try_fold(1usize, |n, &d| n.checked_mul(d))
+                            == Some(len);
+                        if !fits {
                             return Err(TfliteError::Corrupt(format!(
                                 "DEQUANTIZE of {} gives {len} values to {}, whose shape {:?} \
-                                 holds {want}",
+                                 holds another number",
                                 tensors[i].name, tensors[out].name, tensors[out].shape
                             )));
                         }

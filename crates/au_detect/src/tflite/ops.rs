@@ -52,14 +52,8 @@ impl PackedConv {
             return Err(TfliteError::Shape(format!("conv filter shape {shape:?}")));
         };
         let (cout, kh, kw, cin) = (*cout, *kh, *kw, *cin);
-        check_filter(
-            "conv",
-            filter.len(),
-            cout * kh * kw * cin,
-            shape,
-            bias,
-            cout,
-        )?;
+        let want = checked_elements(&[cout, kh, kw, cin])?;
+        check_filter("conv", filter.len(), want, shape, bias, cout)?;
         let mut w = vec![0.0; filter.len()];
         for o in 0..cout {
             for y in 0..kh {
@@ -449,14 +443,8 @@ impl PackedDepthwise {
         bias: Vec<f32>,
     ) -> Result<Self, TfliteError> {
         let shape = [1, k[0], k[1], cout];
-        check_filter(
-            "depthwise",
-            w.len(),
-            k[0] * k[1] * cout,
-            &shape,
-            Some(&bias),
-            cout,
-        )?;
+        let want = checked_elements(&shape)?;
+        check_filter("depthwise", w.len(), want, &shape, Some(&bias), cout)?;
         let padded = (mult == 1).then(|| PaddedFilter::new(&w, cout, &bias));
         Ok(Self {
             cout,
@@ -757,7 +745,7 @@ pub fn pad(
     buffer: Vec<f32>,
 ) -> Result<(Vec<f32>, Vec<usize>), TfliteError> {
     let r = shape.len();
-    if pads.len() != 2 * r || pads.iter().any(|&p| p < 0) {
+    if r == 0 || pads.len() != 2 * r || pads.iter().any(|&p| p < 0) {
         return Err(TfliteError::Shape(format!(
             "paddings {pads:?} for shape {shape:?}"
         )));
@@ -840,7 +828,15 @@ pub fn transpose(
     perm: &[i32],
 ) -> Result<(Vec<f32>, Vec<usize>), TfliteError> {
     let r = shape.len();
-    if perm.len() != r {
+    let mut seen = vec![false; r];
+    let is_permutation = perm.len() == r
+        && perm.iter().all(|&p| {
+            usize::try_from(p)
+                .ok()
+                .filter(|&p| p < r)
+                .is_some_and(|p| !std::mem::replace(&mut seen[p], true))
+        });
+    if !is_permutation {
         return Err(TfliteError::Shape(format!(
             "permutation {perm:?} of shape {shape:?}"
         )));
