@@ -31,11 +31,13 @@ pub enum StepMode {
     /// step and the restart node by node, 190 with the global restart and the residual checked
     /// every 10 iterations, and takes 250 now that converged also holds the nodes' moves
     /// ([`crate::TissueParams::move_tolerance_mm`]). A start from the solve at level 0, its
-    /// displacements carried to level 1 (each new vertex the mean of its edge's two), took
-    /// longer (2026-12-21, on the twin): the light joy 330 iterations at level 0 and then 420 at
-    /// level 1, against 250 from rest, and the app's joy 990 and then 620, against 980; the
-    /// level-1 solves from the two starts ended 1.9 and 3.3 mm apart at the skin, where the
-    /// equilibrium is soft or not unique (see [`crate::TissueParams::residual_tolerance_mm`]).
+    /// displacements carried to level 1 (each new vertex the mean of its edge's two), was
+    /// tried and not kept (2026-12-21, on the twin, both cores). The light joy took 330
+    /// iterations at level 0 and then 420 at level 1, 1.25 s in all against 0.61 s from rest
+    /// (250 iterations). The app's joy took 990 and then 620, 2.08 s against 2.60 s from rest
+    /// (980), but ended 3.3 mm from the solve from rest at the skin (the light joy 1.9 mm),
+    /// where the equilibrium is soft or not unique (see
+    /// [`crate::TissueParams::residual_tolerance_mm`]): a faster start that lands elsewhere.
     Relax,
 }
 
@@ -188,8 +190,14 @@ impl Equilibrium {
 pub const JAW_INCREMENT: f32 = 0.1;
 /// Most relaxation iterations after each jaw increment (it stops early once the residual is
 /// within ten times the tolerance). They count against
-/// [`crate::TissueParams::max_iterations`], as the final relaxation's do.
+/// [`crate::TissueParams::max_iterations`], as the final relaxation's do, and leave the final
+/// relaxation at least [`FINAL_RESERVE`] of it.
 pub const JAW_INCREMENT_ITERATIONS: u32 = 500;
+
+/// The iterations of the budget that the jaw's increments leave to the final relaxation: the
+/// checks in a row that converged needs ([`CONVERGED_CHECKS`] times [`CHECK_EVERY`]), so that
+/// the residual a solve reports is always the final activations'.
+pub const FINAL_RESERVE: u32 = CONVERGED_CHECKS * CHECK_EVERY;
 
 /// Iterations between two residual checks of [`solve_equilibrium`]. A check costs the GPU one
 /// read-back (a wait for its queue: 0.6 ms on lavapipe, measured with empty steps, against about
@@ -218,8 +226,6 @@ pub fn solve_equilibrium(
     let before = sim.state()?;
     let p = sim.model().params.clone();
     let mut iterations = 0;
-    // What the solve reports if the jaw's increments use up the budget.
-    let mut last_residual = f32::INFINITY;
     // Large jaw moves are taken in increments, each relaxed before the next.
     if let Some(last) = sim.jaw() {
         let target = activations.jaw();
@@ -239,13 +245,14 @@ pub fn solve_equilibrium(
             a.set("jaw_twist", last.twist + (target.twist - last.twist) * t)?;
             sim.set_activations(&a)?;
             sim.zero_velocities()?;
-            // Relax each increment most of the way before the next, within the budget.
+            // Relax each increment most of the way before the next, leaving the final
+            // relaxation at least enough of the budget to be called converged.
             let mut spent = 0;
-            while spent < JAW_INCREMENT_ITERATIONS && iterations + spent < p.max_iterations {
-                let batch = CHECK_EVERY.min(p.max_iterations - iterations - spent);
-                let r = sim.run(batch, StepMode::Relax)?;
-                last_residual = r;
-                spent += batch;
+            while spent < JAW_INCREMENT_ITERATIONS
+                && iterations + spent + CHECK_EVERY + FINAL_RESERVE <= p.max_iterations
+            {
+                let r = sim.run(CHECK_EVERY, StepMode::Relax)?;
+                spent += CHECK_EVERY;
                 if !r.is_finite() {
                     sim.set_state(&before)?;
                     return Err(TissueError::Unstable(format!(
@@ -261,7 +268,7 @@ pub fn solve_equilibrium(
     }
     sim.set_activations(activations)?;
     sim.zero_velocities()?;
-    let mut residual = last_residual;
+    let mut residual = f32::INFINITY;
     let mut checks_below = 0;
     while iterations < p.max_iterations {
         let batch = CHECK_EVERY.min(p.max_iterations - iterations);

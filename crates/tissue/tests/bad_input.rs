@@ -217,11 +217,18 @@ fn a_solve_out_of_budget_says_what_converged_means() {
         ),
         "{m}"
     );
-    // The jaw's increments count against the budget too: a full opening in a budget of 20
-    // used 4,500 iterations and reported an infinite residual.
+    // The jaw's increments count against the budget too, and leave the final relaxation its
+    // 20: a full opening in a budget of 20 used 4,500 iterations and reported an infinite
+    // residual.
     a.set("jaw_rotation", 1.0).unwrap();
     let eq = solve_equilibrium(&mut sim, &a).unwrap();
     assert!(!eq.converged, "{eq:?}");
     assert_eq!(eq.iterations, 20, "{eq:?}");
+    assert!(eq.residual_mm.is_finite(), "{eq:?}");
+    let mut model = common::model(0).clone();
+    model.params.max_iterations = 100;
+    let mut sim = CpuSim::new(&model, Threads::One);
+    let eq = solve_equilibrium(&mut sim, &a).unwrap();
+    assert_eq!(eq.iterations, 100, "{eq:?}");
     assert!(eq.residual_mm.is_finite(), "{eq:?}");
 }
