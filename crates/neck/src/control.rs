@@ -89,44 +89,59 @@ impl Default for ControlParams {
 }
 
 impl ControlParams {
-    /// Checks every field's range; the error names the field.
+    /// Checks every field's range; the error names the field and its range.
     pub fn validate(&self) -> Result<(), NeckError> {
-        let checks = [
-            (
-                "voluntary_rate",
-                self.voluntary_rate,
-                self.voluntary_rate > 0.0,
-            ),
-            (
-                "correction_rate",
-                self.correction_rate,
-                self.correction_rate >= 0.0,
-            ),
-            ("kp", self.kp, self.kp >= 0.0),
-            ("kd", self.kd, self.kd >= 0.0),
-            ("tone", self.tone, (0.0..=1.0).contains(&self.tone)),
-            ("effort", self.effort, self.effort >= 0.0),
-            (
-                "movement_time",
-                self.movement_time,
-                self.movement_time > 0.0,
-            ),
-            (
-                "max_correction",
-                self.max_correction,
-                self.max_correction >= 0.0,
-            ),
-        ];
-        check_fields("controller", &checks)
+        use Bound::{AboveZero, AtLeastZero, ZeroToOne};
+        check_fields(
+            "controller",
+            &[
+                ("voluntary_rate", self.voluntary_rate, AboveZero),
+                ("correction_rate", self.correction_rate, AtLeastZero),
+                ("kp", self.kp, AtLeastZero),
+                ("kd", self.kd, AtLeastZero),
+                ("tone", self.tone, ZeroToOne),
+                ("effort", self.effort, AtLeastZero),
+                ("movement_time", self.movement_time, AboveZero),
+                ("max_correction", self.max_correction, AtLeastZero),
+            ],
+        )
     }
 }
 
-/// The first of `checks` (name, value, in range) that is out of range or not finite, as an
-/// error naming `what` and the field.
-pub(crate) fn check_fields(what: &str, checks: &[(&str, f64, bool)]) -> Result<(), NeckError> {
-    match checks.iter().find(|(_, v, ok)| !(v.is_finite() && *ok)) {
-        Some((name, v, _)) => Err(NeckError::Invalid(format!(
-            "{what} setting {name} = {v} is out of its range (see its docs)"
+/// The range a setting must lie in (and be finite).
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Bound {
+    AboveZero,
+    AtLeastZero,
+    ZeroToOne,
+}
+
+impl Bound {
+    fn holds(self, v: f64) -> bool {
+        v.is_finite()
+            && match self {
+                Self::AboveZero => v > 0.0,
+                Self::AtLeastZero => v >= 0.0,
+                Self::ZeroToOne => (0.0..=1.0).contains(&v),
+            }
+    }
+
+    fn text(self) -> &'static str {
+        match self {
+            Self::AboveZero => "a finite value above 0",
+            Self::AtLeastZero => "a finite value of at least 0",
+            Self::ZeroToOne => "0 to 1",
+        }
+    }
+}
+
+/// The first of `checks` (name, value, range) out of its range, as an error naming `what`, the
+/// field and the range.
+pub(crate) fn check_fields(what: &str, checks: &[(&str, f64, Bound)]) -> Result<(), NeckError> {
+    match checks.iter().find(|(_, v, bound)| !bound.holds(*v)) {
+        Some((name, v, bound)) => Err(NeckError::Invalid(format!(
+            "{what} setting {name} = {v}: expected {}",
+            bound.text()
         ))),
         None => Ok(()),
     }

@@ -30,34 +30,21 @@ pub struct PlantParams {
 }
 
 impl PlantParams {
-    /// Checks every field's range; the error names the field.
+    /// Checks every field's range; the error names the field and its range.
     pub fn validate(&self) -> Result<(), crate::NeckError> {
+        use crate::control::Bound::{AboveZero, AtLeastZero};
         let a = &self.activation;
-        let checks = [
-            ("dt", self.dt, self.dt > 0.0),
-            (
-                "damping_scale",
-                self.damping_scale,
-                self.damping_scale >= 0.0,
-            ),
-            (
-                "stiffness_scale",
-                self.stiffness_scale,
-                self.stiffness_scale >= 0.0,
-            ),
-            (
-                "limit_stiffness",
-                self.limit_stiffness,
-                self.limit_stiffness >= 0.0,
-            ),
-            ("tau_activation", a.tau_activation, a.tau_activation > 0.0),
-            (
-                "tau_deactivation",
-                a.tau_deactivation,
-                a.tau_deactivation > 0.0,
-            ),
-        ];
-        crate::control::check_fields("plant", &checks)
+        crate::control::check_fields(
+            "plant",
+            &[
+                ("dt", self.dt, AboveZero),
+                ("damping_scale", self.damping_scale, AtLeastZero),
+                ("stiffness_scale", self.stiffness_scale, AtLeastZero),
+                ("limit_stiffness", self.limit_stiffness, AtLeastZero),
+                ("tau_activation", a.tau_activation, AboveZero),
+                ("tau_deactivation", a.tau_deactivation, AboveZero),
+            ],
+        )
     }
 }
 

@@ -8,6 +8,11 @@ use crate::data::NeckData;
 use crate::multibody::JOINTS;
 use crate::plant::{Plant, PlantParams, rotation_vector};
 
+/// The most physics steps of one [`Neck::run`]: 1e10, 29 days of simulated time at 4 kHz,
+/// about 7 hours of computing at the bench's 100 times real time. A typo in a duration or a
+/// step should not start a run of years.
+pub const MAX_RUN_STEPS: u64 = 10_000_000_000;
+
 /// What the simulation reports at a sample time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sample {
@@ -80,8 +85,8 @@ impl Neck {
     /// nearest each multiple of `every` s (every step if `every` is shorter), and at the end.
     /// Fails, naming the time, if the state stops being finite, and before any step if a
     /// plant or controller setting is out of its range ([`PlantParams::validate`],
-    /// [`ControlParams::validate`]), the duration is not finite or below 0, or the period not
-    /// above 0. ([`Neck::step`] checks nothing.)
+    /// [`ControlParams::validate`]), the duration is not finite or below 0, the period not
+    /// above 0, or the run longer than [`MAX_RUN_STEPS`]. ([`Neck::step`] checks nothing.)
     ///
     /// The steps nearest the multiples, rather than every `round(every / dt)` steps: at 3 Hz the
     /// latter put the samples 0.33325 s apart, 0.025 s behind after 100 s, and a last sample at
@@ -101,7 +106,14 @@ impl Neck {
             )));
         }
         let dt = self.plant.params.dt;
-        let steps = (duration / dt).round() as usize;
+        let steps = (duration / dt).round();
+        if steps > MAX_RUN_STEPS as f64 {
+            return Err(NeckError::Invalid(format!(
+                "a run of {duration} s at a step of {dt} s is {steps:e} steps, more than the \
+                 {MAX_RUN_STEPS:e} of one run"
+            )));
+        }
+        let steps = steps as usize;
         // The step of sample k (1-based), strictly increasing in k.
         let step_of = |k: usize| ((k as f64 * every / dt).round() as usize).max(k);
         let mut next = 1;

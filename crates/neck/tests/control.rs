@@ -191,8 +191,8 @@ fn voluntary_at_25_hz_reflex_and_physics_at_4_khz() {
 }
 
 /// A target past what the muscles hold is approached and held short of it, not lost: with an
-/// unbounded correction yaw 60 reached 53 degrees, then fell away to yaw 3, pitch 27 within
-/// 4 s. Combined targets that need large corrections are still held.
+/// unbounded correction yaw 60 reached 53 degrees, then fell away (4 s later at yaw 3.3,
+/// pitch 24.4, roll 9.9). Combined targets that need large corrections are still held.
 #[test]
 fn a_target_past_the_muscles_reach_is_held_short_of_it_and_combined_ones_are_held() {
     let mut n = neck(ControlParams::default());
@@ -275,6 +275,7 @@ fn out_of_range_settings_and_runs_are_refused() {
         let mut n = neck(control);
         let e = n.run(0.1, 0.01, |_| {}).unwrap_err().to_string();
         assert!(e.contains(&format!("controller setting {field} =")), "{e}");
+        assert!(e.contains("expected"), "the range is named: {e}");
         assert_eq!(n.plant.time, 0.0, "no step taken");
     }
     for dt in [f64::NAN, -1.0, 0.0] {
@@ -296,4 +297,6 @@ fn out_of_range_settings_and_runs_are_refused() {
         let e = n.run(duration, every, |_| {}).unwrap_err().to_string();
         assert!(e.contains("must be finite"), "{e}");
     }
+    let e = n.run(1e300, 0.01, |_| {}).unwrap_err().to_string();
+    assert!(e.contains("steps, more than"), "{e}");
 }
