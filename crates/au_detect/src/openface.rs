@@ -187,8 +187,12 @@ fn read_text(path: &Path) -> Result<String, CsvError> {
 /// at least 0, minutes and seconds below 60 and frames below 60.
 fn timecode_seconds(t: &str) -> Option<f64> {
     let parts: Vec<&str> = t.trim().split(':').collect();
-    let number = |p: &str| p.parse::<f64>().ok().filter(|v| v.is_finite() && *v >= 0.0);
-    let whole = |p: &str| p.parse::<u32>().ok().map(f64::from);
+    // Digits (and a dot in the seconds) only: Rust's parsers also take signs and exponents.
+    let digits = |p: &str, dot: bool| {
+        !p.is_empty() && p.chars().all(|c| c.is_ascii_digit() || (dot && c == '.'))
+    };
+    let number = |p: &str| digits(p, true).then(|| p.parse::<f64>().ok())?;
+    let whole = |p: &str| digits(p, false).then(|| p.parse::<u32>().ok().map(f64::from))?;
     let (hours, minutes) = (whole(parts.first()?)?, whole(parts.get(1)?)?);
     let (seconds, frames) = match parts[..] {
         [_, _, s] => (number(s)?, 0.0),
@@ -503,7 +507,13 @@ mod arkit_tests {
         std::fs::write(&path, format!("\u{feff}{seconds}")).unwrap();
         let rows = read_arkit_csv(&path).unwrap();
         assert_eq!(rows[0].timestamp, 1.5);
-        for bad in ["-01:00:00:00", "00:61:00:00", "1e308:00:00:00", "soon"] {
+        for bad in [
+            "-01:00:00:00",
+            "00:61:00:00",
+            "1e308:00:00:00",
+            "soon",
+            "00:00:+5",
+        ] {
             std::fs::write(&path, text.replace("10:20:30:15.123", bad)).unwrap();
             let e = read_arkit_csv(&path).unwrap_err().to_string();
             assert!(e.contains(&format!("line 2: the timecode `{bad}`")), "{e}");

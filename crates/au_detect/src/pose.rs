@@ -74,11 +74,14 @@ impl HeadPoseSolver {
     }
 
     /// The pose of a face from its landmarks (normalised to a `width` x `height` image; only the
-    /// first 468 are used). `None` when the landmarks collapse to a point or the fit fails.
+    /// first 468 are used). `None` when the landmarks collapse to a point or the fit fails, and
+    /// for a size or one of those landmarks that is not finite.
     pub fn solve(&self, landmarks: &[[f32; 3]], width: f32, height: f32) -> Option<HeadPose> {
-        let finite = landmarks.iter().flatten().all(|v| v.is_finite());
         let size = |v: f32| v.is_finite() && v > 0.0;
-        if landmarks.len() < 468 || !finite || !size(width) || !size(height) {
+        if landmarks.len() < 468 || !size(width) || !size(height) {
+            return None;
+        }
+        if !landmarks[..468].iter().flatten().all(|v| v.is_finite()) {
             return None;
         }
         let pts: Vec<[f64; 3]> = landmarks[..468].iter().map(|p| p.map(f64::from)).collect();

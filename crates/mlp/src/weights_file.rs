@@ -13,8 +13,9 @@
 //! | `au_mean` | JSON array of 17 numbers: the mean of each input over the training set |
 //! | `au_std` | JSON array of 17 positive numbers: its standard deviation |
 //!
-//! The network computes `relu(W x + b)` layer by layer on `x = (aus - au_mean) / au_std`, the
-//! last layer without ReLU. Tensor data is copied out of the file byte by byte, so a file whose
+//! The network computes `relu(W x + b)` layer by layer on `x = (aus - au_mean) / au_std` (0
+//! for an AU whose `au_std` is at most [`crate::AuNormalization::MIN_STD`], one that never
+//! varied in training), the last layer without ReLU. Tensor data is copied out of the file byte by byte, so a file whose
 //! data is not 4-byte aligned in memory reads correctly.
 
 use std::collections::HashMap;
