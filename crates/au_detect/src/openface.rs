@@ -127,7 +127,7 @@ pub fn to_csv(rows: &[AuFrame]) -> String {
     head.extend(BLENDSHAPE_NAMES.iter().map(|b| (*b).to_owned()));
     let mut text = head.join(",") + "\n";
     for r in rows {
-        let quoted = if r.input.contains([',', '"', '\n']) {
+        let quoted = if r.input.contains([',', '"', '\n', '\r']) {
             format!("\"{}\"", r.input.replace('"', "\"\""))
         } else {
             r.input.clone()
@@ -224,11 +224,40 @@ fn split(line: &str) -> Vec<String> {
     out.into_iter().map(|f| f.trim().to_owned()).collect()
 }
 
+/// The records of a CSV text, each with the line it starts on (1-based): the text is split at
+/// line ends outside double quotes, so a quoted field may hold a line break, as [`to_csv`]
+/// writes a file name that has one. A `\r` before a line end is dropped.
+fn records(text: &str) -> Vec<(usize, &str)> {
+    let mut out = Vec::new();
+    let (mut start, mut line, mut start_line, mut quoted) = (0, 1, 1, false);
+    let mut push = |from: usize, to: usize, at: usize| {
+        let r = &text[from..to];
+        out.push((at, r.strip_suffix('\r').unwrap_or(r)));
+    };
+    for (i, c) in text.char_indices() {
+        match c {
+            '"' => quoted = !quoted,
+            '\n' => {
+                line += 1;
+                if !quoted {
+                    push(start, i, start_line);
+                    (start, start_line) = (i + 1, line);
+                }
+            }
+            _ => {}
+        }
+    }
+    if start < text.len() {
+        push(start, text.len(), start_line);
+    }
+    out
+}
+
 /// Reads an OpenFace-style CSV (see the module docs).
 pub fn read_csv(path: &Path) -> Result<Vec<AuFrame>, CsvError> {
     let text = read_text(path)?;
-    let mut lines = text.lines();
-    let header = split(lines.next().unwrap_or(""));
+    let mut lines = records(&text).into_iter();
+    let header = split(lines.next().map_or("", |(_, r)| r));
     let col = |name: &str| header.iter().position(|h| h == name);
     let need = |name: &str| {
         col(name).ok_or_else(|| CsvError::MissingColumn {
@@ -253,12 +282,11 @@ pub fn read_csv(path: &Path) -> Result<Vec<AuFrame>, CsvError> {
         col("success"),
     );
     let mut rows = Vec::new();
-    for (i, line) in lines.enumerate() {
+    for (lineno, line) in lines {
         if line.trim().is_empty() {
             continue;
         }
         let f = split(line);
-        let lineno = i + 2;
         let num = |c: usize| -> Result<f64, CsvError> {
             let v = f.get(c).map(String::as_str).unwrap_or("");
             v.parse::<f64>()
@@ -345,7 +373,9 @@ mod tests {
         a.present = presence(&a.intensity);
         a.blendshapes = Some(std::array::from_fn(|i| i as f32 / 64.0));
         a.pose = Some(([12.5, -3.25, 480.0], [0.125, -0.25, 0.0625]));
-        let b = AuFrame::no_face("x.png", 0, 0.0);
+        // A name with line breaks, quoted by the writer, reads back whole (it broke the
+        // line-by-line reader).
+        let b = AuFrame::no_face("two\nlines\r\n.png", 0, 0.0);
         let dir = std::env::temp_dir().join(format!("myoface-csv-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("aus.csv");
@@ -365,6 +395,21 @@ mod tests {
             "a temporary file was left"
         );
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn records_split_at_line_ends_outside_quotes() {
+        let text = "a,b\r\n\"x\ny\",2\n\n3,\"\"\"\"\nlast";
+        assert_eq!(
+            records(text),
+            [
+                (1, "a,b"),
+                (2, "\"x\ny\",2"),
+                (4, ""),
+                (5, "3,\"\"\"\""),
+                (6, "last")
+            ]
+        );
     }
 
     #[test]
