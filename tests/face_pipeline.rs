@@ -29,13 +29,17 @@ fn shared_data() -> Option<PathBuf> {
 }
 
 fn landmarker() -> FaceLandmarker {
+    landmarker_with(LandmarkerOptions::default())
+}
+
+fn landmarker_with(options: LandmarkerOptions) -> FaceLandmarker {
     let b = ModelBundle::open_default().unwrap_or_else(|e| panic!("{e}"));
     let m = |n: &str| b.member(&format!("{n}.tflite")).unwrap();
     FaceLandmarker::new(
         &m("face_detector"),
         &m("face_landmarks_detector"),
         &m("face_blendshapes"),
-        LandmarkerOptions::default(),
+        options,
     )
     .unwrap()
 }
@@ -444,19 +448,11 @@ fn hand_built_frames_and_odd_options_give_errors_or_answers() {
         return;
     };
     let photo = Frame::open(&dir.join("faces/pyfeat/single_face.jpg")).unwrap();
-    let b = ModelBundle::open_default().unwrap_or_else(|e| panic!("{e}"));
-    let m = |n: &str| b.member(&format!("{n}.tflite")).unwrap();
     for min_suppression_iou in [1.0, f32::NAN] {
-        let lm = FaceLandmarker::new(
-            &m("face_detector"),
-            &m("face_landmarks_detector"),
-            &m("face_blendshapes"),
-            LandmarkerOptions {
-                min_suppression_iou,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let lm = landmarker_with(LandmarkerOptions {
+            min_suppression_iou,
+            ..Default::default()
+        });
         let faces = lm.detect(&photo).unwrap();
         println!(
             "min_suppression_iou {min_suppression_iou}: {} faces",
