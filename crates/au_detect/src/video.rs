@@ -63,25 +63,18 @@ fn run_tool(tool: &'static str) -> Command {
 
 /// The distinct presentation times of the video stream's packets that are shown (not those
 /// marked to be discarded, as an edit list's lead-in is), in order and from the first, s: one
-/// per frame that ffmpeg gives. Read by ffprobe without decoding. (ffmpeg drops a frame whose
-/// time rounds to the one before in its own time base, so a file with times closer than that
-/// can have fewer frames than these, and its later frames take the times of earlier ones.)
-fn presentation_times(path: &Path, name: &str) -> Result<Vec<f64>, VideoError> {
-    let probe = run_tool("ffprobe")
-        .args(["-v", "error", "-select_streams", "v:0", "-show_entries"])
-        .args(["packet=pts_time,flags", "-of", "csv=p=0"])
-        .arg(path)
-        .output()
-        .map_err(|_| VideoError::MissingTool {
-            path: name.to_owned(),
-            tool: "ffprobe",
-        })?;
-    let mut times: Vec<f64> = String::from_utf8_lossy(&probe.stdout)
-        .lines()
-        .filter_map(|l| {
-            let (t, flags) = l.split_once(',')?;
-            (!flags.contains('D')).then(|| t.parse::<f64>().ok())?
-        })
+/// per frame that ffmpeg gives, from the `packets` of ffprobe's JSON (read without decoding).
+/// (ffmpeg drops a frame whose time rounds to the one before in its own time base, so a file
+/// with times closer than that can have fewer frames than these, and its later frames take the
+/// times of earlier ones.)
+fn presentation_times(packets: &serde_json::Value) -> Vec<f64> {
+    let mut times: Vec<f64> = packets
+        .as_array()
+        .map(Vec::as_slice)
+        .unwrap_or_default()
+        .iter()
+        .filter(|p| !p["flags"].as_str().unwrap_or("").contains('D'))
+        .filter_map(|p| p["pts_time"].as_str()?.parse::<f64>().ok())
         .filter(|t| t.is_finite())
         .collect();
     times.sort_by(f64::total_cmp);
@@ -89,7 +82,7 @@ fn presentation_times(path: &Path, name: &str) -> Result<Vec<f64>, VideoError> {
     if let Some(&first) = times.first() {
         times.iter_mut().for_each(|t| *t -= first);
     }
-    Ok(times)
+    times
 }
 
 /// Whether the frames' intervals differ by more than a timestamp's rounding: any interval
@@ -145,7 +138,10 @@ impl VideoReader {
         };
         let probe = run_tool("ffprobe")
             .args(["-v", "error", "-select_streams", "v:0", "-show_entries"])
-            .arg("stream=width,height,avg_frame_rate,r_frame_rate:stream_side_data=rotation")
+            .arg(
+                "stream=width,height,avg_frame_rate,r_frame_rate:stream_side_data=rotation:\
+                 packet=pts_time,flags",
+            )
             .args(["-of", "json"])
             .arg(path)
             .output()
@@ -198,7 +194,7 @@ impl VideoReader {
         // clip that lost 40 of 1,200 frames had its later rows up to 1.3 s early). `-vsync`
         // rather than 5.1's `-fps_mode`, which older ffmpeg lacks; at `-v error` it prints no
         // deprecation note.
-        let mut times = presentation_times(path, &name)?;
+        let mut times = presentation_times(&json["packets"]);
         let variable = is_variable_rate(&times);
         if !variable {
             times.clear();
