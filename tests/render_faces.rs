@@ -797,7 +797,22 @@ fn bad_states_options_and_poses_are_errors_that_name_the_problem() {
     let e = r
         .render_state(&s.state[..10], s.jaw, HeadPose::default())
         .unwrap_err();
-    assert!(e.to_string().contains("fewer than"), "{e}");
+    assert!(e.to_string().contains("expected"), "{e}");
+    // A state of another subdivision level is longer than this model's skin, and refused.
+    let mut longer = s.state.clone();
+    longer.extend_from_slice(&s.state);
+    let e = r
+        .render_state(&longer, s.jaw, HeadPose::default())
+        .unwrap_err();
+    assert!(e.to_string().contains("another subdivision level"), "{e}");
+    let wrong = f.gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size: (s.state.len() * 16 + 16) as u64,
+        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::STORAGE,
+        mapped_at_creation: false,
+    });
+    let e = r.draw(&wrong, s.jaw, HeadPose::default()).unwrap_err();
+    assert!(e.to_string().contains("another subdivision level"), "{e}");
     let turned = HeadPose {
         yaw_deg: 120.0,
         ..HeadPose::default()

@@ -447,6 +447,9 @@ pub struct Renderer {
     gpu: GpuContext,
     options: RenderOptions,
     vertex_count: usize,
+    /// The model's node count: a state buffer holds the skin alone, the positions of every
+    /// node, or positions then velocities ([`Renderer::draw`]).
+    node_count: usize,
     skin_pipeline: wgpu::RenderPipeline,
     rigid_pipeline: wgpu::RenderPipeline,
     normals: normals::NormalPass,
@@ -734,6 +737,7 @@ impl Renderer {
             gpu: gpu.clone(),
             options: *options,
             vertex_count: vc,
+            node_count: model.node_count(),
             skin_pipeline,
             rigid_pipeline,
             normals,
@@ -842,7 +846,9 @@ impl Renderer {
 
     /// Draws a frame from `state` (a tissue state buffer: `vec4<f32>` positions, epidermis
     /// first, with VERTEX and STORAGE usage, such as [`GpuSim::current_state_buffer`]) and
-    /// submits it; the image stays on the GPU ([`Renderer::color_view`]).
+    /// submits it; the image stays on the GPU ([`Renderer::color_view`]). The buffer holds this
+    /// model's skin positions alone, the positions of all its nodes, or positions then
+    /// velocities; any other size is an error.
     pub fn draw(&mut self, state: &wgpu::Buffer, jaw: JawPose, head: HeadPose) -> Result<()> {
         head.validate()?;
         for (name, v) in [
@@ -856,11 +862,18 @@ impl Renderer {
                 )));
             }
         }
-        if state.size() < (self.vertex_count * 16) as u64 {
+        // Exact sizes, so that a state of another subdivision level (longer than this skin's)
+        // is refused rather than drawn as a tangle.
+        let (skin, nodes) = (self.vertex_count as u64 * 16, self.node_count as u64 * 16);
+        if ![skin, nodes, 2 * nodes].contains(&state.size()) {
             return Err(Error::InvalidInput(format!(
-                "the state buffer holds {} bytes, fewer than the {} skin vertices need",
+                "the state buffer holds {} bytes; this model's need {skin} (the {} skin \
+                 vertices), {nodes} (the positions of its {} nodes) or {} (positions then \
+                 velocities): is it a state of another subdivision level?",
                 state.size(),
-                self.vertex_count
+                self.vertex_count,
+                self.node_count,
+                2 * nodes
             )));
         }
         self.pose_rigid(jaw);
@@ -992,11 +1005,13 @@ impl Renderer {
         jaw: JawPose,
         head: HeadPose,
     ) -> Result<image::RgbaImage> {
-        if state.len() < self.vertex_count {
+        if state.len() != 2 * self.node_count {
             return Err(Error::InvalidInput(format!(
-                "the state has {} entries, fewer than the {} skin vertices",
+                "the state has {} entries, expected {} (positions then velocities of the \
+                 model's {} nodes): is it a state of another subdivision level?",
                 state.len(),
-                self.vertex_count
+                2 * self.node_count,
+                self.node_count
             )));
         }
         if state[..self.vertex_count]
