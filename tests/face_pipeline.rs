@@ -443,6 +443,14 @@ fn hand_built_frames_and_odd_options_give_errors_or_answers() {
     let mut nan = flat.clone();
     nan[7][2] = f32::NAN;
     assert!(solver.solve(&nan, 640.0, 480.0).is_none());
+    // Landmarks on a line (here a diagonal, with depth) leave the rotation about it open.
+    let line: Vec<[f32; 3]> = (0..468)
+        .map(|i| {
+            let t = i as f32 / 468.0;
+            [0.2 + 0.6 * t, 0.3 + 0.4 * t, 0.1 * (i % 7) as f32]
+        })
+        .collect();
+    assert!(solver.solve(&line, 640.0, 480.0).is_none());
     let Some(dir) = shared_data() else {
         println!("skipped the photo: ../shared (or MYOFACE_SHARED) has no faces and golden");
         return;

@@ -74,8 +74,9 @@ impl HeadPoseSolver {
     }
 
     /// The pose of a face from its landmarks (normalised to a `width` x `height` image; only the
-    /// first 468 are used). `None` when the landmarks collapse to a point or the fit fails, and
-    /// for a size or one of those landmarks that is not finite.
+    /// first 468 are used). `None` when the landmarks collapse to a point or a line in the
+    /// image (less than a thousandth of the image across their narrowest direction) or the fit
+    /// fails, and for a size or one of those landmarks that is not finite.
     pub fn solve(&self, landmarks: &[[f32; 3]], width: f32, height: f32) -> Option<HeadPose> {
         let size = |v: f32| v.is_finite() && v > 0.0;
         if landmarks.len() < 468 || !size(width) || !size(height) {
@@ -88,11 +89,21 @@ impl HeadPoseSolver {
         let mean = pts
             .iter()
             .fold([0.0; 2], |a, p| [a[0] + p[0] / 468.0, a[1] + p[1] / 468.0]);
-        let spread = pts
-            .iter()
-            .map(|p| (p[0] - mean[0]).hypot(p[1] - mean[1]))
-            .fold(0.0, f64::max);
-        if spread <= 1e-3 {
+        // The spread across the landmarks' narrowest direction in the image: the square root
+        // of the smaller eigenvalue of their 2x2 covariance. Landmarks on a point or a line
+        // leave the rotation about that line undetermined, so they give no pose.
+        let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+        for p in &pts {
+            let (dx, dy) = (p[0] - mean[0], p[1] - mean[1]);
+            sxx += dx * dx / 468.0;
+            sxy += dx * dy / 468.0;
+            syy += dy * dy / 468.0;
+        }
+        let half_trace = 0.5 * (sxx + syy);
+        let narrowest = (half_trace - (0.25 * (sxx - syy).powi(2) + sxy * sxy).sqrt())
+            .max(0.0)
+            .sqrt();
+        if narrowest <= 1e-3 {
             return None;
         }
         let h_near = 2.0 * NEAR * (0.5 * VERTICAL_FOV_DEGREES.to_radians()).tan();
