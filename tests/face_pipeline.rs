@@ -432,6 +432,20 @@ fn hand_built_frames_and_odd_options_give_errors_or_answers() {
         score: 0.9,
     };
     assert!(lm.landmarks_in(&short, d, region).is_err());
+    // A tracker whose detections could never replace its tracked faces would report each face
+    // twice: NaN and 1 are refused, naming the setting.
+    let grey = Frame {
+        width: 8,
+        height: 8,
+        rgb: vec![128; 8 * 8 * 3],
+    };
+    for min_tracking_iou in [f32::NAN, 1.0, -0.1] {
+        let mut tracker = FaceTracker::default();
+        tracker.min_tracking_iou = min_tracking_iou;
+        let e = tracker.next(&lm, &grey).unwrap_err().to_string();
+        assert!(e.contains("min_tracking_iou"), "{e}");
+    }
+    assert!(FaceTracker::default().next(&lm, &grey).unwrap().is_empty());
     // A pose from NaN or infinite sizes or landmarks is no pose (it was a matrix of NaN).
     let solver = pose_solver();
     let flat: Vec<[f32; 3]> = (0..468)

@@ -414,7 +414,10 @@ pub fn region_iou(a: &NormRect, b: &NormRect) -> f32 {
 /// presence drops is no longer tracked, and the detector looks for it again.
 #[derive(Debug, Clone)]
 pub struct FaceTracker {
-    /// Overlap above which a detection replaces a tracked region. Default 0.5.
+    /// Overlap above which a detection replaces a tracked region, in [0, 1). Default 0.5.
+    /// [`FaceTracker::next`] refuses NaN and values outside: at 1 or above no detection
+    /// would ever replace a tracked region, and each frame's detection of a tracked face
+    /// would be reported beside it as a second face.
     pub min_tracking_iou: f32,
     previous: Vec<NormRect>,
 }
@@ -431,6 +434,12 @@ impl Default for FaceTracker {
 impl FaceTracker {
     /// The faces of the next frame.
     pub fn next(&mut self, lm: &FaceLandmarker, frame: &Frame) -> Result<Vec<Face>, TfliteError> {
+        if !(0.0..1.0).contains(&self.min_tracking_iou) {
+            return Err(TfliteError::Setting(format!(
+                "min_tracking_iou {} is not in [0, 1)",
+                self.min_tracking_iou
+            )));
+        }
         let (w, h) = (frame.width as f32, frame.height as f32);
         // As MediaPipe: the detector is skipped while as many faces as wanted are tracked.
         let found = if self.previous.len() >= lm.options.max_faces {

@@ -30,4 +30,7 @@ pub enum TfliteError {
     /// Shapes or inputs do not fit.
     #[error("tensor shapes: {0}")]
     Shape(String),
+    /// A setting of the pipeline around the networks is out of its range.
+    #[error("landmarker setting: {0}")]
+    Setting(String),
 }
