@@ -8,7 +8,8 @@
 //! Reading finds columns by name (surrounding spaces are ignored, as OpenFace writes `", "`), so
 //! it takes OpenFace 2.x files, the 1.x layout without `face_id` (taken as 0) and `input`, and
 //! the files written here. A row needs `frame` and the 17 intensity columns; presence columns
-//! are read when there, otherwise derived from the intensities.
+//! are read when there, otherwise derived from the intensities. A column that the reader looks
+//! for and finds twice in the header is an error ([`CsvError::DuplicateColumn`]).
 
 use std::path::{Path, PathBuf};
 
@@ -83,6 +84,19 @@ pub enum CsvError {
         column: String,
         /// The layout the reader expected: "an OpenFace CSV" or "a Live Link Face CSV".
         layout: &'static str,
+    },
+    /// A column the reader needs appears twice in the header, so which one holds the values
+    /// is not known.
+    #[error("{path}: the header has column `{column}` twice (columns {first} and {second})")]
+    DuplicateColumn {
+        /// The file.
+        path: PathBuf,
+        /// The column's name.
+        column: String,
+        /// The first occurrence, 1-based.
+        first: usize,
+        /// The second, 1-based.
+        second: usize,
     },
     /// A Live Link Face timecode that is neither `HH:MM:SS:FF` nor `HH:MM:SS.sss`.
     #[error(
@@ -253,14 +267,38 @@ fn records(text: &str) -> Vec<(usize, &str)> {
     out
 }
 
+/// Where the header has the column `name` (compared by `same`), if it does; an error when it
+/// has it twice.
+fn find_column(
+    path: &Path,
+    header: &[String],
+    name: &str,
+    same: impl Fn(&str, &str) -> bool,
+) -> Result<Option<usize>, CsvError> {
+    let mut at = header
+        .iter()
+        .enumerate()
+        .filter(|(_, h)| same(h, name))
+        .map(|(i, _)| i);
+    match (at.next(), at.next()) {
+        (Some(first), Some(second)) => Err(CsvError::DuplicateColumn {
+            path: path.to_owned(),
+            column: name.to_owned(),
+            first: first + 1,
+            second: second + 1,
+        }),
+        (first, _) => Ok(first),
+    }
+}
+
 /// Reads an OpenFace-style CSV (see the module docs).
 pub fn read_csv(path: &Path) -> Result<Vec<AuFrame>, CsvError> {
     let text = read_text(path)?;
     let mut lines = records(&text).into_iter();
     let header = split(lines.next().map_or("", |(_, r)| r));
-    let col = |name: &str| header.iter().position(|h| h == name);
+    let col = |name: &str| find_column(path, &header, name, |a, b| a == b);
     let need = |name: &str| {
-        col(name).ok_or_else(|| CsvError::MissingColumn {
+        col(name)?.ok_or_else(|| CsvError::MissingColumn {
             path: path.to_owned(),
             column: name.to_owned(),
             layout: "an OpenFace CSV",
@@ -271,15 +309,24 @@ pub fn read_csv(path: &Path) -> Result<Vec<AuFrame>, CsvError> {
         .iter()
         .map(|a| need(&format!("{a}_r")))
         .collect::<Result<_, _>>()?;
-    let c_cols: Vec<Option<usize>> = AU_NAMES.iter().map(|a| col(&format!("{a}_c"))).collect();
-    let b_cols: Vec<Option<usize>> = BLENDSHAPE_NAMES.iter().map(|b| col(b)).collect();
-    let p_cols: Vec<Option<usize>> = POSE_COLUMNS.iter().map(|c| col(c)).collect();
+    let c_cols: Vec<Option<usize>> = AU_NAMES
+        .iter()
+        .map(|a| col(&format!("{a}_c")))
+        .collect::<Result<_, _>>()?;
+    let b_cols: Vec<Option<usize>> = BLENDSHAPE_NAMES
+        .iter()
+        .map(|b| col(b))
+        .collect::<Result<_, _>>()?;
+    let p_cols: Vec<Option<usize>> = POSE_COLUMNS
+        .iter()
+        .map(|c| col(c))
+        .collect::<Result<_, _>>()?;
     let (input_col, face_col, time_col, conf_col, ok_col) = (
-        col("input"),
-        col("face_id"),
-        col("timestamp"),
-        col("confidence"),
-        col("success"),
+        col("input")?,
+        col("face_id")?,
+        col("timestamp")?,
+        col("confidence")?,
+        col("success")?,
     );
     let mut rows = Vec::new();
     for (lineno, line) in lines {
@@ -427,6 +474,10 @@ mod tests {
         std::fs::write(&path, format!("{head}\n{}\n", fields.join(","))).unwrap();
         let e = read_csv(&path).unwrap_err().to_string();
         assert!(e.contains("line 2, column `AU01_r`: `abc`"), "{e}");
+        // A column named twice is an error, not the first one's values.
+        std::fs::write(&path, format!("{}, AU01_r\n{row}, 0\n", head.trim_end())).unwrap();
+        let e = read_csv(&path).unwrap_err().to_string();
+        assert!(e.contains("column `AU01_r` twice (columns 13 and"), "{e}");
         // A spreadsheet's byte-order mark before the header is not part of `frame`.
         std::fs::write(&path, format!("\u{feff}{text}")).unwrap();
         assert_eq!(read_csv(&path).unwrap().len(), 1);
@@ -439,17 +490,20 @@ mod tests {
 /// without regard to case) and head and eye angles, which are ignored. One face per row; frames
 /// are numbered from 1; the timestamp is read from the `HH:MM:SS:FF` timecode at 60 frames per
 /// second (Live Link Face's rate) or an `HH:MM:SS.sss` one, and a timecode that is neither is
-/// an error; without a `Timecode` column it is the row's index / 60. A byte-order mark before
-/// the header is skipped.
+/// an error; without a `Timecode` column it is the row's index / 60. Blank lines are skipped
+/// and are not frames. Blendshape values are clamped to [0, 1], the range of ARKit's
+/// coefficients (a value that is not a finite number is an error), and a column named twice
+/// in the header is an error. A byte-order mark before the header is skipped.
 /// AUs come from the blendshapes ([`crate::aus::from_blendshapes`]).
 pub fn read_arkit_csv(path: &Path) -> Result<Vec<AuFrame>, CsvError> {
     let text = read_text(path)?;
-    let mut lines = text.lines();
-    let header = split(lines.next().unwrap_or(""));
+    let mut lines = records(&text).into_iter();
+    let header = split(lines.next().map_or("", |(_, r)| r));
+    let col = |name: &str| find_column(path, &header, name, |a, b| a.eq_ignore_ascii_case(b));
     let cols: Vec<Option<usize>> = BLENDSHAPE_NAMES
         .iter()
-        .map(|n| header.iter().position(|h| h.eq_ignore_ascii_case(n)))
-        .collect();
+        .map(|n| col(n))
+        .collect::<Result<_, _>>()?;
     if let Some(k) = cols.iter().skip(1).position(Option::is_none) {
         return Err(CsvError::MissingColumn {
             path: path.to_owned(),
@@ -457,15 +511,15 @@ pub fn read_arkit_csv(path: &Path) -> Result<Vec<AuFrame>, CsvError> {
             layout: "a Live Link Face CSV",
         });
     }
-    let time_col = header
-        .iter()
-        .position(|h| h.eq_ignore_ascii_case("Timecode"));
+    let time_col = col("Timecode")?;
     let input = path.display().to_string();
     let mut rows = Vec::new();
-    for (i, line) in lines.enumerate() {
+    for (line_number, line) in lines {
         if line.trim().is_empty() {
             continue;
         }
+        // The row's index among the data rows: blank lines are not frames.
+        let i = rows.len();
         let f = split(line);
         let mut b = [0f32; 52];
         for (k, c) in cols.iter().enumerate() {
@@ -477,17 +531,18 @@ pub fn read_arkit_csv(path: &Path) -> Result<Vec<AuFrame>, CsvError> {
                 .filter(|x| x.is_finite())
                 .ok_or_else(|| CsvError::BadValue {
                     path: path.to_owned(),
-                    line: i + 2,
+                    line: line_number,
                     column: header[c].clone(),
                     value: v.to_owned(),
-                })?;
+                })?
+                .clamp(0.0, 1.0);
         }
         let timestamp = match time_col {
             Some(c) => {
                 let t = f.get(c).map(String::as_str).unwrap_or("");
                 timecode_seconds(t).ok_or_else(|| CsvError::BadTimecode {
                     path: path.to_owned(),
-                    line: i + 2,
+                    line: line_number,
                     value: t.to_owned(),
                 })?
             }
@@ -563,6 +618,35 @@ mod arkit_tests {
             let e = read_arkit_csv(&path).unwrap_err().to_string();
             assert!(e.contains(&format!("line 2: the timecode `{bad}`")), "{e}");
         }
+        // Blank lines are not frames; values off [0, 1] are clamped to it.
+        let row = format!("00:00:01.500,61,{},0,0.1\n", values.join(","));
+        let mut wild = values.clone();
+        wild[smile] = "1e30".into();
+        wild[smile + 1] = "-5".into();
+        let wild = format!("00:00:01.600,61,{},0,0.1\n", wild.join(","));
+        let (head, _) = seconds.split_once('\n').unwrap();
+        std::fs::write(&path, format!("{head}\n\n{row}\n\n{wild}")).unwrap();
+        let rows = read_arkit_csv(&path).unwrap();
+        assert_eq!(
+            rows.iter().map(|r| r.frame).collect::<Vec<_>>(),
+            [1, 2],
+            "frames count rows, not lines"
+        );
+        let b = rows[1].blendshapes.unwrap();
+        let smile_left = BLENDSHAPE_NAMES
+            .iter()
+            .position(|n| n.eq_ignore_ascii_case("MouthSmileLeft"))
+            .unwrap();
+        assert_eq!((b[smile_left], b[smile_left + 1]), (1.0, 0.0));
+        // Bad values and timecodes name their line, blank lines counted.
+        std::fs::write(&path, format!("{head}\n\n{}", row.replace("0.8", "x"))).unwrap();
+        let e = read_arkit_csv(&path).unwrap_err().to_string();
+        assert!(e.contains("line 3, column `MouthSmileLeft`: `x`"), "{e}");
+        // A column twice: which one is meant is not known.
+        let twice = text.replacen("TongueOut", "JawOpen", 1);
+        std::fs::write(&path, twice).unwrap();
+        let e = read_arkit_csv(&path).unwrap_err().to_string();
+        assert!(e.contains("column `jawOpen` twice"), "{e}");
         std::fs::write(&path, "Timecode,EyeBlinkLeft\n1,2\n").unwrap();
         let e = read_arkit_csv(&path).unwrap_err().to_string();
         assert!(
