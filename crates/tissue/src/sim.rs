@@ -297,15 +297,29 @@ pub fn solve_equilibrium(
     })
 }
 
-/// Runs the dynamics toward `activations` for `duration_ms` of simulated time; fails (keeping
-/// the state before) if the state becomes non-finite. Returns the number of steps.
+/// Runs the dynamics toward `activations` for `duration_ms` of simulated time, rounded to whole
+/// time steps ([`crate::TissueParams::time_step_ms`]; a duration under half a step runs none);
+/// fails (keeping the state before) if the state becomes non-finite. A duration that is not
+/// finite, below 0, or longer than `u32::MAX` steps is an error before any step. Returns the
+/// number of steps.
 pub fn simulate(
     sim: &mut dyn Simulator,
     activations: &Activations,
     duration_ms: f32,
 ) -> Result<u32> {
     let dt = sim.model().params.time_step_ms;
-    let steps = (duration_ms / dt).round().max(0.0) as u32;
+    let steps = (f64::from(duration_ms) / f64::from(dt)).round();
+    if !(duration_ms.is_finite() && duration_ms >= 0.0 && steps <= f64::from(u32::MAX)) {
+        return Err(TissueError::InvalidParameter {
+            name: "duration_ms".into(),
+            detail: format!(
+                "{duration_ms} ms: expected a finite duration of at least 0 and at most {} \
+                 steps of {dt} ms",
+                u32::MAX
+            ),
+        });
+    }
+    let steps = steps as u32;
     let before = sim.state()?;
     let mut done = 0;
     while done < steps {

@@ -8,7 +8,8 @@ use myoface_tissue::canonical::CanonicalMesh;
 use myoface_tissue::cpu::{CpuSim, Threads};
 use myoface_tissue::gpu::{GpuContext, GpuSim};
 use myoface_tissue::{
-    ACTIVATION_LEN, Activations, FaceModel, Simulator, TissueError, TissueParams, solve_equilibrium,
+    ACTIVATION_LEN, Activations, FaceModel, Simulator, TissueError, TissueParams, simulate,
+    solve_equilibrium,
 };
 
 fn bundle_bytes() -> Vec<u8> {
@@ -155,6 +156,18 @@ fn a_bad_state_is_refused_and_the_old_one_kept() {
     assert!(sim.set_state(&bad).is_err());
     assert!(sim.set_state(&before[..10]).is_err());
     assert_eq!(sim.state().unwrap(), before);
+    // A duration that is not finite, negative or too many steps is refused before any step
+    // (an infinite one ran u32::MAX steps).
+    for ms in [f32::NAN, f32::INFINITY, -1.0, 1e12] {
+        let e = simulate(&mut sim, &Activations::neutral(), ms).unwrap_err();
+        assert!(e.to_string().contains("duration_ms"), "{e}");
+    }
+    assert_eq!(sim.state().unwrap(), before);
+    assert_eq!(
+        simulate(&mut sim, &Activations::neutral(), 0.05).unwrap(),
+        0
+    );
+    assert_eq!(simulate(&mut sim, &Activations::neutral(), 1.0).unwrap(), 5);
 }
 
 /// A good equilibrium at level 0, the activations that reached it, and the same model with
