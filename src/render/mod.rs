@@ -848,7 +848,8 @@ impl Renderer {
     /// first, with VERTEX and STORAGE usage, such as [`GpuSim::current_state_buffer`]) and
     /// submits it; the image stays on the GPU ([`Renderer::color_view`]). The buffer holds this
     /// model's skin positions alone, the positions of all its nodes, or positions then
-    /// velocities; any other size is an error.
+    /// velocities, unpadded or padded as a [`GpuSim`]'s
+    /// ([`myoface_tissue::gpu::state_buffer_size`]); any other size is an error.
     pub fn draw(&mut self, state: &wgpu::Buffer, jaw: JawPose, head: HeadPose) -> Result<()> {
         head.validate()?;
         for (name, v) in [
@@ -865,11 +866,13 @@ impl Renderer {
         // Exact sizes, so that a state of another subdivision level (longer than this skin's)
         // is refused rather than drawn as a tangle.
         let (skin, nodes) = (self.vertex_count as u64 * 16, self.node_count as u64 * 16);
-        if ![skin, nodes, 2 * nodes].contains(&state.size()) {
+        let simulator = myoface_tissue::gpu::state_buffer_size(self.node_count);
+        if ![skin, nodes, 2 * nodes, simulator].contains(&state.size()) {
             return Err(Error::InvalidInput(format!(
                 "the state buffer holds {} bytes; this model's need {skin} (the {} skin \
-                 vertices), {nodes} (the positions of its {} nodes) or {} (positions then \
-                 velocities): is it a state of another subdivision level?",
+                 vertices), {nodes} (the positions of its {} nodes), {} (positions then \
+                 velocities) or {simulator} (a GPU simulator's, padded): is it a state of \
+                 another subdivision level?",
                 state.size(),
                 self.vertex_count,
                 self.node_count,

@@ -218,6 +218,12 @@ fn table_rows(texels: usize) -> u32 {
 /// Bytes of a table's texel: one 16-byte record (`Rgba32Float` or `Rgba32Uint`).
 const TEXEL_BYTES: usize = 16;
 
+/// The size in bytes of a [`GpuSim`]'s state buffers for a model of `node_count` nodes: the
+/// positions then the velocities, padded with zeros to whole rows of [`TABLE_WIDTH`] texels.
+pub fn state_buffer_size(node_count: usize) -> u64 {
+    u64::from(table_rows(2 * node_count)) * u64::from(TABLE_WIDTH) * TEXEL_BYTES as u64
+}
+
 /// `records` padded with zeros to whole table rows.
 fn table_bytes(records: &[u8]) -> Vec<u8> {
     let mut data = records.to_vec();
@@ -306,6 +312,10 @@ impl<'m> GpuSim<'m> {
         let rest = model.rest_state();
         // Whole texture rows, so that the positions copy into `position_texels` as they are.
         let state_bytes = table_bytes(bytemuck::cast_slice(&rest));
+        debug_assert_eq!(
+            state_bytes.len() as u64,
+            state_buffer_size(model.node_count())
+        );
         let limit = device.limits().max_storage_buffer_binding_size as usize;
         if state_bytes.len() > limit {
             return Err(TissueError::Gpu(format!(
@@ -541,7 +551,8 @@ impl<'m> GpuSim<'m> {
     }
 
     /// The storage buffer holding the current positions (`vec4<f32>` per node, nodes in
-    /// [`FaceModel`] order) then velocities: a renderer draws from it directly.
+    /// [`FaceModel`] order) then velocities, padded to [`state_buffer_size`]: a renderer draws
+    /// from it directly.
     pub fn current_state_buffer(&self) -> &wgpu::Buffer {
         &self.states[self.current]
     }
