@@ -5,7 +5,7 @@ A weight file is safetensors: an 8-byte little-endian header length, a JSON head
 raw tensor bytes. The header names each tensor's dtype, shape and byte range, and its
 "__metadata__" holds strings: "inputs" and "outputs" (JSON name lists), "au_mean" and "au_std"
 (JSON number lists). The network is relu(W x + b) for layers.0 to layers.3 and W x + b for
-layers.4, on x = (aus - au_mean) / au_std, with x = 0 for an AU whose au_std is at most 1e-6
+layers.4, on x = (aus - au_mean) / au_std, with x = 0 for an AU whose au_std is at most 1e-3
 (one that never varied in training).
 
 As a module:   net = load("weights.safetensors"); y = infer(net, aus)   # aus: (n, 17)
@@ -53,7 +53,7 @@ def load(path):
 
 
 # AuNormalization::MIN_STD: an AU whose deviation is this or less never varied in training.
-MIN_STD = 1e-6
+MIN_STD = 1e-3
 
 
 def infer(net, aus):

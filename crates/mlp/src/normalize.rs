@@ -17,12 +17,15 @@ pub struct AuNormalization {
 }
 
 impl AuNormalization {
-    /// Smallest standard deviation stored: an AU that never varied in the training set gets
-    /// this, and [`AuNormalization::apply`] gives it 0 whatever its value. The network learnt
-    /// nothing from it, and dividing by this instead scaled a new value by a million into
-    /// weights never trained on it: a network trained with AU45 always 0 gave activations of
-    /// -2.0e5 to 2.7e5 for AU45 = 5.
-    pub const MIN_STD: f32 = 1e-6;
+    /// Smallest standard deviation stored, in the units of the training inputs: an AU that
+    /// varied less than this in the training set (a thousandth of a unit, on OpenFace's 0-5
+    /// scale or the per-sequence 0-1) gets this, and [`AuNormalization::apply`] gives it 0
+    /// whatever its value. The network learnt nothing from it, and dividing by its deviation
+    /// instead scaled a new value into weights never trained on it: a network trained with
+    /// AU45 always 0 (deviation floored at 1e-6 then) gave activations of -2.0e5 to 2.7e5 for
+    /// AU45 = 5, and one trained on 300 pairs with AU45 0 but once 0.001 (deviation 6e-5)
+    /// gave activations of up to 2,685 for AUs all 5.
+    pub const MIN_STD: f32 = 1e-3;
 
     /// No scaling: mean 0, standard deviation 1.
     pub fn identity() -> Self {
@@ -78,7 +81,8 @@ impl AuNormalization {
         Ok(())
     }
 
-    /// Standardises one sample in place (0 for an AU that never varied in training).
+    /// Standardises one sample in place (0 for an AU that never varied in training: its
+    /// deviation at most [`AuNormalization::MIN_STD`]).
     #[inline]
     pub fn apply(&self, aus: &mut [f32; AU_COUNT]) {
         for ((a, mean), std) in aus.iter_mut().zip(self.mean).zip(self.std) {
@@ -192,5 +196,14 @@ mod tests {
         let mut x = [5.0f32; AU_COUNT];
         n.apply(&mut x);
         assert_eq!((x[0], x[1]), (3.0, 0.0));
+        // An AU that barely varied (once 0.001 in 300 samples, deviation 6e-5) counts as one
+        // that never did: scaling by its deviation took 5 to 86,000.
+        let mut s = vec![0.0f32; 300 * AU_COUNT];
+        s[7 * AU_COUNT + 16] = 0.001;
+        let n = AuNormalization::from_samples(&s).unwrap();
+        assert_eq!(n.std[16], AuNormalization::MIN_STD);
+        let mut x = [5.0f32; AU_COUNT];
+        n.apply(&mut x);
+        assert_eq!(x[16], 0.0);
     }
 }
