@@ -110,6 +110,20 @@ pub enum MlpError {
         /// The value.
         value: f32,
     },
+    /// The network's output is NaN or infinite for a finite input: its weights overflow `f32`
+    /// there (the outputs written are not to be used).
+    #[error(
+        "sample {sample}, output {output}: the network gave {value}; its weights overflow f32 \
+         for this input"
+    )]
+    NonFiniteOutput {
+        /// Index of the sample in the batch; 0 for a single input.
+        sample: usize,
+        /// The output's name.
+        output: String,
+        /// The value.
+        value: f32,
+    },
     /// A buffer's length does not fit the number of samples.
     #[error("{what}: length {found} is not a multiple of {per_sample} (values per sample)")]
     BadLength {

@@ -113,7 +113,8 @@ impl PackedLayer {
             for c in 0..C {
                 for l in 0..LANES {
                     let v = a[c][l];
-                    out[c * LANES + l] = if self.relu { v.max(0.0) } else { v };
+                    // Not `v.max(0.0)`, which turns a NaN (an overflow upstream) into 0.
+                    out[c * LANES + l] = if self.relu && v < 0.0 { 0.0 } else { v };
                 }
             }
         }

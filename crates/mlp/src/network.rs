@@ -77,6 +77,7 @@ impl Network {
                 output_names.len()
             )));
         }
+        check_output_names(&output_names).map_err(MlpError::InvalidNetwork)?;
         let packed = layers
             .iter()
             .enumerate()
@@ -138,7 +139,22 @@ impl Network {
         }
         let mut out = [0f32; padded(OUTPUT_COUNT)];
         self.packed[LAYER_COUNT - 1].forward::<1, 4>(&a, 1, &mut out);
-        Ok(std::array::from_fn(|o| out[o]))
+        let out = std::array::from_fn(|o| out[o]);
+        self.check_outputs(&out)?;
+        Ok(out)
+    }
+
+    /// Finite weights can still overflow `f32` on a large input; the NaN or infinity that
+    /// results is an error, not an activation.
+    fn check_outputs(&self, out: &[f32]) -> Result<(), MlpError> {
+        match out.iter().position(|v| !v.is_finite()) {
+            Some(i) => Err(MlpError::NonFiniteOutput {
+                sample: i / OUTPUT_COUNT,
+                output: self.output_names[i % OUTPUT_COUNT].clone(),
+                value: out[i],
+            }),
+            None => Ok(()),
+        }
     }
 
     /// Outputs for `n` samples on the calling thread: `aus` holds 17 values per sample, `out`
@@ -153,7 +169,7 @@ impl Network {
             self.infer_block(s, o, &mut scratch);
         }
         debug_assert_eq!(n, out.len() / OUTPUT_COUNT);
-        Ok(())
+        self.check_outputs(out)
     }
 
     /// As [`Network::infer_batch`], on all cores of rayon's pool. Results are identical to the
@@ -170,7 +186,7 @@ impl Network {
                     self.infer_block(s, o, scratch);
                 }
             });
-        Ok(())
+        self.check_outputs(out)
     }
 
     /// At most [`BATCH_BLOCK`] samples, inputs already checked.
@@ -217,6 +233,20 @@ impl Default for BatchScratch {
 }
 
 /// Checks a batch's buffers and inputs; returns the number of samples.
+/// A caller maps the outputs by name, so an empty or repeated name would map two outputs to one
+/// place: refused.
+pub(crate) fn check_output_names(names: &[String]) -> Result<(), String> {
+    for (k, name) in names.iter().enumerate() {
+        if name.trim().is_empty() {
+            return Err(format!("output {k} has an empty name"));
+        }
+        if let Some(j) = names[..k].iter().position(|n| n == name) {
+            return Err(format!("outputs {j} and {k} are both named `{name}`"));
+        }
+    }
+    Ok(())
+}
+
 fn check_batch(aus: &[f32], out: &[f32]) -> Result<usize, MlpError> {
     if !aus.len().is_multiple_of(AU_COUNT) {
         return Err(MlpError::BadLength {

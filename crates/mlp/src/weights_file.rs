@@ -40,8 +40,36 @@ fn bias_name(k: usize) -> String {
     format!("layers.{k}.bias")
 }
 
+/// The same safetensors bytes with the header's keys, and those of its metadata, in sorted order.
+/// safetensors writes the metadata from a `HashMap`, whose order changes from run to run, so
+/// the same network gave files that differed in their header; sorted, the same network always
+/// gives the same bytes, and a checksum identifies it. The tensors' offsets count from the end
+/// of the header, so the data is kept as it is.
+fn sorted_header(bytes: &[u8]) -> Vec<u8> {
+    use std::collections::BTreeMap;
+    let header_len = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes")) as usize;
+    let (header, data) = bytes[8..].split_at(header_len);
+    let mut top: BTreeMap<String, serde_json::Value> =
+        serde_json::from_slice(header).expect("safetensors wrote a JSON object");
+    if let Some(meta) = top.get_mut("__metadata__") {
+        let sorted: BTreeMap<String, serde_json::Value> =
+            serde_json::from_value(meta.take()).expect("the metadata is an object");
+        *meta = serde_json::to_value(sorted).expect("strings serialise");
+    }
+    let mut text = serde_json::to_string(&top).expect("JSON values serialise");
+    // safetensors pads the header with spaces so that the data starts 8-byte aligned.
+    while !text.len().is_multiple_of(8) {
+        text.push(' ');
+    }
+    let mut out = Vec::with_capacity(8 + text.len() + data.len());
+    out.extend_from_slice(&(text.len() as u64).to_le_bytes());
+    out.extend_from_slice(text.as_bytes());
+    out.extend_from_slice(data);
+    out
+}
+
 impl Network {
-    /// The network as safetensors bytes.
+    /// The network as safetensors bytes: the same network always gives the same bytes.
     pub fn to_safetensors(&self) -> Vec<u8> {
         let bytes: Vec<(String, Vec<u8>, Vec<usize>)> = self
             .layers()
@@ -73,8 +101,9 @@ impl Network {
             ("au_mean".to_owned(), json(&n.mean)),
             ("au_std".to_owned(), json(&n.std)),
         ]);
-        safetensors::serialize(views, Some(metadata))
-            .expect("a few small tensors and string metadata always serialise")
+        let bytes = safetensors::serialize(views, Some(metadata))
+            .expect("a few small tensors and string metadata always serialise");
+        sorted_header(&bytes)
     }
 
     /// Writes the network to `path`. The file is written next to it under a temporary name and
@@ -137,6 +166,7 @@ impl Network {
                 format!("has {} names, expected {OUTPUT_COUNT}", outputs.len()),
             ));
         }
+        crate::network::check_output_names(&outputs).map_err(|p| meta.bad("outputs", p))?;
         let mean = meta.array17("au_mean")?;
         let std = meta.array17("au_std")?;
         let normalization = AuNormalization { mean, std };

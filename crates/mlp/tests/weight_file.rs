@@ -57,6 +57,39 @@ fn round_trip_is_exact() {
 }
 
 #[test]
+fn the_same_network_gives_the_same_bytes() {
+    // The metadata went out in a HashMap's order, which changes with every map (and run).
+    let net = common::random_network(2);
+    let first = net.to_safetensors();
+    for _ in 0..8 {
+        assert_eq!(net.to_safetensors(), first);
+    }
+    let header_len = u64::from_le_bytes(first[..8].try_into().unwrap()) as usize;
+    let header = std::str::from_utf8(&first[8..8 + header_len]).unwrap();
+    let keys = [
+        "\"__metadata__\"",
+        "\"layers.0.bias\"",
+        "\"layers.4.weight\"",
+    ];
+    let at: Vec<usize> = keys.iter().map(|k| header.find(k).unwrap()).collect();
+    assert!(at.windows(2).all(|w| w[0] < w[1]), "{header}");
+    let meta = [
+        "\"architecture\"",
+        "\"au_mean\"",
+        "\"au_std\"",
+        "\"format\"",
+        "\"outputs\"",
+    ];
+    let at: Vec<usize> = meta.iter().map(|k| header.find(k).unwrap()).collect();
+    assert!(at.windows(2).all(|w| w[0] < w[1]), "{header}");
+    assert_eq!((8 + header_len) % 8, 0);
+    assert_eq!(
+        Network::from_safetensors(&first, "x").unwrap().layers(),
+        net.layers()
+    );
+}
+
+#[test]
 fn unaligned_buffer_reads_the_same() {
     let net = common::random_network(2);
     let bytes = net.to_safetensors();
@@ -203,6 +236,42 @@ fn missing_file_and_nan_input_are_errors() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("not a multiple of 17"), "{e}");
+}
+
+#[test]
+fn overflowing_weights_and_repeated_names_are_errors() {
+    // Finite weights that overflow f32 on an ordinary input: an error naming the output, on
+    // every path (ReLU had turned the NaN into 0, and the outputs looked plausible).
+    let net = common::random_network(11);
+    let mut layers = net.layers().to_vec();
+    layers[0].weight.fill(3e38);
+    let huge = Network::from_layers(
+        layers,
+        net.normalization().clone(),
+        net.output_names().to_vec(),
+    )
+    .unwrap();
+    let aus = [5.0f32; AU_COUNT];
+    let e = huge.infer(&aus).unwrap_err();
+    assert!(
+        matches!(e, MlpError::NonFiniteOutput { sample: 0, .. }),
+        "{e}"
+    );
+    assert!(e.to_string().contains("overflow"), "{e}");
+    let batch: Vec<f32> = (0..200 * AU_COUNT).map(|i| (i % 6) as f32).collect();
+    let mut out = vec![0.0; 200 * 56];
+    assert!(huge.infer_batch(&batch, &mut out).is_err());
+    assert!(huge.infer_batch_parallel(&batch, &mut out).is_err());
+    // A caller maps outputs by name: a repeated or empty name is refused.
+    for (k, name) in [(1, net.output_names()[0].clone()), (5, " ".to_owned())] {
+        let mut names = net.output_names().to_vec();
+        names[k] = name;
+        let bytes = rewrite(&net, |_, m| {
+            m.insert("outputs".into(), serde_json::to_string(&names).unwrap());
+        });
+        let e = load_err(&bytes);
+        assert!(e.contains("both named") || e.contains("empty name"), "{e}");
+    }
 }
 
 #[test]
