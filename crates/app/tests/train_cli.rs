@@ -150,6 +150,34 @@ fn bad_data_is_a_usage_error_and_keeps_existing_weights() {
         refused(&data, &out, &[], &[&at, expected]);
     }
 
+    // Windows line ends and blank lines do not shift the line a bad value is reported on (the
+    // csv crate's own count was one short per CRLF and per blank line).
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    lines[3] = lines[3].replacen(|c: char| c.is_ascii_digit(), "x", 1);
+    let data = dir.join("crlf.csv");
+    std::fs::write(&data, lines.join("\r\n")).unwrap();
+    refused(&data, &out, &[], &["line 4, column `AU01`"]);
+    let mut blank = lines.clone();
+    blank.insert(1, String::new());
+    blank.insert(1, String::new());
+    std::fs::write(&data, blank.join("\r\n")).unwrap();
+    refused(&data, &out, &[], &["line 6, column `AU01`"]);
+    let mut short = text.lines().map(String::from).collect::<Vec<_>>();
+    short[4] = short[4].rsplit_once(',').unwrap().0.to_owned();
+    std::fs::write(&data, short.join("\r\n")).unwrap();
+    refused(&data, &out, &[], &["line 5 has", "fields, the header"]);
+    // An empty file, and a single pair.
+    std::fs::write(&data, "\n").unwrap();
+    refused(&data, &out, &[], &["the file is empty"]);
+    let one: Vec<&str> = text.lines().take(2).collect();
+    std::fs::write(&data, one.join("\n")).unwrap();
+    refused(
+        &data,
+        &out,
+        &[],
+        &["the data holds 1 pair; training needs at least 2"],
+    );
+
     // Two columns for one AU: which to train on would be a guess.
     let both = dir.join("both.csv");
     let with_r: Vec<String> = text

@@ -78,6 +78,24 @@ pub enum DataError {
         /// The file.
         path: PathBuf,
     },
+    /// The file is empty (or blank): no header, no pairs.
+    #[error("{path}: the file is empty; expected a header row, then one row per pair")]
+    EmptyFile {
+        /// The file.
+        path: PathBuf,
+    },
+    /// A row has more or fewer fields than the header.
+    #[error("{path}: line {line} has {found} fields, the header {expected}")]
+    RowLength {
+        /// The file.
+        path: PathBuf,
+        /// Line number, 1-based, the header being line 1.
+        line: u64,
+        /// Fields in the row.
+        found: u64,
+        /// Fields in the header.
+        expected: u64,
+    },
     /// Buffers given in memory do not fit.
     #[error("invalid dataset: {0}")]
     Invalid(String),
@@ -140,14 +158,45 @@ impl Dataset {
 
     /// Reads pairs from a CSV file, taking the outputs from the columns `output_names`.
     pub fn read_csv(path: &Path, output_names: &[String]) -> Result<Self, DataError> {
-        let csv_err = |source| DataError::Csv {
+        let bytes = std::fs::read(path).map_err(|source| DataError::Io {
             path: path.to_owned(),
             source,
+        })?;
+        if bytes.iter().all(u8::is_ascii_whitespace) {
+            return Err(DataError::EmptyFile {
+                path: path.to_owned(),
+            });
+        }
+        // Line numbers from the records' byte offsets: the csv crate's own line count is off
+        // by one per CRLF line end and per blank line before the record.
+        let line_ends: Vec<usize> = (0..bytes.len()).filter(|&i| bytes[i] == b'\n').collect();
+        let line_of = |byte: u64| {
+            // The offset can point at the line end before the record (after a CR).
+            let mut at = byte as usize;
+            while bytes.get(at).is_some_and(|b| *b == b'\r' || *b == b'\n') {
+                at += 1;
+            }
+            1 + line_ends.partition_point(|&e| e < at) as u64
+        };
+        let csv_err = |source: csv::Error| match source.kind() {
+            csv::ErrorKind::UnequalLengths {
+                pos: Some(pos),
+                expected_len,
+                len,
+            } => DataError::RowLength {
+                path: path.to_owned(),
+                line: line_of(pos.byte()),
+                found: *len,
+                expected: *expected_len,
+            },
+            _ => DataError::Csv {
+                path: path.to_owned(),
+                source,
+            },
         };
         let mut reader = csv::ReaderBuilder::new()
             .trim(csv::Trim::All)
-            .from_path(path)
-            .map_err(csv_err)?;
+            .from_reader(bytes.as_slice());
         let header = reader.headers().map_err(csv_err)?.clone();
         let find = |name: &str, alt: Option<String>| {
             let mut matching = header.iter().enumerate().filter(|(_, h)| {
@@ -179,7 +228,7 @@ impl Dataset {
         let (mut aus, mut targets) = (Vec::new(), Vec::new());
         for record in reader.records() {
             let record = record.map_err(csv_err)?;
-            let line = record.position().map_or(0, |p| p.line());
+            let line = record.position().map_or(0, |p| line_of(p.byte()));
             let columns = [
                 (&au_cols, &mut aus, AU_RANGE),
                 (&out_cols, &mut targets, ACTIVATION_RANGE),

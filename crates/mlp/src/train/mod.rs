@@ -93,7 +93,10 @@ impl TrainConfig {
             ));
         }
         if pairs < 2 {
-            return bad(format!("{pairs} pairs are too few to train on"));
+            return bad(format!(
+                "the data holds {pairs} pair{}; training needs at least 2",
+                if pairs == 1 { "" } else { "s" }
+            ));
         }
         let (held_out, left) = self.split(pairs);
         if left < 2 {
