@@ -7,7 +7,23 @@ use std::path::Path;
 /// Writes `bytes` to `path` through a temporary file beside it, of a fresh name and created new
 /// (never a file of the user's nor a link), synced and then renamed over `path`: an existing
 /// file is replaced whole or not at all, and a failed write leaves no temporary file behind.
+/// The error is the system's alone (its kind and text, e.g. "No space left on device"): the
+/// caller names `path`, and the temporary file, gone by then, is not named.
 pub fn write_replacing(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    write_through_temporary(path, bytes).map_err(system_error)
+}
+
+/// `tempfile`'s errors end their text with the temporary file's path (` at path "..."`), a
+/// hidden name that is gone by the time the user reads it: the system's text alone is kept.
+fn system_error(e: std::io::Error) -> std::io::Error {
+    let text = e.to_string();
+    match text.split_once(" at path \"") {
+        Some((system, _)) => std::io::Error::new(e.kind(), system.to_owned()),
+        None => e,
+    }
+}
+
+fn write_through_temporary(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     use std::io::Write;
     let folder = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
@@ -54,7 +70,15 @@ mod tests {
         assert_eq!(mode(&path), mode(&reference));
         // Into a folder that is not there: an error, and nothing made.
         let missing = dir.join("no such folder").join("out.csv");
-        assert!(write_replacing(&missing, b"x").is_err());
+        let e = write_replacing(&missing, b"x").unwrap_err();
+        assert_eq!(e.kind(), std::io::ErrorKind::NotFound);
+        // The system's error alone, once, without the temporary file's name.
+        let text = e.to_string();
+        assert!(
+            !text.contains(".partial") && !text.contains(" at path "),
+            "{text}"
+        );
+        assert!(text.starts_with("No such file or directory"), "{text}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
