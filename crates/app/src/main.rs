@@ -142,7 +142,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", message(&e));
             if e.downcast_ref::<UsageError>().is_some() {
                 ExitCode::from(2)
             } else if e.downcast_ref::<interrupt::Interrupted>().is_some() {
@@ -152,6 +152,21 @@ fn main() -> ExitCode {
             }
         }
     }
+}
+
+/// An error and its causes, `outer: cause: ...`, each cause left out where the message before
+/// it already ends with it: the libraries' errors show their cause in their own text and give
+/// it as their source as well, and `{:#}` printed it twice ("No space left on device" twice
+/// after a failed write).
+fn message(e: &anyhow::Error) -> String {
+    let mut text = e.to_string();
+    for cause in e.chain().skip(1) {
+        let cause = cause.to_string();
+        if !text.ends_with(&cause) {
+            text = format!("{text}: {cause}");
+        }
+    }
+    text
 }
 
 /// The face model at a subdivision level (the default when `None`); a bad level is a usage
@@ -224,9 +239,19 @@ fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activati
     let mut a = base;
     if let Some(path) = &args.activations {
         check_small_input_file(path, "--activations")?;
-        let text = std::fs::read_to_string(path)
+        let bytes = std::fs::read(path)
             .with_context(|| format!("could not read the activations file {}", path.display()))?;
-        let json: serde_json::Value = serde_json::from_str(&text)
+        // A file's content that is not text is bad usage (exit code 2), as bad JSON is.
+        let text = String::from_utf8(bytes).map_err(|e| {
+            usage(format!(
+                "{} is not UTF-8 text (byte {} is not); save it as UTF-8",
+                path.display(),
+                e.utf8_error().valid_up_to()
+            ))
+        })?;
+        // Notepad's byte-order mark is not JSON, but it is not the user's mistake either.
+        let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
+        let json: serde_json::Value = serde_json::from_str(text)
             .map_err(|e| usage(format!("{} is not valid JSON: {e}", path.display())))?;
         match json {
             serde_json::Value::Array(values) => {
@@ -255,7 +280,7 @@ fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activati
                     #[serde(deserialize_with = "myoface::expressions::unique_entries")]
                     Vec<(String, serde_json::Value)>,
                 );
-                let Entries(entries) = serde_json::from_str(&text)
+                let Entries(entries) = serde_json::from_str(text)
                     .map_err(|e| usage(format!("{}: {e}", path.display())))?;
                 for (name, value) in entries {
                     let v = value.as_f64().ok_or_else(|| {
@@ -375,4 +400,26 @@ fn sim(args: SimArgs) -> Result<()> {
     glb::write_glb(&model, &state, activations.jaw(), Some(&skin), &args.output)?;
     println!("{}", args.output.display());
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_cause_already_in_the_message_is_not_repeated() {
+        let io = std::io::Error::new(std::io::ErrorKind::StorageFull, "No space left on device");
+        let e = anyhow::Error::new(myoface::mlp::MlpError::Io {
+            path: "staged.safetensors".into(),
+            source: io,
+        })
+        .context("could not write w.safetensors");
+        assert_eq!(
+            message(&e),
+            "could not write w.safetensors: staged.safetensors: No space left on device"
+        );
+        // A cause that the message does not show yet is still given.
+        let e = anyhow::anyhow!("disk full").context("could not write w.safetensors");
+        assert_eq!(message(&e), "could not write w.safetensors: disk full");
+    }
 }

@@ -57,7 +57,12 @@ fn sim_writes_a_glb_that_gltf_reads() {
     let dir = scratch("ok");
     let out = dir.join("smile.glb");
     let json = dir.join("a.json");
-    std::fs::write(&json, r#"{"zygomaticus_major": 0.6, "jaw_rotation": 0.2}"#).unwrap();
+    // With a byte-order mark before it, as Notepad saves a file.
+    std::fs::write(
+        &json,
+        "\u{feff}{\"zygomaticus_major\": 0.6, \"jaw_rotation\": 0.2}",
+    )
+    .unwrap();
     let o = myoface(
         &[
             "sim",
@@ -316,6 +321,18 @@ fn bad_activations_are_usage_errors_and_write_nothing() {
     refused_file(
         &format!("[{}]", values.join(",")),
         "value 3 (frontalis_lateral_right) is \"x\", not a number",
+    );
+    // Text that is not UTF-8 is bad usage too, saying so (it was a read error, exit code 1).
+    std::fs::write(&json, b"{\"procerus\": 0.2, \"caf\xe9\": 1}").unwrap();
+    let o = myoface(
+        &["sim", "--activations", json.to_str().unwrap(), "-o", o_str],
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("is not UTF-8 text (byte 22"),
+        "{}",
+        stderr(&o)
     );
     assert_eq!(
         std::fs::read(&out).unwrap(),
