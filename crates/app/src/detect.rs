@@ -50,15 +50,33 @@ fn is_video(p: &Path) -> bool {
     VIDEO_EXTENSIONS.contains(&extension(p).as_str())
 }
 
-/// The files to read: files as given, folders' images sorted by name.
+/// The files to read: files as given, folders' images sorted by name (a folder's videos are
+/// named in a note and not read).
 fn expand(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
     for p in inputs {
         if p.is_dir() {
-            let mut found: Vec<PathBuf> = std::fs::read_dir(p)
+            let listed: Vec<PathBuf> = std::fs::read_dir(p)
                 .with_context(|| format!("could not list {}", p.display()))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|f| f.is_file() && IMAGE_EXTENSIONS.contains(&extension(f).as_str()))
+                .filter(|f| f.is_file())
+                .collect();
+            // A folder's videos are not read (a folder of clips would read for hours), but
+            // they are not passed over in silence either.
+            let videos = listed.iter().filter(|f| is_video(f)).count();
+            if videos > 0 {
+                eprintln!(
+                    "myoface: note: {} holds {videos} video{}, which a folder does not read; \
+                     give {} as files to read {}",
+                    p.display(),
+                    if videos == 1 { "" } else { "s" },
+                    if videos == 1 { "it" } else { "them" },
+                    if videos == 1 { "it" } else { "them" },
+                );
+            }
+            let mut found: Vec<PathBuf> = listed
+                .into_iter()
+                .filter(|f| IMAGE_EXTENSIONS.contains(&extension(f).as_str()))
                 .collect();
             found.sort();
             files.extend(found);

@@ -80,6 +80,27 @@ fn detect_writes_rows_and_reports_bad_inputs() {
         (1..=10).collect::<Vec<_>>()
     );
     assert!(overlay.join("faces.png").is_file());
+
+    // A folder's photos are read; its videos are named in a note, not passed over in silence.
+    let folder = dir.join("folder");
+    std::fs::create_dir_all(&folder).unwrap();
+    std::fs::copy(faces.join("faceapi/white.png"), folder.join("white.png")).unwrap();
+    std::fs::copy(faces.join("pyfeat/no_face.mp4"), folder.join("clip.mp4")).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_myoface"))
+        .arg("detect")
+        .arg(&folder)
+        .args(["-o", csv.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("holds 1 video, which a folder does not read"),
+        "{err}"
+    );
+    let rows = read_csv(&csv).unwrap();
+    assert_eq!(rows.len(), 1, "the photo's row only");
+    assert!(rows[0].input.ends_with("white.png"));
 }
 
 #[test]
