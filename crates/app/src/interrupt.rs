@@ -3,10 +3,11 @@
 //! (as a shell reports SIGINT), its hidden folder of frames or partial video removed and the
 //! output as it was before the run. A second press, or a press anywhere else, ends the process
 //! at once, as Ctrl-C does without a handler, after removing the hidden files and folders that
-//! are registered with [`remove_on_forced_stop`] (a ramp's frames or partial video): the other
-//! commands write their outputs only at the end, each through a temporary file that lives for
-//! one write. While finished outputs are being renamed into place ([`committing`]), a press
-//! waits for the renames.
+//! are registered with [`remove_on_forced_stop`] (a ramp's frames or partial video), and the
+//! empty folders the run created ([`remove_on_forced_stop_if_empty`]): the other commands write
+//! each output whole, through a temporary file that lives for one write (`detect --overlay`
+//! writes each overlay as its input is read, the CSV at the end). While finished outputs are
+//! being renamed into place ([`committing`]), a press waits for the renames.
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -17,8 +18,9 @@ static PRESSED: AtomicBool = AtomicBool::new(false);
 static CHECKING: AtomicUsize = AtomicUsize::new(0);
 /// How many [`committing`] guards are alive.
 static COMMITTING: AtomicUsize = AtomicUsize::new(0);
-/// What a forced stop removes: the paths of the live [`Temporary`] guards.
-static TEMPORARIES: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+/// What a forced stop removes: the paths of the live [`Temporary`] guards, each with whether
+/// it goes only when empty.
+static TEMPORARIES: Mutex<Vec<(PathBuf, bool)>> = Mutex::new(Vec::new());
 
 /// A hidden file or folder that a forced stop (the second Ctrl-C) removes before the process
 /// ends, while this guard lives; its owner removes it itself on every other way out.
@@ -26,20 +28,30 @@ pub(crate) struct Temporary(PathBuf);
 
 /// Registers `path` (a file, or a folder with all in it) for removal by a forced stop.
 pub(crate) fn remove_on_forced_stop(path: &Path) -> Temporary {
-    lock_temporaries().push(path.to_owned());
+    register(path, false)
+}
+
+/// Registers a folder the run created for removal by a forced stop if it is empty then (after
+/// the temporaries in it are gone): a folder that holds files is an output, or the user's.
+pub(crate) fn remove_on_forced_stop_if_empty(folder: &Path) -> Temporary {
+    register(folder, true)
+}
+
+fn register(path: &Path, only_if_empty: bool) -> Temporary {
+    lock_temporaries().push((path.to_owned(), only_if_empty));
     Temporary(path.to_owned())
 }
 
 impl Drop for Temporary {
     fn drop(&mut self) {
         let mut list = lock_temporaries();
-        if let Some(k) = list.iter().position(|p| *p == self.0) {
+        if let Some(k) = list.iter().position(|(p, _)| *p == self.0) {
             list.swap_remove(k);
         }
     }
 }
 
-fn lock_temporaries() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+fn lock_temporaries() -> std::sync::MutexGuard<'static, Vec<(PathBuf, bool)>> {
     // A panic while it was held leaves the list as it was, which is still right.
     TEMPORARIES.lock().unwrap_or_else(|e| e.into_inner())
 }
@@ -48,12 +60,16 @@ fn lock_temporaries() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
 /// ffmpeg, should it still be running (a terminal's Ctrl-C stops it too), has its partial file
 /// removed under it and ends once its input closes with the process.
 fn stop_at_once() -> ! {
-    let paths: Vec<PathBuf> = lock_temporaries().clone();
+    let mut paths: Vec<(PathBuf, bool)> = lock_temporaries().clone();
+    // The temporaries first, then the folders that may have held them.
+    paths.sort_by_key(|(_, only_if_empty)| *only_if_empty);
     // Only what was still there: a partial video already renamed into place is the output.
     let removed = paths
         .iter()
-        .filter(|path| {
-            if path.is_dir() {
+        .filter(|(path, only_if_empty)| {
+            if *only_if_empty {
+                std::fs::remove_dir(path).is_ok()
+            } else if path.is_dir() {
                 std::fs::remove_dir_all(path).is_ok()
             } else {
                 std::fs::remove_file(path).is_ok()

@@ -154,7 +154,10 @@ pub(crate) fn check_output_dir(dir: &Path) -> Result<OutputDir> {
     if dir.exists() && !dir.is_dir() {
         return Err(usage(format!("{}: is a file, not a folder", dir.display())));
     }
-    let mut guard = OutputDir { created: None };
+    let mut guard = OutputDir {
+        created: None,
+        _forced_stop: None,
+    };
     if !dir.exists() {
         check_folder_exists(dir, folder_of(dir))?;
         std::fs::create_dir(dir).map_err(|e| {
@@ -164,6 +167,7 @@ pub(crate) fn check_output_dir(dir: &Path) -> Result<OutputDir> {
             ))
         })?;
         guard.created = Some(dir.to_owned());
+        guard._forced_stop = Some(crate::interrupt::remove_on_forced_stop_if_empty(dir));
     }
     check_writable(dir, dir)?;
     Ok(guard)
@@ -172,6 +176,8 @@ pub(crate) fn check_output_dir(dir: &Path) -> Result<OutputDir> {
 /// What [`check_output_dir`] returns: the folder it created, if it did one.
 pub(crate) struct OutputDir {
     created: Option<PathBuf>,
+    /// A second Ctrl-C, which ends the process without running `drop`, removes it too.
+    _forced_stop: Option<crate::interrupt::Temporary>,
 }
 
 impl Drop for OutputDir {

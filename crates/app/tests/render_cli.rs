@@ -192,18 +192,24 @@ fn a_ramp_stopped_by_ctrl_c_exits_130_and_leaves_the_output_as_it_was() {
     let video = dir.join("ramp.mp4");
     std::fs::write(&video, "an older video").unwrap();
     let hidden = |folder: &std::path::Path| -> Vec<String> {
-        std::fs::read_dir(folder)
-            .unwrap()
+        let Ok(entries) = std::fs::read_dir(folder) else {
+            return Vec::new();
+        };
+        entries
             .map(|e| e.unwrap().file_name().into_string().unwrap())
             .filter(|n| n.starts_with('.'))
             .collect()
     };
     // Each output with one press, then the frames with two in quick succession (a second press
-    // stops at once, and still removes the hidden folder).
-    let runs: [(&std::path::Path, &std::path::Path, u32); 3] = [
+    // stops at once, and still removes the hidden folder), and a folder that the run creates,
+    // which goes again with either press.
+    let fresh = dir.join("fresh_frames");
+    let runs: [(&std::path::Path, &std::path::Path, u32); 5] = [
         (&frames, &frames, 1),
         (&video, &dir, 1),
         (&frames, &frames, 2),
+        (&fresh, &fresh, 1),
+        (&fresh, &fresh, 2),
     ];
     for (output, folder, presses) in runs {
         let child = std::process::Command::new(env!("CARGO_BIN_EXE_myoface"))
@@ -247,6 +253,10 @@ fn a_ramp_stopped_by_ctrl_c_exits_130_and_leaves_the_output_as_it_was() {
             hidden(folder).is_empty(),
             "left behind: {:?}",
             hidden(folder)
+        );
+        assert!(
+            !fresh.exists(),
+            "the folder the run made was left ({presses} presses)"
         );
     }
     let names: Vec<_> = std::fs::read_dir(&frames).unwrap().collect();
