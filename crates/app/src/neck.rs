@@ -17,9 +17,12 @@ use crate::usage;
 pub struct NeckArgs {
     /// Head target in degrees relative to the torso, e.g. `yaw=30,pitch=-10`: yaw turns the
     /// face to the left, pitch lifts it (negative bows the head), roll tilts the head to the
-    /// right. Missing angles are 0; a target beyond the neck's range is clamped to it. The
-    /// muscles do not hold every target of that range: a yaw with little pitch or roll stops
-    /// short at about 51 degrees (yaw=60 ends at 50.5), while combined targets reach further
+    /// right. These are the anatomical signs of the neck model, each the opposite of `render
+    /// --yaw/--pitch/--roll` and of the pose_Ry, pose_Rx and pose_Rz that `detect` writes,
+    /// which follow OpenFace: negate those to aim the neck. Missing angles are 0; a target
+    /// beyond the neck's range is clamped to it. The muscles do not hold every target of that
+    /// range: a yaw with little pitch or roll stops short at about 51 degrees (yaw=60 is at
+    /// 51.0 after 2 s and 50.5 after 8), while combined targets reach further
     /// (yaw=60,pitch=-55,roll=35 is held).
     #[arg(long, default_value = "yaw=0,pitch=0,roll=0")]
     target: String,

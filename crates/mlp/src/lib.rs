@@ -51,7 +51,8 @@ pub const HIDDEN_WIDTH: usize = 100;
 /// Number of hidden (ReLU) layers.
 pub const HIDDEN_LAYERS: usize = 4;
 
-/// Number of network outputs: 52 muscle activations (26 pairs) and 4 jaw values.
+/// Number of network outputs: 52 muscle activations (26 pairs), the jaw's
+/// rotation, slide and twist, and one auxiliary value that the face carries but does not use.
 pub const OUTPUT_COUNT: usize = 56;
 
 /// Number of dense layers (hidden layers plus the linear output layer).

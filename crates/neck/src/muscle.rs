@@ -240,7 +240,7 @@ impl MuscleParams {
 
 /// Every muscle's parameters by field: the tension pass of each physics step, the curves of
 /// [`MuscleParams::fibre`] and [`MuscleParams::force`] as one loop over plain slices, which
-/// runs on vector instructions (AVX-512, AVX2 + FMA or SSE2, picked at run time by [`pulp`]).
+/// runs on vector instructions (AVX-512 or AVX2 + FMA, picked at run time by [`pulp`], else scalar code).
 /// The same operations in the same order as the scalar functions, so the same figures; a test
 /// holds the two equal.
 #[derive(Debug, Clone)]

@@ -4,14 +4,14 @@
 //! offsets ([`matmul_gathered`]) or, at the borders, from copied patches (see `ops::conv2d`).
 //!
 //! The kernel is written once over `pulp`'s SIMD vectors and dispatched at run time to the
-//! widest instruction set the processor has (AVX-512, AVX2 with FMA, SSE2, or plain scalar
-//! code), so the build stays portable. The weights are packed once, when the model is prepared,
-//! into column blocks of 16 outputs (`[block][k][16]`, zero past `cout`), which the kernel reads
-//! front to back. A tile keeps four rows by one block in registers (eight rows by two blocks
-//! when a block is a single 16-float vector, so each broadcast input also serves two
-//! multiply-adds), so each weight vector loaded serves several rows; a product of fewer rows
-//! than a tile streams the weights once per row. The epilogue (activation, residual, PRELU) is
-//! decided once per tile.
+//! widest instruction set the processor has (AVX-512, AVX2 with FMA, or else `pulp`'s scalar
+//! code: its x86 dispatch has no SSE2 level), so the build stays portable. The weights are
+//! packed once, when the model is prepared, into column blocks of 16 outputs
+//! (`[block][k][16]`, zero past `cout`), which the kernel reads front to back. A tile keeps
+//! four rows by one block in registers (eight rows by two blocks when a block is a single
+//! 16-float vector, so each broadcast input also serves two multiply-adds), so each weight
+//! vector loaded serves several rows; a product of fewer rows than a tile streams the weights
+//! once per row. The epilogue (activation, residual, PRELU) is decided once per tile.
 
 use pulp::{Arch, Simd, WithSimd};
 
