@@ -166,6 +166,33 @@ fn bad_data_is_a_usage_error_and_keeps_existing_weights() {
     short[4] = short[4].rsplit_once(',').unwrap().0.to_owned();
     std::fs::write(&data, short.join("\r\n")).unwrap();
     refused(&data, &out, &[], &["line 5 has", "fields, the header"]);
+    // A column that is not read may hold any bytes (a Latin-1 note); a line of spaces is
+    // blank; a byte-order mark is not part of the first name; UTF-16 is named as such.
+    let noted: Vec<String> = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| format!("{l},{}", if i == 0 { "note" } else { "caf\u{e9}" }))
+        .collect();
+    let mut latin1 = vec![0xef, 0xbb, 0xbf];
+    latin1.extend(noted.join("\n").replace('\u{e9}', "\u{1}").bytes());
+    for b in latin1.iter_mut().filter(|b| **b == 1) {
+        *b = 0xe9;
+    }
+    latin1.extend_from_slice(b"\n   \n");
+    std::fs::write(&data, &latin1).unwrap();
+    let o = train(&data, &dir.join("latin1.safetensors"), &["--epochs", "1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let utf16: Vec<u8> = [0xff, 0xfe]
+        .into_iter()
+        .chain(text.encode_utf16().flat_map(u16::to_le_bytes))
+        .collect();
+    std::fs::write(&data, utf16).unwrap();
+    refused(
+        &data,
+        &out,
+        &[],
+        &["the file is UTF-16 text; save it as UTF-8"],
+    );
     // An empty file, and a single pair.
     std::fs::write(&data, "\n").unwrap();
     refused(&data, &out, &[], &["the file is empty"]);

@@ -3,7 +3,8 @@
 //! The CSV layout: one header row, then one row per pair. The 17 AU columns are found by name
 //! (`AU01` or OpenFace's `AU01_r`, case-insensitive, surrounding spaces ignored) and the output
 //! columns by the names the caller asks for; other columns (a frame number, the expression's
-//! name) are ignored. Every AU intensity must be a number in [0, 5] (the FACS scale that OpenFace's
+//! name) are ignored, whatever text they hold. The file is UTF-8 (a byte-order mark is
+//! skipped); blank lines, and lines of spaces, are skipped. Every AU intensity must be a number in [0, 5] (the FACS scale that OpenFace's
 //! `_r` columns use) and every activation one in [0, 1]: a value outside is a mistake in the
 //! file (a column of another scale, a sign), which training would silently learn.
 
@@ -84,6 +85,14 @@ pub enum DataError {
         /// The file.
         path: PathBuf,
     },
+    /// Text that is not UTF-8 where it is read (another column may hold any bytes).
+    #[error("{path}: {detail}; save it as UTF-8")]
+    NotUtf8 {
+        /// The file.
+        path: PathBuf,
+        /// Where.
+        detail: String,
+    },
     /// A row has more or fewer fields than the header.
     #[error("{path}: line {line} has {found} fields, the header {expected}")]
     RowLength {
@@ -158,10 +167,18 @@ impl Dataset {
 
     /// Reads pairs from a CSV file, taking the outputs from the columns `output_names`.
     pub fn read_csv(path: &Path, output_names: &[String]) -> Result<Self, DataError> {
-        let bytes = std::fs::read(path).map_err(|source| DataError::Io {
+        let file = std::fs::read(path).map_err(|source| DataError::Io {
             path: path.to_owned(),
             source,
         })?;
+        if file.starts_with(&[0xff, 0xfe]) || file.starts_with(&[0xfe, 0xff]) {
+            return Err(DataError::NotUtf8 {
+                path: path.to_owned(),
+                detail: "the file is UTF-16 text".into(),
+            });
+        }
+        // A spreadsheet's byte-order mark is not part of the first column's name.
+        let bytes = file.strip_prefix(b"\xef\xbb\xbf").unwrap_or(&file);
         if bytes.iter().all(u8::is_ascii_whitespace) {
             return Err(DataError::EmptyFile {
                 path: path.to_owned(),
@@ -178,26 +195,22 @@ impl Dataset {
             }
             1 + line_ends.partition_point(|&e| e < at) as u64
         };
-        let csv_err = |source: csv::Error| match source.kind() {
-            csv::ErrorKind::UnequalLengths {
-                pos: Some(pos),
-                expected_len,
-                len,
-            } => DataError::RowLength {
-                path: path.to_owned(),
-                line: line_of(pos.byte()),
-                found: *len,
-                expected: *expected_len,
-            },
-            _ => DataError::Csv {
-                path: path.to_owned(),
-                source,
-            },
+        let csv_err = |source| DataError::Csv {
+            path: path.to_owned(),
+            source,
         };
+        // Rows as bytes, so that a column that is not read may hold any text (a note in
+        // Latin-1); their lengths are checked here, where a blank line can be told apart.
         let mut reader = csv::ReaderBuilder::new()
             .trim(csv::Trim::All)
-            .from_reader(bytes.as_slice());
-        let header = reader.headers().map_err(csv_err)?.clone();
+            .flexible(true)
+            .from_reader(bytes);
+        let header: Vec<String> = reader
+            .byte_headers()
+            .map_err(csv_err)?
+            .iter()
+            .map(|h| String::from_utf8_lossy(h).into_owned())
+            .collect();
         let find = |name: &str, alt: Option<String>| {
             let mut matching = header.iter().enumerate().filter(|(_, h)| {
                 h.eq_ignore_ascii_case(name)
@@ -226,16 +239,36 @@ impl Dataset {
             .map(|n| find(n, None))
             .collect::<Result<_, _>>()?;
         let (mut aus, mut targets) = (Vec::new(), Vec::new());
-        for record in reader.records() {
+        for record in reader.byte_records() {
             let record = record.map_err(csv_err)?;
             let line = record.position().map_or(0, |p| line_of(p.byte()));
+            // A line of spaces alone is blank, as an empty one is.
+            if record.len() == 1 && record[0].is_empty() {
+                continue;
+            }
+            if record.len() != header.len() {
+                return Err(DataError::RowLength {
+                    path: path.to_owned(),
+                    line,
+                    found: record.len() as u64,
+                    expected: header.len() as u64,
+                });
+            }
             let columns = [
                 (&au_cols, &mut aus, AU_RANGE),
                 (&out_cols, &mut targets, ACTIVATION_RANGE),
             ];
             for (cols, dest, (lo, hi, range)) in columns {
                 for &c in cols {
-                    let text = record.get(c).unwrap_or("");
+                    let text = std::str::from_utf8(record.get(c).unwrap_or(b"")).map_err(|_| {
+                        DataError::NotUtf8 {
+                            path: path.to_owned(),
+                            detail: format!(
+                                "line {line}, column `{}` is not UTF-8 text",
+                                header[c]
+                            ),
+                        }
+                    })?;
                     match text.parse::<f32>() {
                         Ok(v) if (lo..=hi).contains(&v) => dest.push(v),
                         _ => {
