@@ -154,6 +154,26 @@ fn main() -> ExitCode {
     }
 }
 
+/// Registers the plots' font ([`myoface::mlp::train::register_font`]) and warns, once, when
+/// the font that `MYOFACE_FONT` names could not be used: the user chose it.
+pub(crate) fn register_font() -> bool {
+    static WARNED: std::sync::Once = std::sync::Once::new();
+    let found = myoface::mlp::train::register_font();
+    if let Some(problem) = myoface::mlp::train::chosen_font_problem() {
+        WARNED.call_once(|| {
+            eprintln!(
+                "myoface: warning: {problem}; {}",
+                if found {
+                    "a system font is used instead"
+                } else {
+                    "no other font was found either"
+                }
+            )
+        });
+    }
+    found
+}
+
 /// An error and its causes, `outer: cause: ...`, each cause left out where the message before
 /// it already ends with it: the libraries' errors show their cause in their own text and give
 /// it as their source as well, and `{:#}` printed it twice ("No space left on device" twice

@@ -202,7 +202,7 @@ fn write_csv(path: &Path, samples: &[Sample], joints: &[&str], muscles: &[&str])
 
 /// Head yaw, pitch and roll against time, with the target as dashed lines, drawn into `path`.
 fn plot(path: &Path, samples: &[Sample], target: HeadTarget) -> Result<bool> {
-    let with_text = myoface::mlp::train::register_font();
+    let with_text = crate::register_font();
     let (w, h) = (900u32, 500u32);
     let mut rgb = vec![255u8; (w * h * 3) as usize];
     let err = |e: &dyn std::fmt::Display| anyhow::anyhow!("drawing {}: {e}", path.display());

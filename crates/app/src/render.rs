@@ -442,7 +442,7 @@ fn sheet(scene: &mut Scene<'_>, head: HeadPose, output: &Path) -> Result<()> {
 /// Writes the labels with plotters (the first system font; none drawn without one).
 fn draw_labels(sheet: &mut RgbaImage, labels: &[(u32, u32, String)], size: u32) -> Result<()> {
     use plotters::prelude::*;
-    if !myoface::mlp::train::register_font() {
+    if !crate::register_font() {
         eprintln!(
             "myoface: no TrueType font found (install fonts-dejavu-core); the sheet has no labels"
         );

@@ -159,6 +159,8 @@ pub fn run(args: TrainArgs) -> Result<()> {
     curve
         .write_csv(&staged.stage(&csv))
         .with_context(|| format!("could not write {}", csv.display()))?;
+    // The plot's font, with a warning if the one MYOFACE_FONT names is no use.
+    crate::register_font();
     let labelled = curve
         .write_png(&staged.stage(&png), 800, 500)
         .with_context(|| format!("could not draw the loss plot {}", png.display()))?;

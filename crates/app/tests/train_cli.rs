@@ -76,6 +76,22 @@ fn train_writes_weights_and_loss_curves() {
         coloured > 100,
         "the training curve (blue) is drawn: {coloured} pixels"
     );
+
+    // A font the user chose that cannot be used is named in a warning, not skipped in silence.
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_myoface"))
+        .env("MYOFACE_FONT", dir.join("missing.ttf"))
+        .args(["train", "--data", data.to_str().unwrap(), "-o"])
+        .arg(dir.join("font.safetensors"))
+        .args(["--epochs", "1"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("missing.ttf could not be read")
+            && stderr.matches("MYOFACE_FONT=").count() == 1,
+        "{stderr}"
+    );
 }
 
 /// Runs `myoface train --data DATA -o OUT EXTRA...`.

@@ -12,7 +12,7 @@ pub mod model;
 mod plot;
 
 pub use data::{DataError, Dataset};
-pub use plot::{LossCurve, PlotError, register_font};
+pub use plot::{LossCurve, PlotError, chosen_font_problem, register_font};
 
 use rand::SeedableRng;
 use rand::seq::SliceRandom;

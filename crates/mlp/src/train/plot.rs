@@ -160,33 +160,65 @@ impl LossCurve {
 /// Registers the first TrueType font found (see the module docs) as plotters' `sans-serif`,
 /// once per process; returns whether there is one. Other plots of the program use it too.
 pub fn register_font() -> bool {
-    static FOUND: OnceLock<bool> = OnceLock::new();
-    *FOUND.get_or_init(|| {
-        let candidates = std::env::var_os("MYOFACE_FONT")
-            .map(PathBuf::from)
-            .into_iter()
-            .chain(
-                [
-                    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-                    "/usr/share/fonts/TTF/DejaVuSans.ttf",
-                    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-                    "/usr/share/fonts/dejavu-sans-fonts/DejaVuSans.ttf",
-                    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
-                    "/System/Library/Fonts/Supplemental/Arial.ttf",
-                    "C:\\Windows\\Fonts\\arial.ttf",
-                ]
-                .map(PathBuf::from),
-            );
+    font_search().0
+}
+
+/// Why the font that `MYOFACE_FONT` names was not taken (it could not be read, or is not a
+/// font plotters can use), if it is set and was not: the user chose it, so a program should
+/// say so rather than fall back in silence.
+pub fn chosen_font_problem() -> Option<String> {
+    font_search().1.clone()
+}
+
+fn font_search() -> &'static (bool, Option<String>) {
+    static FOUND: OnceLock<(bool, Option<String>)> = OnceLock::new();
+    FOUND.get_or_init(|| {
+        let chosen = std::env::var_os("MYOFACE_FONT").map(PathBuf::from);
+        let mut problem = None;
+        if let Some(path) = &chosen {
+            match std::fs::read(path) {
+                Ok(bytes) => {
+                    let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                    match plotters::style::register_font("sans-serif", FontStyle::Normal, bytes) {
+                        Ok(()) => return (true, None),
+                        Err(_) => {
+                            problem = Some(format!(
+                                "MYOFACE_FONT={} is not a TrueType font",
+                                path.display()
+                            ))
+                        }
+                    }
+                }
+                Err(e) => {
+                    problem = Some(format!(
+                        "MYOFACE_FONT={} could not be read: {e}",
+                        path.display()
+                    ))
+                }
+            }
+        }
+        let candidates = std::iter::empty::<PathBuf>().chain(
+            [
+                "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+                "/usr/share/fonts/TTF/DejaVuSans.ttf",
+                "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+                "/usr/share/fonts/dejavu-sans-fonts/DejaVuSans.ttf",
+                "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+                "/System/Library/Fonts/Supplemental/Arial.ttf",
+                "C:\\Windows\\Fonts\\arial.ttf",
+            ]
+            .map(PathBuf::from),
+        );
         for path in candidates {
             if let Ok(bytes) = std::fs::read(&path) {
                 // Plotters keeps fonts for the life of the process.
                 let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
                 if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
-                    return true;
+                    return (true, problem);
                 }
             }
         }
-        false
+        (false, problem)
     })
 }
 
