@@ -99,7 +99,7 @@ struct SimArgs {
     #[command(flatten)]
     activations: ActivationArgs,
     /// Loop subdivision level of the face, 0 to 3 (default 1).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=3))]
+    #[arg(long, allow_negative_numbers = true, value_parser = clap::value_parser!(u32).range(0..=3))]
     subdivision: Option<u32>,
     /// Solve with the CPU twin instead of the GPU kernel.
     #[arg(long)]

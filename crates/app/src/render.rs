@@ -102,7 +102,7 @@ pub struct RenderArgs {
     )]
     fps: f32,
     /// Loop subdivision level of the face, 0 to 3 (default 1).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=3))]
+    #[arg(long, allow_negative_numbers = true, value_parser = clap::value_parser!(u32).range(0..=3))]
     subdivision: Option<u32>,
     /// Solve the equilibrium with the CPU twin (the image is still drawn by the GPU).
     #[arg(long)]

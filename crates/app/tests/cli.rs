@@ -411,6 +411,10 @@ fn an_output_in_a_missing_folder_is_refused_before_any_work() {
     }
     assert!(!missing.exists());
     assert!(!std::path::Path::new(kept).exists() && !std::path::Path::new(kept_net).exists());
+    // A negative level is out of range, not an unknown argument.
+    for command in ["sim", "render"] {
+        assert_refused_at_once(&[command, "--subdivision", "-1"], "-1 is not in 0..=3");
+    }
 }
 
 #[test]
