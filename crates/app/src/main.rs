@@ -255,6 +255,20 @@ impl ActivationArgs {
     }
 }
 
+/// An activation read from JSON as `f32`, when it lies in [0, 1]; otherwise bad usage that
+/// shows the number as JSON writes it, not as `f32` (1e39 is 1e+39, not infinity).
+fn in_unit_range(
+    v: f64,
+    written: &serde_json::Value,
+    what: impl FnOnce() -> String,
+) -> Result<f32> {
+    if (0.0..=1.0).contains(&v) {
+        Ok(v as f32)
+    } else {
+        Err(usage(format!("{} is {written}, outside [0, 1]", what())))
+    }
+}
+
 fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activations> {
     let mut a = base;
     if let Some(path) = &args.activations {
@@ -279,15 +293,16 @@ fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activati
                     .iter()
                     .enumerate()
                     .map(|(i, x)| {
-                        x.as_f64().map(|f| f as f32).ok_or_else(|| {
-                            let name = muscles::activation_name(i)
-                                .map(|n| format!(" ({n})"))
-                                .unwrap_or_default();
+                        let name = muscles::activation_name(i)
+                            .map(|n| format!(" ({n})"))
+                            .unwrap_or_default();
+                        let f = x.as_f64().ok_or_else(|| {
                             usage(format!(
                                 "{}: value {i}{name} is {x}, not a number",
                                 path.display()
                             ))
-                        })
+                        })?;
+                        in_unit_range(f, x, || format!("{}: value {i}{name}", path.display()))
                     })
                     .collect::<Result<_>>()?;
                 a = Activations::from_slice(&v)
@@ -309,7 +324,13 @@ fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activati
                             path.display()
                         ))
                     })?;
-                    a.set(&name, v as f32)
+                    // The name first, then the value as the file gives it.
+                    Activations::indices_of(&name)
+                        .map_err(|e| usage(format!("{}: {e}", path.display())))?;
+                    let v = in_unit_range(v, &value, || {
+                        format!("{}: value of `{name}`", path.display())
+                    })?;
+                    a.set(&name, v)
                         .map_err(|e| usage(format!("{}: {e}", path.display())))?;
                 }
             }
@@ -324,6 +345,7 @@ fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activati
     for m in &args.muscles {
         let (name, text) = m
             .split_once('=')
+            .filter(|(name, _)| !name.trim().is_empty())
             .ok_or_else(|| usage(format!("--muscle {m}: expected NAME=VALUE")))?;
         let value: f32 = text
             .trim()

@@ -225,6 +225,11 @@ fn bad_activations_are_usage_errors_and_write_nothing() {
             vec!["sim", "--muscle", "zygomaticus_major", "-o", o_str],
             "NAME=VALUE",
         ),
+        // No name at all is a missing name, not a misspelt one.
+        (
+            vec!["sim", "--muscle", "=0.5", "-o", o_str],
+            "--muscle =0.5: expected NAME=VALUE",
+        ),
         (
             vec!["sim", "--jaw-rotation", "2", "-o", o_str],
             "jaw_rotation",
@@ -314,6 +319,22 @@ fn bad_activations_are_usage_errors_and_write_nothing() {
     refused_file(
         r#"{"procerus": 0.2, "procerus": 0.9}"#,
         "`procerus` is given twice",
+    );
+    // A value out of range as the file writes it, under the name it gives (1e39 is finite in
+    // JSON and infinite as f32; a pair's name was reported as its left side).
+    refused_file(
+        r#"{"zygomaticus_major": 1e39}"#,
+        "value of `zygomaticus_major` is 1e+39, outside [0, 1]",
+    );
+    refused_file(
+        r#"{"zygomaticus_major": -0.1}"#,
+        "value of `zygomaticus_major` is -0.1, outside [0, 1]",
+    );
+    let mut values = vec!["0".to_string(); 56];
+    values[3] = "2.5".into();
+    refused_file(
+        &format!("[{}]", values.join(",")),
+        "value 3 (frontalis_lateral_right) is 2.5, outside [0, 1]",
     );
     // A value that is not a number is named as such (it used to read as NaN).
     let mut values = vec!["0".to_string(); 56];
