@@ -56,25 +56,42 @@ fn lock_temporaries() -> std::sync::MutexGuard<'static, Vec<(PathBuf, bool)>> {
     TEMPORARIES.lock().unwrap_or_else(|e| e.into_inner())
 }
 
+/// How many times [`stop_at_once`] looks for what is left to remove, and how long it waits
+/// between two looks.
+const STOP_ROUNDS: usize = 5;
+const STOP_ROUND_PAUSE: std::time::Duration = std::time::Duration::from_millis(25);
+
 /// Ends the process with exit code 130 after removing the registered temporaries. A ramp's
 /// ffmpeg, should it still be running (a terminal's Ctrl-C stops it too), has its partial file
 /// removed under it and ends once its input closes with the process.
 fn stop_at_once() -> ! {
-    let mut paths: Vec<(PathBuf, bool)> = lock_temporaries().clone();
-    // The temporaries first, then the folders that may have held them.
-    paths.sort_by_key(|(_, only_if_empty)| *only_if_empty);
-    // Only what was still there: a partial video already renamed into place is the output.
-    let removed = paths
-        .iter()
-        .filter(|(path, only_if_empty)| {
-            if *only_if_empty {
-                std::fs::remove_dir(path).is_ok()
-            } else if path.is_dir() {
-                std::fs::remove_dir_all(path).is_ok()
+    let paths: Vec<(PathBuf, bool)> = lock_temporaries().clone();
+    let (folders, temporaries): (Vec<_>, Vec<_>) = paths.into_iter().partition(|(_, e)| *e);
+    // Only what is still there: a partial video already renamed into place is the output. The
+    // main thread goes on while this runs: a frame it is writing can put a file back into a
+    // folder as it is removed, and ffmpeg can create its partial file after the first look,
+    // so what is still there is removed again, a few times over a tenth of a second.
+    let mut removed = 0;
+    for round in 0..STOP_ROUNDS {
+        if round > 0 {
+            std::thread::sleep(STOP_ROUND_PAUSE);
+        }
+        for (path, _) in &temporaries {
+            let gone = if path.is_dir() {
+                std::fs::remove_dir_all(path)
             } else {
-                std::fs::remove_file(path).is_ok()
-            }
-        })
+                std::fs::remove_file(path)
+            };
+            removed += usize::from(gone.is_ok());
+        }
+        if temporaries.iter().all(|(path, _)| !path.exists()) {
+            break;
+        }
+    }
+    // Then the folders the run made, if they are empty now.
+    removed += folders
+        .iter()
+        .filter(|(path, _)| std::fs::remove_dir(path).is_ok())
         .count();
     if removed > 0 {
         eprintln!(
