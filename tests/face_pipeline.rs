@@ -457,7 +457,7 @@ fn hand_built_frames_and_odd_options_give_errors_or_answers() {
     let mut nan = flat.clone();
     nan[7][2] = f32::NAN;
     assert!(solver.solve(&nan, 640.0, 480.0).is_none());
-    // Landmarks on a line (here a diagonal, with depth) leave the rotation about it open.
+    // Landmarks on a line of the image (here a diagonal, with depth) are no face.
     let line: Vec<[f32; 3]> = (0..468)
         .map(|i| {
             let t = i as f32 / 468.0;

@@ -75,8 +75,9 @@ impl HeadPoseSolver {
 
     /// The pose of a face from its landmarks (normalised to a `width` x `height` image; only the
     /// first 468 are used). `None` when the landmarks collapse to a point or a line in the
-    /// image (less than a thousandth of the image across their narrowest direction) or the fit
-    /// fails, and for a size or one of those landmarks that is not finite.
+    /// image (their spread across its narrowest direction, the root mean square, under a
+    /// thousandth of the image), which is no face, or the fit fails, and for a size or one of
+    /// those landmarks that is not finite.
     pub fn solve(&self, landmarks: &[[f32; 3]], width: f32, height: f32) -> Option<HeadPose> {
         let size = |v: f32| v.is_finite() && v > 0.0;
         if landmarks.len() < 468 || !size(width) || !size(height) {
@@ -90,8 +91,8 @@ impl HeadPoseSolver {
             .iter()
             .fold([0.0; 2], |a, p| [a[0] + p[0] / 468.0, a[1] + p[1] / 468.0]);
         // The spread across the landmarks' narrowest direction in the image: the square root
-        // of the smaller eigenvalue of their 2x2 covariance. Landmarks on a point or a line
-        // leave the rotation about that line undetermined, so they give no pose.
+        // of the smaller eigenvalue of their 2x2 covariance. Landmarks on a point or a line of
+        // the image are no face (a fit to them, depths and all, would still give a pose).
         let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
         for p in &pts {
             let (dx, dy) = (p[0] - mean[0], p[1] - mean[1]);
