@@ -93,10 +93,14 @@ fn stop_at_once() -> ! {
         .iter()
         .filter(|(path, _)| std::fs::remove_dir(path).is_ok())
         .count();
+    // The claim only where something was removed (a press between the main thread's own
+    // clean-up and its message finds nothing left); the stop is said either way.
     if removed > 0 {
         eprintln!(
             "\nmyoface: stopped at once by Ctrl-C; the outputs are as they were before the run"
         );
+    } else {
+        eprintln!("\nmyoface: stopped at once by Ctrl-C");
     }
     std::process::exit(130);
 }
