@@ -182,7 +182,7 @@ fn message(e: &anyhow::Error) -> String {
     let mut text = e.to_string();
     for cause in e.chain().skip(1) {
         let cause = cause.to_string();
-        if !text.ends_with(&cause) {
+        if !(text == cause || text.ends_with(&format!(": {cause}"))) {
             text = format!("{text}: {cause}");
         }
     }
@@ -262,7 +262,8 @@ fn in_unit_range(
     written: &serde_json::Value,
     what: impl FnOnce() -> String,
 ) -> Result<f32> {
-    if (0.0..=1.0).contains(&v) {
+    // In f32, as the face holds it: 1.0000000001 is 1.
+    if (0.0..=1.0).contains(&(v as f32)) {
         Ok(v as f32)
     } else {
         Err(usage(format!("{} is {written}, outside [0, 1]", what())))
@@ -278,7 +279,7 @@ fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activati
         // A file's content that is not text is bad usage (exit code 2), as bad JSON is.
         let text = String::from_utf8(bytes).map_err(|e| {
             usage(format!(
-                "{} is not UTF-8 text (byte {} is not); save it as UTF-8",
+                "{} is not UTF-8 text (from byte offset {} on); save it as UTF-8",
                 path.display(),
                 e.utf8_error().valid_up_to()
             ))

@@ -351,7 +351,7 @@ fn bad_activations_are_usage_errors_and_write_nothing() {
     );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(
-        stderr(&o).contains("is not UTF-8 text (byte 22"),
+        stderr(&o).contains("is not UTF-8 text (from byte offset 22 on)"),
         "{}",
         stderr(&o)
     );
