@@ -173,6 +173,8 @@ fn bad_data_is_a_usage_error_and_keeps_existing_weights() {
     let data = dir.join("crlf.csv");
     std::fs::write(&data, lines.join("\r\n")).unwrap();
     refused(&data, &out, &[], &["line 4, column `AU01`"]);
+    std::fs::write(&data, lines.join("\r")).unwrap();
+    refused(&data, &out, &[], &["line 4, column `AU01`"]);
     let mut blank = lines.clone();
     blank.insert(1, String::new());
     blank.insert(1, String::new());

@@ -186,7 +186,10 @@ impl Dataset {
         }
         // Line numbers from the records' byte offsets: the csv crate's own line count is off
         // by one per CRLF line end and per blank line before the record.
-        let line_ends: Vec<usize> = (0..bytes.len()).filter(|&i| bytes[i] == b'\n').collect();
+        // A line ends at LF, CRLF or a lone CR (old Mac files, which the csv crate reads too).
+        let line_ends: Vec<usize> = (0..bytes.len())
+            .filter(|&i| bytes[i] == b'\n' || bytes[i] == b'\r' && bytes.get(i + 1) != Some(&b'\n'))
+            .collect();
         let line_of = |byte: u64| {
             // The offset can point at the line end before the record (after a CR).
             let mut at = byte as usize;
