@@ -232,7 +232,6 @@ impl Default for BatchScratch {
     }
 }
 
-/// Checks a batch's buffers and inputs; returns the number of samples.
 /// A caller maps the outputs by name, so an empty or repeated name would map two outputs to one
 /// place: refused.
 pub(crate) fn check_output_names(names: &[String]) -> Result<(), String> {
@@ -247,6 +246,7 @@ pub(crate) fn check_output_names(names: &[String]) -> Result<(), String> {
     Ok(())
 }
 
+/// Checks a batch's buffers and inputs; returns the number of samples.
 fn check_batch(aus: &[f32], out: &[f32]) -> Result<usize, MlpError> {
     if !aus.len().is_multiple_of(AU_COUNT) {
         return Err(MlpError::BadLength {
