@@ -3,10 +3,11 @@
 
 A weight file is safetensors: an 8-byte little-endian header length, a JSON header, then the
 raw tensor bytes. The header names each tensor's dtype, shape and byte range, and its
-"__metadata__" holds strings: "inputs" and "outputs" (JSON name lists), "au_mean" and "au_std"
-(JSON number lists). The network is relu(W x + b) for layers.0 to layers.3 and W x + b for
-layers.4, on x = (aus - au_mean) / au_std, with x = 0 for an AU whose au_std is at most 1e-3
-(one that never varied in training).
+"__metadata__" holds strings: "inputs" and "outputs" (JSON name lists), "au_mean", "au_std",
+"au_min" and "au_max" (JSON number lists). The network is relu(W x + b) for layers.0 to
+layers.3 and W x + b for layers.4, on x = (aus' - au_mean) / au_std, where aus' is aus held to
+au_min..au_max (the training range; none in files written before it was kept), with x = 0 for
+an AU whose au_std is at most 1e-3 (one that never varied in training).
 
 As a module:   net = load("weights.safetensors"); y = infer(net, aus)   # aus: (n, 17)
 From a shell:  myoface_mlp.py infer WEIGHTS IN.f32 OUT.f32   (raw little-endian float32, n x 17
@@ -48,19 +49,26 @@ def load(path):
         "outputs": json.loads(meta["outputs"]),
         "au_mean": np.array(json.loads(meta["au_mean"]), dtype=np.float32),
         "au_std": np.array(json.loads(meta["au_std"]), dtype=np.float32),
+        # Each input's range in training; a file written before it was kept has none.
+        "au_min": np.array(json.loads(meta.get("au_min", "null")) or [-F32_MAX] * 17, dtype=np.float32),
+        "au_max": np.array(json.loads(meta.get("au_max", "null")) or [F32_MAX] * 17, dtype=np.float32),
         "metadata": meta,
     }
 
 
 # AuNormalization::MIN_STD: an AU whose deviation is this or less never varied in training.
 MIN_STD = 1e-3
+# f32::MAX: the bound of an input without a training range.
+F32_MAX = float(np.finfo(np.float32).max)
 
 
 def infer(net, aus):
     """Outputs (n, 56) for AU intensities (n, 17), computed in float64."""
     std = net["au_std"].astype(np.float64)
     varied = std > np.float32(MIN_STD)
-    x = np.where(varied, (np.asarray(aus, dtype=np.float64) - net["au_mean"]) / std, 0.0)
+    # Held to the training range first, as AuNormalization::apply does.
+    held = np.clip(np.asarray(aus, dtype=np.float64), net["au_min"], net["au_max"])
+    x = np.where(varied, (held - net["au_mean"]) / std, 0.0)
     for k in range(LAYERS):
         x = x @ net["weights"][k].astype(np.float64).T + net["biases"][k]
         if k + 1 < LAYERS:
@@ -89,6 +97,8 @@ def save(net, path):
             "outputs": json.dumps(net["outputs"]),
             "au_mean": json.dumps([float(v) for v in net["au_mean"]]),
             "au_std": json.dumps([float(v) for v in net["au_std"]]),
+            "au_min": json.dumps([float(v) for v in net["au_min"]]),
+            "au_max": json.dumps([float(v) for v in net["au_max"]]),
         }
     )
     header["__metadata__"] = meta

@@ -12,8 +12,9 @@
 //!   `layers.{k}.bias` (`[out]`), `k = 0..=4`, and JSON strings in the metadata for the input
 //!   order, the output names and the AU normalisation ([`Network::save`], [`Network::load`]).
 //!   `python/myoface_mlp.py` in this crate reads and writes the same files with numpy alone.
-//! - Normalisation: [`AuNormalization`] (per-AU mean and standard deviation of the training set,
-//!   stored in the file and applied by the network) and [`normalize_sequence`] (min-max of each
+//! - Normalisation: [`AuNormalization`] (per-AU range, mean and standard deviation of the
+//!   training set, stored in the file and applied by the network, which holds each input to its
+//!   training range) and [`normalize_sequence`] (min-max of each
 //!   AU over all frames of one sequence, applied by the caller before the network).
 //! - The trainer, behind the cargo feature `train`: [`train::train`] (MSE, Adam, mini-batches,
 //!   a validation split, deterministic for a seed), the pairs CSV reader and the loss curve as

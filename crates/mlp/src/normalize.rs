@@ -3,17 +3,30 @@
 
 use crate::{AU_COUNT, AU_NAMES, MlpError};
 
-/// Per-AU standardisation applied to the network's inputs: `x' = (x - mean) / std`, and 0 for
-/// an AU that never varied in training (`std` at most [`AuNormalization::MIN_STD`]).
+/// Per-AU standardisation applied to the network's inputs: each AU is first held to the range
+/// it had in training (`min` to `max`), then `x' = (x - mean) / std`, and 0 for an AU that never
+/// varied in training (`std` at most [`AuNormalization::MIN_STD`]).
+///
+/// The range keeps the network from extrapolating: an AU that barely varied in training has a
+/// tiny deviation, and a new value far outside what it took there was scaled into thousands
+/// (one at 0 in 300 pairs but once 0.02, deviation 0.00115: AU = 5 became 4,337). Held to its
+/// training range, that AU's input is at most what the network was trained on.
 ///
 /// Computed from the training split by the trainer and stored in the weight file's metadata
-/// (`au_mean`, `au_std`), so a network always sees inputs scaled as in training.
+/// (`au_mean`, `au_std`, `au_min`, `au_max`), so a network always sees inputs scaled as in
+/// training.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AuNormalization {
     /// Mean of each AU over the training set, in the units of the training inputs.
     pub mean: [f32; AU_COUNT],
     /// Standard deviation of each AU over the training set; strictly positive.
     pub std: [f32; AU_COUNT],
+    /// Smallest value of each AU in the training set: an input below it is taken as it.
+    /// `-f32::MAX` where no range is known (a weight file written before the range was kept).
+    pub min: [f32; AU_COUNT],
+    /// Largest value of each AU in the training set: an input above it is taken as it.
+    /// `f32::MAX` where no range is known.
+    pub max: [f32; AU_COUNT],
 }
 
 impl AuNormalization {
@@ -27,15 +40,17 @@ impl AuNormalization {
     /// gave activations of up to 2,685 for AUs all 5.
     pub const MIN_STD: f32 = 1e-3;
 
-    /// No scaling: mean 0, standard deviation 1.
+    /// No scaling: mean 0, standard deviation 1, no range.
     pub fn identity() -> Self {
         Self {
             mean: [0.0; AU_COUNT],
             std: [1.0; AU_COUNT],
+            min: [-f32::MAX; AU_COUNT],
+            max: [f32::MAX; AU_COUNT],
         }
     }
 
-    /// Mean and (population) standard deviation of each AU over `samples` (row-major,
+    /// Mean, (population) standard deviation and range of each AU over `samples` (row-major,
     /// [`AU_COUNT`] values per sample). Accumulates in `f64`.
     pub fn from_samples(samples: &[f32]) -> Result<Self, MlpError> {
         if samples.is_empty() || !samples.len().is_multiple_of(AU_COUNT) {
@@ -60,9 +75,19 @@ impl AuNormalization {
                 sum_sq[k] += (f64::from(row[k]) - mean[k]).powi(2);
             }
         }
+        let mut min = [f32::INFINITY; AU_COUNT];
+        let mut max = [f32::NEG_INFINITY; AU_COUNT];
+        for row in samples.chunks_exact(AU_COUNT) {
+            for k in 0..AU_COUNT {
+                min[k] = min[k].min(row[k]);
+                max[k] = max[k].max(row[k]);
+            }
+        }
         Ok(Self {
             mean: std::array::from_fn(|k| mean[k] as f32),
             std: std::array::from_fn(|k| ((sum_sq[k] / n).sqrt() as f32).max(Self::MIN_STD)),
+            min,
+            max,
         })
     }
 
@@ -78,16 +103,25 @@ impl AuNormalization {
                 ));
             }
         }
+        for ((name, min), max) in AU_NAMES.iter().zip(self.min).zip(self.max) {
+            if !(min.is_finite() && max.is_finite() && min <= max) {
+                return Err(format!(
+                    "the range of {name} is {min} to {max} (must be finite, the least first)"
+                ));
+            }
+        }
         Ok(())
     }
 
-    /// Standardises one sample in place (0 for an AU that never varied in training: its
-    /// deviation at most [`AuNormalization::MIN_STD`]).
+    /// Standardises one sample in place: held to the training range, then scaled (0 for an
+    /// AU that never varied in training: its deviation at most [`AuNormalization::MIN_STD`]).
     #[inline]
     pub fn apply(&self, aus: &mut [f32; AU_COUNT]) {
-        for ((a, mean), std) in aus.iter_mut().zip(self.mean).zip(self.std) {
-            *a = if std > Self::MIN_STD {
-                (*a - mean) / std
+        for (k, a) in aus.iter_mut().enumerate() {
+            // max then min, not `clamp`, which would panic on a hand-made range the wrong way.
+            let held = a.max(self.min[k]).min(self.max[k]);
+            *a = if self.std[k] > Self::MIN_STD {
+                (held - self.mean[k]) / self.std[k]
             } else {
                 0.0
             };
@@ -192,10 +226,14 @@ mod tests {
         assert_eq!(n.std[0], 1.0);
         assert_eq!(n.std[1], AuNormalization::MIN_STD);
         assert!(AuNormalization::from_samples(&s[..5]).is_err());
-        // AU 1 never varied: whatever it is later, the network sees 0.
+        // AU 1 never varied: whatever it is later, the network sees 0. AU 0 ran from 1 to 3
+        // in training: 5 is taken as 3.
         let mut x = [5.0f32; AU_COUNT];
         n.apply(&mut x);
-        assert_eq!((x[0], x[1]), (3.0, 0.0));
+        assert_eq!((x[0], x[1]), (1.0, 0.0));
+        let mut x = [2.5f32; AU_COUNT];
+        n.apply(&mut x);
+        assert_eq!(x[0], 0.5);
         // An AU that barely varied (once 0.001 in 300 samples, deviation 6e-5) counts as one
         // that never did: scaling by its deviation took 5 to 86,000.
         let mut s = vec![0.0f32; 300 * AU_COUNT];
@@ -205,5 +243,20 @@ mod tests {
         let mut x = [5.0f32; AU_COUNT];
         n.apply(&mut x);
         assert_eq!(x[16], 0.0);
+        // Just above the floor (once 0.02, deviation 0.00115), a new value is held to the
+        // training range first: AU = 5 is taken as 0.02, not scaled to 4,337.
+        s[7 * AU_COUNT + 16] = 0.02;
+        let n = AuNormalization::from_samples(&s).unwrap();
+        assert!(n.std[16] > AuNormalization::MIN_STD);
+        assert_eq!((n.min[16], n.max[16]), (0.0, 0.02));
+        let mut x = [5.0f32; AU_COUNT];
+        n.apply(&mut x);
+        let at_max = (0.02 - n.mean[16]) / n.std[16];
+        assert_eq!(x[16], at_max);
+        assert!(
+            x[16] < 18.0,
+            "at most what the network saw in training: {}",
+            x[16]
+        );
     }
 }

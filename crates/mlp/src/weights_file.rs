@@ -12,10 +12,12 @@
 //! | `outputs` | JSON array of the 56 output names in order |
 //! | `au_mean` | JSON array of 17 numbers: the mean of each input over the training set |
 //! | `au_std` | JSON array of 17 positive numbers: its standard deviation |
+//! | `au_min`, `au_max` | JSON arrays of 17 numbers: each input's range in the training set (optional: a file without them, written before they were kept, has no range) |
 //!
-//! The network computes `relu(W x + b)` layer by layer on `x = (aus - au_mean) / au_std` (0
-//! for an AU whose `au_std` is at most [`crate::AuNormalization::MIN_STD`], one that never
-//! varied in training), the last layer without ReLU. Tensor data is copied out of the file byte by byte, so a file whose
+//! The network computes `relu(W x + b)` layer by layer on `x = (aus' - au_mean) / au_std`,
+//! where `aus'` is `aus` held to `au_min`..`au_max` (0 for an AU whose `au_std` is at most
+//! [`crate::AuNormalization::MIN_STD`], one that never varied in training), the last layer
+//! without ReLU. Tensor data is copied out of the file byte by byte, so a file whose
 //! data is not 4-byte aligned in memory reads correctly.
 
 use std::collections::HashMap;
@@ -100,6 +102,8 @@ impl Network {
             ("outputs".to_owned(), json(self.output_names())),
             ("au_mean".to_owned(), json(&n.mean)),
             ("au_std".to_owned(), json(&n.std)),
+            ("au_min".to_owned(), json(&n.min)),
+            ("au_max".to_owned(), json(&n.max)),
         ]);
         let bytes = safetensors::serialize(views, Some(metadata))
             .expect("a few small tensors and string metadata always serialise");
@@ -169,10 +173,19 @@ impl Network {
         crate::network::check_output_names(&outputs).map_err(|p| meta.bad("outputs", p))?;
         let mean = meta.array17("au_mean")?;
         let std = meta.array17("au_std")?;
-        let normalization = AuNormalization { mean, std };
+        // Files written before the training range was kept have none: no bound.
+        let unbounded = AuNormalization::identity();
+        let min = meta.optional_array17("au_min")?.unwrap_or(unbounded.min);
+        let max = meta.optional_array17("au_max")?.unwrap_or(unbounded.max);
+        let normalization = AuNormalization {
+            mean,
+            std,
+            min,
+            max,
+        };
         normalization
             .validate()
-            .map_err(|p| meta.bad("au_mean/au_std", p))?;
+            .map_err(|p| meta.bad("au_mean/au_std/au_min/au_max", p))?;
 
         let expected: Vec<String> = (0..LAYER_COUNT)
             .flat_map(|k| [weight_name(k), bias_name(k)])
@@ -270,6 +283,14 @@ impl Metadata<'_> {
         v.try_into().map_err(|v: Vec<f32>| {
             self.bad(key, format!("has {} numbers, expected {AU_COUNT}", v.len()))
         })
+    }
+
+    /// [`Metadata::array17`] of a key that may be absent.
+    fn optional_array17(&self, key: &str) -> Result<Option<[f32; AU_COUNT]>, MlpError> {
+        match self.map.and_then(|m| m.get(key)) {
+            Some(_) => self.array17(key).map(Some),
+            None => Ok(None),
+        }
     }
 }
 

@@ -4,7 +4,7 @@ mod common;
 
 use std::collections::HashMap;
 
-use myoface_mlp::{AU_COUNT, MlpError, Network};
+use myoface_mlp::{AU_COUNT, AuNormalization, MlpError, Network};
 use safetensors::Dtype;
 use safetensors::tensor::TensorView;
 
@@ -54,6 +54,16 @@ fn round_trip_is_exact() {
     net.save(&path).unwrap();
     assert_eq!(Network::load(&path).unwrap().layers(), net.layers());
     std::fs::remove_dir_all(&dir).ok();
+    // A file written before the training range was kept reads with no range.
+    let older = rewrite(&net, |_, m| {
+        m.remove("au_min");
+        m.remove("au_max");
+    });
+    let back = Network::from_safetensors(&older, "older").unwrap();
+    let unbounded = AuNormalization::identity();
+    assert_eq!(back.normalization().min, unbounded.min);
+    assert_eq!(back.normalization().max, unbounded.max);
+    assert_eq!(back.normalization().mean, net.normalization().mean);
 }
 
 #[test]
@@ -178,7 +188,12 @@ fn nan_weights_are_an_error() {
 #[test]
 fn bad_metadata_is_an_error() {
     let net = common::random_network(8);
-    let cases: [(&str, Option<&str>, &str); 5] = [
+    let range = |v: &str| format!("[{}]", vec![v; 17].join(","));
+    let (low, high) = (range("9"), range("-1"));
+    let cases: [(&str, Option<&str>, &str); 7] = [
+        // A range the wrong way round; one of the wrong length.
+        ("au_min", Some(&low), "the range of AU01 is 9 to"),
+        ("au_max", Some(&high), "the range of AU01 is"),
         ("au_std", None, "metadata `au_std`: is missing"),
         (
             "au_mean",

@@ -28,6 +28,9 @@ pub fn random_network(seed: u64) -> Network {
     let normalization = AuNormalization {
         mean: std::array::from_fn(|_| rng.random_range(0.0..2.0)),
         std: std::array::from_fn(|_| rng.random_range(0.5..2.0)),
+        // Ranges that the 0-5 inputs of `random_aus` cross on both sides.
+        min: std::array::from_fn(|_| rng.random_range(0.0..1.0)),
+        max: std::array::from_fn(|_| rng.random_range(3.5..4.5)),
     };
     Network::from_layers(params.to_layer_weights(), normalization, output_names()).unwrap()
 }
