@@ -14,6 +14,17 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 static PRESSED: AtomicBool = AtomicBool::new(false);
+/// Set while a forced stop removes the temporaries and ends the process.
+static STOPPING: AtomicBool = AtomicBool::new(false);
+
+/// Called by `main` before it returns: while a forced stop is ending the process, the main
+/// thread waits for it rather than exit alongside it (two threads in `exit` at once is
+/// undefined, and once killed the process by a signal instead of exit code 130).
+pub(crate) fn wait_for_a_forced_stop() {
+    while STOPPING.load(Ordering::SeqCst) {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}
 /// How many [`checking`] guards are alive.
 static CHECKING: AtomicUsize = AtomicUsize::new(0);
 /// How many [`committing`] guards are alive.
@@ -56,37 +67,24 @@ fn lock_temporaries() -> std::sync::MutexGuard<'static, Vec<(PathBuf, bool)>> {
     TEMPORARIES.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// How many times [`stop_at_once`] looks for what is left to remove, and how long it waits
-/// between two looks.
-const STOP_ROUNDS: usize = 5;
-const STOP_ROUND_PAUSE: std::time::Duration = std::time::Duration::from_millis(25);
-
 /// Ends the process with exit code 130 after removing the registered temporaries. A ramp's
 /// ffmpeg, should it still be running (a terminal's Ctrl-C stops it too), has its partial file
 /// removed under it and ends once its input closes with the process.
 fn stop_at_once() -> ! {
+    STOPPING.store(true, Ordering::SeqCst);
     let paths: Vec<(PathBuf, bool)> = lock_temporaries().clone();
     let (folders, temporaries): (Vec<_>, Vec<_>) = paths.into_iter().partition(|(_, e)| *e);
-    // Only what is still there: a partial video already renamed into place is the output. The
-    // main thread goes on while this runs: a frame it is writing can put a file back into a
-    // folder as it is removed, and ffmpeg can create its partial file after the first look,
-    // so what is still there is removed again, a few times over a tenth of a second.
+    // Only what is still there: a partial video already renamed into place is the output. At
+    // once, with no second look: a pause here let the main thread reach its own exit while
+    // this one exited, and the process died of a signal instead of exiting with 130.
     let mut removed = 0;
-    for round in 0..STOP_ROUNDS {
-        if round > 0 {
-            std::thread::sleep(STOP_ROUND_PAUSE);
-        }
-        for (path, _) in &temporaries {
-            let gone = if path.is_dir() {
-                std::fs::remove_dir_all(path)
-            } else {
-                std::fs::remove_file(path)
-            };
-            removed += usize::from(gone.is_ok());
-        }
-        if temporaries.iter().all(|(path, _)| !path.exists()) {
-            break;
-        }
+    for (path, _) in &temporaries {
+        let gone = if path.is_dir() {
+            std::fs::remove_dir_all(path)
+        } else {
+            std::fs::remove_file(path)
+        };
+        removed += usize::from(gone.is_ok());
     }
     // Then the folders the run made, if they are empty now.
     removed += folders

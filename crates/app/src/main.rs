@@ -139,6 +139,7 @@ fn main() -> ExitCode {
         Command::Detect(args) => detect::run(args),
         Command::Render(args) => render::run(*args),
     };
+    interrupt::wait_for_a_forced_stop();
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

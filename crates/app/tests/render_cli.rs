@@ -228,9 +228,14 @@ fn a_ramp_stopped_by_ctrl_c_exits_130_and_leaves_the_output_as_it_was() {
             .stderr(std::process::Stdio::piped())
             .spawn()
             .unwrap();
-        // Until the ramp has begun its frames (its hidden temporary is there).
+        // Until the ramp has begun its frames (its hidden temporary is there; not the probe
+        // that checks the folder takes files, which comes before the model is even loaded, so
+        // a press then found no ramp to stop and stopped at once).
         let start = std::time::Instant::now();
-        while hidden(folder).is_empty() {
+        while !hidden(folder)
+            .iter()
+            .any(|n| !n.starts_with(".myoface-write-test-"))
+        {
             assert!(start.elapsed().as_secs() < 120, "the ramp did not start");
             std::thread::sleep(std::time::Duration::from_millis(100));
         }
