@@ -482,6 +482,9 @@ impl Renderer {
     pub fn new(gpu: &GpuContext, model: &FaceModel, options: &RenderOptions) -> Result<Self> {
         let device = &gpu.device;
         options.validate(device.limits().max_texture_dimension_2d)?;
+        // Out of memory is caught too: wgpu's default for an error outside a scope is a panic,
+        // and a large image with MSAA (8192 x 8192 x 4 samples) can exceed a GPU's memory.
+        let out_of_memory = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("render_mesh.wgsl"),
@@ -730,7 +733,17 @@ impl Renderer {
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        if let Some(e) = pollster::block_on(scope.pop()) {
+        // Both popped before either is reported: a texture that did not fit is then invalid,
+        // and the validation error it causes would hide the reason.
+        let invalid = pollster::block_on(scope.pop());
+        if let Some(e) = pollster::block_on(out_of_memory.pop()) {
+            return Err(Error::Gpu(format!(
+                "building the renderer for {} x {} pixels with {}x MSAA ran out of GPU memory \
+                 ({e}); a smaller image or MSAA 1 needs less",
+                options.width, options.height, options.msaa_samples
+            )));
+        }
+        if let Some(e) = invalid {
             return Err(Error::Gpu(format!("building the renderer failed: {e}")));
         }
         Ok(Self {

@@ -408,3 +408,37 @@ fn bad_options_exit_2_and_keep_the_existing_output() {
     assert_eq!(r.status.code(), Some(2), "{err}");
     assert!(err.contains("cannot write into the folder /proc"), "{err}");
 }
+
+/// A GPU that runs out of memory for a large image is an error that says so (wgpu's default
+/// for such an error was a panic). The GPU's memory is made small here with an address-space
+/// limit (`prlimit`, util-linux), under which lavapipe's 8192 x 8192 x 4-sample targets do not
+/// fit.
+#[test]
+fn a_gpu_out_of_memory_is_an_error_not_a_panic() {
+    let dir = scratch("render", "oom");
+    let out = dir.join("big.png");
+    std::fs::write(&out, "an older image").unwrap();
+    let o = std::process::Command::new("prlimit")
+        .arg("--as=3000000000")
+        .arg(env!("CARGO_BIN_EXE_myoface"))
+        .args([
+            "render",
+            "--expression",
+            "joy",
+            "--cpu",
+            "--subdivision",
+            "0",
+        ])
+        .args(["--width", "8192", "--height", "8192", "-o"])
+        .arg(&out)
+        .output();
+    let Ok(o) = o else {
+        println!("skipped: prlimit (util-linux) is not installed");
+        return;
+    };
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("ran out of GPU memory"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "an older image");
+}
