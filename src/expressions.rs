@@ -197,21 +197,39 @@ where
 }
 
 impl ExpressionWeights {
-    /// Reads a weight file.
+    /// Largest weight file read, bytes: the built-in ones are a few hundred.
+    pub const MAX_FILE_BYTES: u64 = 1 << 20;
+
+    /// Reads a weight file: a regular file (a pipe would block, a device such as `/dev/zero`
+    /// would be read until memory ran out) of at most [`ExpressionWeights::MAX_FILE_BYTES`].
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::ExpressionFile {
+        let err = |detail: String| Error::ExpressionFile {
             path: path.to_owned(),
-            detail: e.to_string(),
-        })?;
+            detail,
+        };
+        let meta = std::fs::metadata(path).map_err(|e| err(e.to_string()))?;
+        if !meta.is_file() {
+            return Err(err("not a regular file".into()));
+        }
+        if meta.len() > Self::MAX_FILE_BYTES {
+            return Err(err(format!(
+                "{} bytes, more than the {} a weight file may hold",
+                meta.len(),
+                Self::MAX_FILE_BYTES
+            )));
+        }
+        let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
         Self::parse(&text, path)
     }
 
-    /// Parses a weight file's text; `path` names it in errors.
+    /// Parses a weight file's text; `path` names it in errors. A byte-order mark before it
+    /// (Notepad's) is skipped.
     pub fn parse(text: &str, path: &Path) -> Result<Self> {
         let err = |detail: String| Error::ExpressionFile {
             path: path.to_owned(),
             detail,
         };
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let file: File = serde_json::from_str(text).map_err(|e| err(e.to_string()))?;
         let weights = Self {
             name: file.expression,
@@ -298,6 +316,16 @@ mod tests {
             let text = format!(r#"{{"expression":"x","muscles":{{"{jaw}":1}}}}"#);
             let e = ExpressionWeights::parse(&text, p).unwrap_err().to_string();
             assert!(e.contains("is not a muscle") && e.contains(jaw), "{e}");
+        }
+        // Notepad's byte-order mark is skipped; a device or a folder is not read.
+        let bom = format!("\u{feff}{}", Expression::Joy.source());
+        assert_eq!(
+            ExpressionWeights::parse(&bom, p).unwrap(),
+            Expression::Joy.weights()
+        );
+        for not_a_file in ["/dev/zero", "/tmp"] {
+            let e = ExpressionWeights::load(Path::new(not_a_file)).unwrap_err();
+            assert!(e.to_string().contains("not a regular file"), "{e}");
         }
     }
 
