@@ -114,6 +114,8 @@ pub(crate) enum Bound {
     AboveZero,
     AtLeastZero,
     ZeroToOne,
+    /// Above 0 and at most this.
+    AboveZeroTo(f64),
 }
 
 impl Bound {
@@ -123,14 +125,16 @@ impl Bound {
                 Self::AboveZero => v > 0.0,
                 Self::AtLeastZero => v >= 0.0,
                 Self::ZeroToOne => (0.0..=1.0).contains(&v),
+                Self::AboveZeroTo(max) => v > 0.0 && v <= max,
             }
     }
 
-    fn text(self) -> &'static str {
+    fn text(self) -> String {
         match self {
-            Self::AboveZero => "a finite value above 0",
-            Self::AtLeastZero => "a finite value of at least 0",
-            Self::ZeroToOne => "0 to 1",
+            Self::AboveZero => "a finite value above 0".into(),
+            Self::AtLeastZero => "a finite value of at least 0".into(),
+            Self::ZeroToOne => "0 to 1".into(),
+            Self::AboveZeroTo(max) => format!("a value above 0 and at most {max}"),
         }
     }
 }

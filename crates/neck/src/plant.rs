@@ -13,7 +13,7 @@ use crate::vector::Isa;
 /// Physical settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlantParams {
-    /// Physics step, s. Default 0.00025 (4 kHz).
+    /// Physics step, s. Default 0.00025 (4 kHz); at most [`PlantParams::MAX_DT`].
     pub dt: f64,
     /// Whether gravity acts. Default true.
     pub gravity: bool,
@@ -30,14 +30,20 @@ pub struct PlantParams {
 }
 
 impl PlantParams {
+    /// The longest physics step, s (500 Hz): the explicit integration of the stiff neck holds a
+    /// 30 degree yaw with it (`crates/neck/tests/control.rs`), while a hostile pass found 5 ms
+    /// diverge and 0.1 to 1 s end with the head past its range, nowhere near the target, with
+    /// no error.
+    pub const MAX_DT: f64 = 0.002;
+
     /// Checks every field's range; the error names the field and its range.
     pub fn validate(&self) -> Result<(), crate::NeckError> {
-        use crate::control::Bound::{AboveZero, AtLeastZero};
+        use crate::control::Bound::{AboveZero, AboveZeroTo, AtLeastZero};
         let a = &self.activation;
         crate::control::check_fields(
             "plant",
             &[
-                ("dt", self.dt, AboveZero),
+                ("dt", self.dt, AboveZeroTo(Self::MAX_DT)),
                 ("damping_scale", self.damping_scale, AtLeastZero),
                 ("stiffness_scale", self.stiffness_scale, AtLeastZero),
                 ("limit_stiffness", self.limit_stiffness, AtLeastZero),

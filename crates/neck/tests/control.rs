@@ -278,7 +278,22 @@ fn out_of_range_settings_and_runs_are_refused() {
         assert!(e.contains("expected"), "the range is named: {e}");
         assert_eq!(n.plant.time, 0.0, "no step taken");
     }
-    for dt in [f64::NAN, -1.0, 0.0] {
+    // The longest step allowed still holds a target; a longer one is refused.
+    let plant = PlantParams {
+        dt: PlantParams::MAX_DT,
+        ..Default::default()
+    };
+    let mut n = Neck::new(&NeckData::default_model(), plant, ControlParams::default());
+    let target = HeadTarget::degrees(30.0, 0.0, 0.0);
+    n.set_target(target).unwrap();
+    n.run(2.0, 0.1, |_| {}).unwrap();
+    let off = error_deg(n.sample().head, target);
+    assert!(
+        off < 1.0,
+        "at dt {} the head ends {off} degrees off",
+        PlantParams::MAX_DT
+    );
+    for dt in [f64::NAN, -1.0, 0.0, 0.0021, 1.0] {
         let plant = PlantParams {
             dt,
             ..Default::default()
