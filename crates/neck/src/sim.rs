@@ -83,7 +83,8 @@ impl Neck {
 
     /// Runs for `duration` s, calling `on_sample` at the start, then at the physics step
     /// nearest each multiple of `every` s (every step if `every` is shorter), and at the end.
-    /// Fails, naming the time, if the state stops being finite, and before any step if a
+    /// Fails, naming the time, if a sample (head, joints or activations) is not finite, before
+    /// it is handed on, and before any step if a
     /// plant or controller setting is out of its range ([`PlantParams::validate`],
     /// [`ControlParams::validate`]), the duration is not finite or below 0, the period not
     /// above 0, or the run longer than [`MAX_RUN_STEPS`]. ([`Neck::step`] checks nothing.)
@@ -117,21 +118,33 @@ impl Neck {
         // The step of sample k (1-based), strictly increasing in k.
         let step_of = |k: usize| ((k as f64 * every / dt).round() as usize).max(k);
         let mut next = 1;
-        on_sample(&self.sample());
+        // Every value a sample hands on, not the head's alone: a NaN activation (a state set
+        // by hand) went into the samples while the head was still finite.
+        let checked = |sample: Sample| {
+            let finite = sample
+                .head
+                .iter()
+                .copied()
+                .chain(sample.joints.iter().flat_map(|j| j.to_array()))
+                .chain(sample.activations.iter().copied())
+                .all(f64::is_finite);
+            if finite {
+                Ok(sample)
+            } else {
+                Err(NeckError::Invalid(format!(
+                    "the simulation became non-finite at t = {:.4} s",
+                    sample.time
+                )))
+            }
+        };
+        on_sample(&checked(self.sample())?);
         for s in 1..=steps {
             self.step();
             if s >= step_of(next) || s == steps {
                 while step_of(next) <= s {
                     next += 1;
                 }
-                let sample = self.sample();
-                if !sample.head.iter().all(|v| v.is_finite()) {
-                    return Err(NeckError::Invalid(format!(
-                        "the simulation became non-finite at t = {:.4} s",
-                        self.plant.time
-                    )));
-                }
-                on_sample(&sample);
+                on_sample(&checked(self.sample())?);
             }
         }
         Ok(())

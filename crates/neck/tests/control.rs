@@ -278,6 +278,13 @@ fn out_of_range_settings_and_runs_are_refused() {
         assert!(e.contains("expected"), "the range is named: {e}");
         assert_eq!(n.plant.time, 0.0, "no step taken");
     }
+    // A NaN activation set by hand is found in the first sample, before it is handed on.
+    let mut n = neck(ControlParams::default());
+    n.plant.activation[0] = f64::NAN;
+    let mut handed = 0;
+    let e = n.run(0.05, 0.01, |_| handed += 1).unwrap_err().to_string();
+    assert!(e.contains("non-finite at t = 0.0000 s"), "{e}");
+    assert_eq!(handed, 0);
     // The longest step allowed still holds a target; a longer one is refused.
     let plant = PlantParams {
         dt: PlantParams::MAX_DT,
