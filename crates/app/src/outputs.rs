@@ -279,7 +279,10 @@ impl Staged {
             .collect();
         let mut result = Ok(());
         for (k, (staging, output)) in files.iter().enumerate() {
-            if let Err(e) = std::fs::rename(staging, output) {
+            // A file replaced keeps its permissions (a private one stays private).
+            let renamed = myoface_files::keep_permissions(output, staging)
+                .and_then(|()| std::fs::rename(staging, output));
+            if let Err(e) = renamed {
                 for ((_, done), (existed, backup)) in files[..k].iter().zip(&backups) {
                     let _ = match (existed, backup) {
                         (_, Some(b)) => std::fs::rename(b, done),
@@ -359,6 +362,9 @@ mod tests {
             1,
             "staging files left behind"
         );
+        // A private output stays private when it is replaced.
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&a, std::fs::Permissions::from_mode(0o600)).unwrap();
         let mut staged = Staged::default();
         std::fs::write(staged.stage(&a), "new a").unwrap();
         std::fs::write(staged.stage(&b), "new b").unwrap();
@@ -366,6 +372,8 @@ mod tests {
         assert_eq!(std::fs::read_to_string(&a).unwrap(), "new a");
         assert_eq!(std::fs::read_to_string(&b).unwrap(), "new b");
         assert_eq!(std::fs::read_dir(&d).unwrap().count(), 2);
+        let mode = std::fs::metadata(&a).unwrap().permissions().mode();
+        assert_eq!(mode & 0o777, 0o600);
         std::fs::remove_dir_all(&d).unwrap();
     }
 

@@ -8,9 +8,20 @@ use std::path::Path;
 /// (never a file of the user's nor a link), synced and then renamed over `path`: an existing
 /// file is replaced whole or not at all, and a failed write leaves no temporary file behind.
 /// The error is the system's alone (its kind and text, e.g. "No space left on device"): the
-/// caller names `path`, and the temporary file, gone by then, is not named.
+/// caller names `path`, and the temporary file, gone by then, is not named. A file replaced
+/// keeps its permissions ([`keep_permissions`]).
 pub fn write_replacing(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     write_through_temporary(path, bytes).map_err(system_error)
+}
+
+/// Gives `replacement` the permissions of the regular file at `existing`, if there is one, so
+/// that a file replaced keeps them (a private 0600 file came back 0644). A link at `existing` is
+/// replaced by the file like any other name, its target left as it was.
+pub fn keep_permissions(existing: &Path, replacement: &Path) -> std::io::Result<()> {
+    match std::fs::symlink_metadata(existing) {
+        Ok(meta) if meta.is_file() => std::fs::set_permissions(replacement, meta.permissions()),
+        _ => Ok(()),
+    }
 }
 
 /// `tempfile`'s errors end their text with the temporary file's path (` at path "..."`), a
@@ -36,6 +47,7 @@ fn write_through_temporary(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666));
     let mut file = builder.tempfile_in(folder)?;
     file.write_all(bytes)?;
+    keep_permissions(path, file.path())?;
     file.as_file().sync_all()?;
     file.persist(path).map_err(|e| e.error)?;
     Ok(())
@@ -68,6 +80,15 @@ mod tests {
         assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 3);
         let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions();
         assert_eq!(mode(&path), mode(&reference));
+        // A private file stays private when it is replaced.
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600)).unwrap();
+            write_replacing(&path, b"third").unwrap();
+            assert_eq!(mode(&path).mode() & 0o777, 0o600);
+            std::fs::set_permissions(&path, mode(&reference)).unwrap();
+        }
         // Into a folder that is not there: an error, and nothing made.
         let missing = dir.join("no such folder").join("out.csv");
         let e = write_replacing(&missing, b"x").unwrap_err();
