@@ -771,6 +771,8 @@ fn bad_states_options_and_poses_are_errors_that_name_the_problem() {
     let mut c = d;
     c.lights.key.direction = [0.0; 3];
     assert!(bad(c).unwrap().contains("key light direction"));
+    c.lights.key.direction = [1e30; 3];
+    assert!(bad(c).unwrap().contains("finite length"));
     let mut c = d;
     c.lights.fill.color[1] = f32::INFINITY;
     assert!(bad(c).unwrap().contains("fill light colour"));

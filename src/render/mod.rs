@@ -312,10 +312,12 @@ impl RenderOptions {
         }
         let l = &self.lights;
         for (name, light) in [("key", l.key), ("fill", l.fill), ("rim", l.rim)] {
+            // Its length finite too: [1e30; 3]'s overflowed, and the light silently became +z.
             let d = Vec3::from(light.direction);
-            if !(d.is_finite() && d.length() > 1e-6) {
+            if !(d.is_finite() && d.length() > 1e-6 && d.length().is_finite()) {
                 return bad(format!(
-                    "{name} light direction {:?}: expected a finite, non-zero vector",
+                    "{name} light direction {:?}: expected a finite, non-zero vector of finite \
+                     length",
                     light.direction
                 ));
             }
