@@ -80,7 +80,8 @@ pub(crate) struct ActivationArgs {
     /// sides) to values, applied in the file's order; a name given twice is an error.
     #[arg(long, value_name = "FILE.json")]
     activations: Option<PathBuf>,
-    /// A muscle activation in [0, 1], e.g. `zygomaticus_major=0.8`; may be repeated.
+    /// A muscle activation in [0, 1], e.g. `zygomaticus_major=0.8`; may be repeated, setting
+    /// each value once (a pair's name sets both sides).
     #[arg(long = "muscle", value_name = "NAME=VALUE")]
     muscles: Vec<String>,
     /// Jaw opening in [0, 1] (1 = 26 degrees).
@@ -344,6 +345,9 @@ fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activati
             }
         }
     }
+    // What --muscle has set, by index: a value given twice (directly or through a pair's
+    // name) would be a guess at which was meant, as a name twice in --activations is.
+    let mut set_by_option: Vec<(usize, &str)> = Vec::new();
     for m in &args.muscles {
         let (name, text) = m
             .split_once('=')
@@ -355,7 +359,16 @@ fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activati
             .map_err(|_| usage(format!("--muscle {m}: `{text}` is not a number")))?;
         // The name first; then a value out of range as it was typed (1e40 parses to infinity,
         // 1e38 prints with 39 digits). NaN is `set`'s to refuse.
-        Activations::indices_of(name.trim()).map_err(usage)?;
+        let indices = Activations::indices_of(name.trim()).map_err(usage)?;
+        for i in indices {
+            if let Some((_, before)) = set_by_option.iter().find(|(j, _)| *j == i) {
+                return Err(usage(format!(
+                    "--muscle {m}: {} is already set by --muscle {before}",
+                    muscles::activation_name(i).unwrap_or_default()
+                )));
+            }
+            set_by_option.push((i, m));
+        }
         if !value.is_nan() && !(0.0..=1.0).contains(&value) {
             return Err(usage(format!(
                 "--muscle {m}: `{}` is outside [0, 1]",
@@ -370,6 +383,13 @@ fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activati
         ("jaw_twist", args.jaw_twist),
     ] {
         if let Some(v) = v {
+            let i = Activations::indices_of(name).map_err(usage)?[0];
+            if let Some((_, m)) = set_by_option.iter().find(|(j, _)| *j == i) {
+                return Err(usage(format!(
+                    "--{} and --muscle {m} both set {name}; give one",
+                    name.replace('_', "-")
+                )));
+            }
             a.set(name, v).map_err(usage)?;
         }
     }

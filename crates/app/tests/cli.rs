@@ -225,6 +225,31 @@ fn bad_activations_are_usage_errors_and_write_nothing() {
             vec!["sim", "--muscle", "zygomaticus_major", "-o", o_str],
             "NAME=VALUE",
         ),
+        // A value set twice is a guess at which was meant.
+        (
+            vec![
+                "sim",
+                "--muscle",
+                "zygomaticus_major=0.1",
+                "--muscle",
+                "zygomaticus_major_left=0.9",
+                "-o",
+                o_str,
+            ],
+            "zygomaticus_major_left is already set by --muscle zygomaticus_major=0.1",
+        ),
+        (
+            vec![
+                "sim",
+                "--muscle",
+                "jaw_rotation=0.5",
+                "--jaw-rotation",
+                "0.2",
+                "-o",
+                o_str,
+            ],
+            "--jaw-rotation and --muscle jaw_rotation=0.5 both set jaw_rotation",
+        ),
         // No name at all is a missing name, not a misspelt one.
         (
             vec!["sim", "--muscle", "=0.5", "-o", o_str],
