@@ -26,10 +26,12 @@ pub struct NeckArgs {
     /// (yaw=60,pitch=-55,roll=35 is held).
     #[arg(long, default_value = "yaw=0,pitch=0,roll=0")]
     target: String,
-    /// Simulated time, s.
+    /// Simulated time, s: at least one physics step (0.25 ms), at most 600.
     #[arg(long, allow_negative_numbers = true, default_value_t = 2.0)]
     duration: f64,
-    /// Rows of the trace per simulated second.
+    /// Rows of the trace per simulated second, at most 4000 (the physics rate), and at most
+    /// 1,000,000 rows in all. Each row is at the physics step nearest its time, so a rate that does
+    /// not divide 4000 gives rows up to half a step off its grid, and the last row is at the end.
     #[arg(long, allow_negative_numbers = true, default_value_t = 200.0)]
     sample_rate: f64,
     /// Co-contraction tone in [0, 1] (baseline activation of every muscle).
@@ -81,18 +83,46 @@ fn parse_target(text: &str) -> Result<HeadTarget> {
     Ok(HeadTarget::degrees(yaw, pitch, roll))
 }
 
+/// Most rows of a trace: 250 s at the physics rate. A row is about 800 bytes of CSV, and the
+/// rows are held in memory until the end (120 s at 4000 per s, 480,000 rows, took 770 MB).
+const MAX_ROWS: f64 = 1_000_000.0;
+
+/// A number as a message shows it: in exponent form where the plain one would run long
+/// (1e308 has 309 digits).
+fn shown(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-3..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 pub fn run(args: NeckArgs) -> Result<()> {
     let target = parse_target(&args.target)?;
-    if !(args.duration > 0.0 && args.duration.is_finite() && args.duration <= 600.0) {
+    // At least one physics step: a shorter run is rounded to none, and writes the start alone.
+    let dt = PlantParams::default().dt;
+    if !(args.duration >= dt && args.duration.is_finite() && args.duration <= 600.0) {
         return Err(usage(format!(
-            "--duration {}: expected more than 0 and at most 600 s",
-            args.duration
+            "--duration {}: expected at least one physics step ({dt} s) and at most 600 s",
+            shown(args.duration)
         )));
     }
     if !(args.sample_rate > 0.0 && args.sample_rate <= 4000.0) {
         return Err(usage(format!(
             "--sample-rate {}: expected more than 0 and at most 4000 per s",
-            args.sample_rate
+            shown(args.sample_rate)
+        )));
+    }
+    // The rows are kept in memory and written at the end: a bound on them bounds both.
+    let rows = args.duration * args.sample_rate;
+    if rows > MAX_ROWS {
+        return Err(usage(format!(
+            "--duration {} s at --sample-rate {} per s is {rows:.0} rows, more than the {MAX_ROWS} \
+             a trace may hold (about {} MB of CSV, held in memory until written); lower one of \
+             them",
+            args.duration,
+            args.sample_rate,
+            MAX_ROWS as u64 * 800 / 1_000_000
         )));
     }
     if !(0.0..=1.0).contains(&args.tone) {

@@ -84,7 +84,16 @@ fn bad_targets_are_usage_errors_and_far_targets_are_clamped() {
             ["--sample-rate", "0"],
             "--sample-rate 0: expected more than 0 and at most 4000",
         ),
-        (["--duration", "-1"], "--duration -1: expected more than 0"),
+        (
+            ["--duration", "-1"],
+            "--duration -1: expected at least one physics step",
+        ),
+        // Shorter than a step: the run would be the start alone.
+        (
+            ["--duration", "0.0001"],
+            "--duration 1e-4: expected at least one physics step",
+        ),
+        (["--duration", "1e308"], "--duration 1e308: expected"),
     ] {
         let o = myoface(&[&["neck", "-o", csv.to_str().unwrap()], &args[..]].concat());
         let target = args.join(" ");
@@ -92,6 +101,22 @@ fn bad_targets_are_usage_errors_and_far_targets_are_clamped() {
         assert_eq!(o.status.code(), Some(2), "{target}: {err}");
         assert!(err.contains(message), "{target}: {err}");
     }
+    // A trace too long to hold: refused at once, naming the rows.
+    let o = myoface(&[
+        "neck",
+        "-o",
+        csv.to_str().unwrap(),
+        "--duration",
+        "600",
+        "--sample-rate",
+        "4000",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("is 2400000 rows, more than the 1000000"),
+        "{err}"
+    );
     assert!(!csv.exists(), "nothing written on bad input");
     let o = myoface(&[
         "neck",
