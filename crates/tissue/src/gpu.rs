@@ -287,21 +287,34 @@ fn copy_to_table(enc: &mut wgpu::CommandEncoder, buffer: &wgpu::Buffer, texture:
 }
 
 fn storage(
-    device: &wgpu::Device,
+    gpu: &GpuContext,
     label: &str,
     contents: &[u8],
     extra: wgpu::BufferUsages,
 ) -> wgpu::Buffer {
-    // wgpu rejects empty bindings; pad to at least 16 bytes.
+    upload(gpu, label, contents, wgpu::BufferUsages::STORAGE | extra)
+}
+
+/// A buffer holding `contents`, written through the queue. Not `create_buffer_init`, which maps
+/// the buffer at creation and panics when that fails, as it does when the buffer did not fit in
+/// the GPU's memory: this way the failure reaches the caller's error scope.
+fn upload(
+    gpu: &GpuContext,
+    label: &str,
+    contents: &[u8],
+    usage: wgpu::BufferUsages,
+) -> wgpu::Buffer {
+    // wgpu rejects empty bindings, and writes whole 4-byte words: at least 16 bytes, padded.
     let mut data = contents.to_vec();
-    if data.len() < 16 {
-        data.resize(16, 0);
-    }
-    device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+    data.resize(data.len().max(16).next_multiple_of(4), 0);
+    let buffer = gpu.device.create_buffer(&wgpu::BufferDescriptor {
         label: Some(label),
-        contents: &data,
-        usage: wgpu::BufferUsages::STORAGE | extra,
-    })
+        size: data.len() as u64,
+        usage: usage | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    gpu.queue.write_buffer(&buffer, 0, &data);
+    buffer
 }
 
 impl<'m> GpuSim<'m> {
@@ -325,16 +338,19 @@ impl<'m> GpuSim<'m> {
                 limit
             )));
         }
+        // Out of memory is caught too (wgpu's default for an error outside a scope is a
+        // panic): the buffers of level 3 are large for a small GPU.
+        let out_of_memory = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let states = [
             storage(
-                device,
+                gpu,
                 "state 0",
                 &state_bytes,
                 copy | wgpu::BufferUsages::VERTEX,
             ),
             storage(
-                device,
+                gpu,
                 "state 1",
                 &state_bytes,
                 copy | wgpu::BufferUsages::VERTEX,
@@ -360,39 +376,40 @@ impl<'m> GpuSim<'m> {
         let (posed, normals) = model.pose(a.jaw());
         let mut pose_data = posed;
         pose_data.extend(normals);
-        let pose = storage(device, "pose", bytemuck::cast_slice(&pose_data), copy);
-        let nodes = storage(device, "nodes", bytemuck::cast_slice(&model.nodes), copy);
+        let pose = storage(gpu, "pose", bytemuck::cast_slice(&pose_data), copy);
+        let nodes = storage(gpu, "nodes", bytemuck::cast_slice(&model.nodes), copy);
         let element_refs = storage(
-            device,
+            gpu,
             "element refs",
             bytemuck::cast_slice(&model.element_refs),
             copy,
         );
-        let prisms = storage(device, "prisms", bytemuck::cast_slice(&model.prisms), copy);
+        let prisms = storage(gpu, "prisms", bytemuck::cast_slice(&model.prisms), copy);
         let muscle_refs = storage(
-            device,
+            gpu,
             "muscle refs",
             bytemuck::cast_slice(&model.muscle_refs),
             copy,
         );
         let muscles = storage(
-            device,
+            gpu,
             "muscles",
             bytemuck::cast_slice(&model.muscle_records(&a)),
             copy,
         );
-        let stats = storage(device, "stats", &[0u8; 16], copy);
+        let stats = storage(gpu, "stats", &[0u8; 16], copy);
         let node_power = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("node power"),
             size: (model.node_count().max(4) * 4) as u64,
             usage: wgpu::BufferUsages::STORAGE,
             mapped_at_creation: false,
         });
-        let uniforms = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("step uniforms"),
-            contents: bytemuck::bytes_of(&StepMode::Dynamics.uniforms(model)),
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-        });
+        let uniforms = upload(
+            gpu,
+            "step uniforms",
+            bytemuck::bytes_of(&StepMode::Dynamics.uniforms(model)),
+            wgpu::BufferUsages::UNIFORM,
+        );
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("tissue_step.wgsl"),
             source: wgpu::ShaderSource::Wgsl(TISSUE_STEP_WGSL.into()),
@@ -521,7 +538,17 @@ impl<'m> GpuSim<'m> {
         );
         let bind_groups = [step_group(0), step_group(1)];
         let prism_groups = [prism_group(0), prism_group(1)];
-        if let Some(err) = pollster::block_on(scope.pop()) {
+        // Both popped before either is reported: a buffer that did not fit is then invalid, and
+        // the validation error it causes would hide the reason.
+        let invalid = pollster::block_on(scope.pop());
+        if let Some(err) = pollster::block_on(out_of_memory.pop()) {
+            return Err(TissueError::Gpu(format!(
+                "the tissue kernel for {} nodes ran out of GPU memory ({err}); a lower \
+                 subdivision level needs less",
+                model.node_count()
+            )));
+        }
+        if let Some(err) = invalid {
             return Err(TissueError::Gpu(format!(
                 "creating the tissue kernel failed: {err}"
             )));
