@@ -26,7 +26,7 @@ use glam::{Mat4, Quat, Vec3};
 use wgpu::util::DeviceExt;
 
 use crate::error::{Error, Result};
-use myoface_tissue::gpu::{GpuContext, GpuSim};
+use myoface_tissue::gpu::{BuildFailure, BuildScopes, GpuContext, GpuSim};
 use myoface_tissue::jaw::{JawPose, blend, blend_normal};
 use myoface_tissue::rigid::RigidMesh;
 use myoface_tissue::{FaceModel, Simulator};
@@ -484,10 +484,8 @@ impl Renderer {
     pub fn new(gpu: &GpuContext, model: &FaceModel, options: &RenderOptions) -> Result<Self> {
         let device = &gpu.device;
         options.validate(device.limits().max_texture_dimension_2d)?;
-        // Out of memory is caught too: wgpu's default for an error outside a scope is a panic,
-        // and a large image with MSAA (8192 x 8192 x 4 samples) can exceed a GPU's memory.
-        let out_of_memory = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        // A large image with MSAA (8192 x 8192 x 4 samples) can exceed a GPU's memory.
+        let scopes = BuildScopes::push(device);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("render_mesh.wgsl"),
             source: wgpu::ShaderSource::Wgsl(RENDER_MESH_WGSL.into()),
@@ -735,18 +733,18 @@ impl Renderer {
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        // Both popped before either is reported: a texture that did not fit is then invalid,
-        // and the validation error it causes would hide the reason.
-        let invalid = pollster::block_on(scope.pop());
-        if let Some(e) = pollster::block_on(out_of_memory.pop()) {
-            return Err(Error::Gpu(format!(
-                "building the renderer for {} x {} pixels with {}x MSAA ran out of GPU memory \
-                 ({e}); a smaller image or MSAA 1 needs less",
-                options.width, options.height, options.msaa_samples
-            )));
-        }
-        if let Some(e) = invalid {
-            return Err(Error::Gpu(format!("building the renderer failed: {e}")));
+        match scopes.pop() {
+            Some(BuildFailure::OutOfMemory(e)) => {
+                return Err(Error::Gpu(format!(
+                    "building the renderer for {} x {} pixels with {}x MSAA ran out of GPU \
+                     memory ({e}); a smaller image or MSAA 1 needs less",
+                    options.width, options.height, options.msaa_samples
+                )));
+            }
+            Some(BuildFailure::Invalid(e)) => {
+                return Err(Error::Gpu(format!("building the renderer failed: {e}")));
+            }
+            None => {}
         }
         Ok(Self {
             gpu: gpu.clone(),

@@ -286,6 +286,49 @@ fn copy_to_table(enc: &mut wgpu::CommandEncoder, buffer: &wgpu::Buffer, texture:
     );
 }
 
+/// Error scopes around the building of GPU resources, for out of memory as well as validation:
+/// wgpu's default for an error outside a scope is a panic, and a large buffer or texture can
+/// exceed a GPU's memory. The renderer builds its resources inside them too.
+#[must_use = "the scopes must be popped to learn whether the build failed"]
+pub struct BuildScopes {
+    // Fields drop in this order, the last pushed first: wgpu's scopes are a stack (an early
+    // return between `push` and `pop` drops them).
+    validation: wgpu::ErrorScopeGuard,
+    out_of_memory: wgpu::ErrorScopeGuard,
+}
+
+/// Why building GPU resources failed (see [`BuildScopes`]).
+#[derive(Debug)]
+pub enum BuildFailure {
+    /// A resource did not fit in the GPU's memory.
+    OutOfMemory(wgpu::Error),
+    /// A resource or pipeline was invalid.
+    Invalid(wgpu::Error),
+}
+
+impl BuildScopes {
+    /// Starts catching the errors of `device` on this thread.
+    pub fn push(device: &wgpu::Device) -> Self {
+        let out_of_memory = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        Self {
+            validation,
+            out_of_memory,
+        }
+    }
+
+    /// Stops catching and says what failed, out of memory before a validation error: a
+    /// resource that did not fit is then invalid, and the validation error it causes would
+    /// hide the reason.
+    pub fn pop(self) -> Option<BuildFailure> {
+        let invalid = pollster::block_on(self.validation.pop());
+        let out_of_memory = pollster::block_on(self.out_of_memory.pop());
+        out_of_memory
+            .map(BuildFailure::OutOfMemory)
+            .or(invalid.map(BuildFailure::Invalid))
+    }
+}
+
 fn storage(
     gpu: &GpuContext,
     label: &str,
@@ -338,10 +381,8 @@ impl<'m> GpuSim<'m> {
                 limit
             )));
         }
-        // Out of memory is caught too (wgpu's default for an error outside a scope is a
-        // panic): the buffers of level 3 are large for a small GPU.
-        let out_of_memory = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        // The buffers of level 3 are large for a small GPU.
+        let scopes = BuildScopes::push(device);
         let states = [
             storage(
                 gpu,
@@ -538,20 +579,20 @@ impl<'m> GpuSim<'m> {
         );
         let bind_groups = [step_group(0), step_group(1)];
         let prism_groups = [prism_group(0), prism_group(1)];
-        // Both popped before either is reported: a buffer that did not fit is then invalid, and
-        // the validation error it causes would hide the reason.
-        let invalid = pollster::block_on(scope.pop());
-        if let Some(err) = pollster::block_on(out_of_memory.pop()) {
-            return Err(TissueError::Gpu(format!(
-                "the tissue kernel for {} nodes ran out of GPU memory ({err}); a lower \
-                 subdivision level needs less",
-                model.node_count()
-            )));
-        }
-        if let Some(err) = invalid {
-            return Err(TissueError::Gpu(format!(
-                "creating the tissue kernel failed: {err}"
-            )));
+        match scopes.pop() {
+            Some(BuildFailure::OutOfMemory(err)) => {
+                return Err(TissueError::Gpu(format!(
+                    "the tissue kernel for {} nodes ran out of GPU memory ({err}); a lower \
+                     subdivision level needs less",
+                    model.node_count()
+                )));
+            }
+            Some(BuildFailure::Invalid(err)) => {
+                return Err(TissueError::Gpu(format!(
+                    "creating the tissue kernel failed: {err}"
+                )));
+            }
+            None => {}
         }
         Ok(Self {
             model,
