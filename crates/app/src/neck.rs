@@ -97,6 +97,49 @@ fn shown(v: f64) -> String {
     }
 }
 
+/// An angle in radians as the summaries show it, in degrees to a tenth: a value that rounds to
+/// zero is shown as 0.0, not -0.0.
+fn shown_degrees(radians: f64) -> f64 {
+    let tenths = (radians.to_degrees() * 10.0).round();
+    if tenths == 0.0 { 0.0 } else { tenths / 10.0 }
+}
+
+/// The yaw, in degrees, past which a yaw with little pitch or roll is not held (see
+/// `--target`'s help).
+const HELD_YAW_DEG: f64 = 51.0;
+
+/// What the run says when the head ends more than a degree from its target (`head` in radians,
+/// yaw, pitch, roll): which angle is furthest off, and why that may be. The muscles' limit is
+/// named only for a yaw target past [`HELD_YAW_DEG`]; otherwise the run was too short.
+fn far_from_target_note(target: HeadTarget, head: [f64; 3]) -> Option<String> {
+    let (axis, wanted, off) = [
+        ("yaw", target.yaw, head[0]),
+        ("pitch", target.pitch, head[1]),
+        ("roll", target.roll, head[2]),
+    ]
+    .into_iter()
+    .map(|(axis, t, h)| (axis, t.to_degrees(), (t - h).abs().to_degrees()))
+    .fold(
+        ("yaw", 0.0, 0.0),
+        |far, a| if a.2 > far.2 { a } else { far },
+    );
+    if off <= 1.0 {
+        return None;
+    }
+    let why = if axis == "yaw" && wanted.abs() > HELD_YAW_DEG {
+        format!(
+            "the muscles do not hold a yaw past about {HELD_YAW_DEG:.0} degrees with little \
+             pitch or roll (see `myoface neck --help`), or the run is too short for the head to \
+             get there"
+        )
+    } else {
+        "the run is too short for the head to get there; a longer --duration lets it".into()
+    };
+    Some(format!(
+        "the head ends {off:.1} deg from its target's {axis} of {wanted:.1} deg: {why}"
+    ))
+}
+
 pub fn run(args: NeckArgs) -> Result<()> {
     let target = parse_target(&args.target)?;
     // At least one physics step: a shorter run is rounded to none, and writes the start alone.
@@ -142,9 +185,9 @@ pub fn run(args: NeckArgs) -> Result<()> {
     if set != target {
         eprintln!(
             "myoface: target clamped to the neck's range: yaw {:.1}, pitch {:.1}, roll {:.1} deg",
-            set.yaw.to_degrees(),
-            set.pitch.to_degrees(),
-            set.roll.to_degrees()
+            shown_degrees(set.yaw),
+            shown_degrees(set.pitch),
+            shown_degrees(set.roll)
         );
     }
     let mut samples: Vec<Sample> = Vec::new();
@@ -157,21 +200,12 @@ pub fn run(args: NeckArgs) -> Result<()> {
         "myoface: {:.2} s simulated in {:.2?}; head at yaw {:.1}, pitch {:.1}, roll {:.1} deg",
         args.duration,
         t.elapsed(),
-        last.head[0].to_degrees(),
-        last.head[1].to_degrees(),
-        last.head[2].to_degrees()
+        shown_degrees(last.head[0]),
+        shown_degrees(last.head[1]),
+        shown_degrees(last.head[2])
     );
-    let off_deg = [set.yaw, set.pitch, set.roll]
-        .iter()
-        .zip(&last.head)
-        .map(|(t, h)| (t - h).abs().to_degrees())
-        .fold(0.0, f64::max);
-    if off_deg > 1.0 {
-        eprintln!(
-            "myoface: note: the head ends {off_deg:.1} deg from its target: the run may be too \
-             short for it to get there, or the target one the muscles do not hold (a yaw past \
-             about 51 degrees with little pitch or roll: see `myoface neck --help`)"
-        );
+    if let Some(note) = far_from_target_note(set, last.head) {
+        eprintln!("myoface: note: {note}");
     }
     let muscles: Vec<&str> = data.muscles.iter().map(|m| m.name.as_str()).collect();
     let joints: Vec<&str> = data.joints.iter().map(|j| j.name.as_str()).collect();
@@ -306,4 +340,49 @@ fn plot(path: &Path, samples: &[Sample], target: HeadTarget) -> Result<bool> {
     let bytes = crate::outputs::png_bytes(image.as_raw(), w, h, image::ExtendedColorType::Rgb8)?;
     crate::outputs::write_atomically(path, &bytes)?;
     Ok(with_text)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_far_from_target_note_names_the_angle_and_its_likely_reason() {
+        let deg = f64::to_radians;
+        // A yaw past what the muscles hold.
+        let note = far_from_target_note(HeadTarget::degrees(60.0, 0.0, 0.0), [deg(51.0), 0.0, 0.0])
+            .expect("9 degrees off");
+        assert!(
+            note.contains("9.0 deg from its target's yaw of 60.0 deg"),
+            "{note}"
+        );
+        assert!(note.contains("do not hold a yaw past about 51"), "{note}");
+        // A pitch that a short run has not reached: no word of the yaw's limit.
+        let note = far_from_target_note(HeadTarget::degrees(0.0, 30.0, 0.0), [0.0, deg(1.9), 0.0])
+            .expect("28 degrees off");
+        assert!(
+            note.contains("from its target's pitch of 30.0 deg"),
+            "{note}"
+        );
+        assert!(note.contains("too short") && !note.contains("51"), "{note}");
+        // Within a degree: nothing to say.
+        let near = far_from_target_note(
+            HeadTarget::degrees(20.0, 0.0, -10.0),
+            [deg(19.5), 0.0, deg(-10.4)],
+        );
+        assert_eq!(near, None);
+    }
+
+    #[test]
+    fn angles_that_round_to_zero_are_shown_without_a_sign() {
+        assert_eq!(format!("{:.1}", shown_degrees(-0.0004)), "0.0");
+        assert_eq!(
+            format!("{:.1}", shown_degrees(f64::to_radians(-0.2))),
+            "-0.2"
+        );
+        assert_eq!(
+            format!("{:.1}", shown_degrees(f64::to_radians(51.04))),
+            "51.0"
+        );
+    }
 }
