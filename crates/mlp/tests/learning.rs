@@ -161,3 +161,35 @@ fn a_run_that_diverges_says_so() {
     let e = train(&data, &config, |_, _| {}).unwrap_err().to_string();
     assert!(e.contains("training diverged at epoch"), "{e}");
 }
+
+#[test]
+fn settings_that_cannot_train_are_refused_naming_the_value() {
+    for (config, wanted) in [
+        (
+            TrainConfig {
+                learning_rate: f64::INFINITY,
+                ..TrainConfig::default()
+            },
+            "learning rate inf must be a finite number above 0",
+        ),
+        (
+            TrainConfig {
+                learning_rate: -0.01,
+                ..TrainConfig::default()
+            },
+            "learning rate -0.01 must be a finite number above 0",
+        ),
+        // Every Adam step would be 0: a run that trains nothing.
+        (
+            TrainConfig {
+                epsilon: f64::INFINITY,
+                ..TrainConfig::default()
+            },
+            "epsilon inf must be a finite number above 0",
+        ),
+    ] {
+        let e = config.validate(100).unwrap_err().to_string();
+        assert!(e.contains(wanted), "{e}");
+    }
+    TrainConfig::default().validate(100).unwrap();
+}

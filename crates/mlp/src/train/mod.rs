@@ -76,15 +76,19 @@ impl TrainConfig {
         }
         if !(self.learning_rate > 0.0 && self.learning_rate.is_finite()) {
             return bad(format!(
-                "learning rate {} must be positive",
+                "learning rate {} must be a finite number above 0",
                 self.learning_rate
             ));
         }
         if !((0.0..1.0).contains(&self.beta1) && (0.0..1.0).contains(&self.beta2)) {
             return bad("beta1 and beta2 must lie in [0, 1)".into());
         }
-        if self.epsilon.is_nan() || self.epsilon <= 0.0 {
-            return bad("epsilon must be positive".into());
+        // An infinite epsilon would make every Adam step 0: a run that trains nothing.
+        if !(self.epsilon > 0.0 && self.epsilon.is_finite()) {
+            return bad(format!(
+                "epsilon {} must be a finite number above 0",
+                self.epsilon
+            ));
         }
         if !(0.0..1.0).contains(&self.validation_fraction) {
             return bad(format!(
