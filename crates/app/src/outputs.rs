@@ -194,6 +194,18 @@ impl Drop for OutputDir {
 /// `.gltf`, would be a silent wrong answer to the tool that opens it.
 pub(crate) fn check_output_file(output: &Path, ext: &str, format: &str) -> Result<()> {
     let given = output.extension().and_then(|e| e.to_str());
+    // `.safetensors` alone is a hidden file's name with no extension, not a name left out.
+    let name = output.file_name().and_then(|n| n.to_str()).unwrap_or("");
+    if name
+        .strip_prefix('.')
+        .is_some_and(|e| e.eq_ignore_ascii_case(ext))
+    {
+        return Err(usage(format!(
+            "{}: the name is only the extension .{ext}; give one before it, such as \
+             out.{ext}",
+            output.display()
+        )));
+    }
     if !given.is_some_and(|e| e.eq_ignore_ascii_case(ext)) {
         return Err(usage(format!(
             "{}: writes {format}, so the name must end in .{ext}",
@@ -322,6 +334,24 @@ mod tests {
         let _ = std::fs::remove_dir_all(&d);
         std::fs::create_dir_all(&d).unwrap();
         d
+    }
+
+    #[test]
+    fn an_output_named_only_by_its_extension_is_told_so() {
+        let err = check_output_file(Path::new("out/.safetensors"), "safetensors", "weights")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("the name is only the extension .safetensors"),
+            "{err}"
+        );
+        let err = check_output_file(Path::new("out/weights.bin"), "safetensors", "weights")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("so the name must end in .safetensors"),
+            "{err}"
+        );
     }
 
     #[test]
