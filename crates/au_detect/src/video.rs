@@ -66,17 +66,26 @@ fn run_tool(tool: &'static str) -> Command {
 /// per frame that ffmpeg gives, from the `packets` of ffprobe's JSON (read without decoding).
 /// (ffmpeg drops a frame whose time rounds to the one before in its own time base, so a file
 /// with times closer than that can have fewer frames than these, and its later frames take the
-/// times of earlier ones.)
+/// times of earlier ones.) Empty when a shown packet has no time: an AVI of MPEG-4 Part 2 with
+/// B-frames gives `N/A` for a third of them, and the times left, read as a variable rate, put
+/// a 2 s clip's frames up to 0.6 s late; such a video is read at its constant rate.
 fn presentation_times(packets: &serde_json::Value) -> Vec<f64> {
-    let mut times: Vec<f64> = packets
+    let shown = packets
         .as_array()
         .map(Vec::as_slice)
         .unwrap_or_default()
         .iter()
-        .filter(|p| !p["flags"].as_str().unwrap_or("").contains('D'))
-        .filter_map(|p| p["pts_time"].as_str()?.parse::<f64>().ok())
-        .filter(|t| t.is_finite())
+        .filter(|p| !p["flags"].as_str().unwrap_or("").contains('D'));
+    let times: Option<Vec<f64>> = shown
+        .map(|p| {
+            p["pts_time"]
+                .as_str()?
+                .parse::<f64>()
+                .ok()
+                .filter(|t| t.is_finite())
+        })
         .collect();
+    let mut times = times.unwrap_or_default();
     times.sort_by(f64::total_cmp);
     times.dedup();
     if let Some(&first) = times.first() {

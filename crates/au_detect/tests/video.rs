@@ -105,3 +105,34 @@ fn a_variable_rate_video_gives_each_frame_once_at_its_time() {
     assert!((times[19] - 3.7).abs() < 1e-3, "{times:?}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// An AVI of MPEG-4 Part 2 with B-frames, whose packets ffprobe gives partly without a time
+/// (`N/A`), is read at its constant rate: frame i at i / 30 s. (The times that were there had
+/// been read as a variable rate, and the 60 frames of a 2 s clip ran to 2.6 s.)
+#[test]
+fn an_avi_whose_packets_lack_times_is_read_at_its_constant_rate() {
+    let dir = std::env::temp_dir().join(format!("myoface-avi-video-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let video = dir.join("bframes.avi");
+    ffmpeg(&[
+        "-f",
+        "lavfi",
+        "-i",
+        "testsrc=s=64x48:r=30:d=2",
+        "-c:v",
+        "mpeg4",
+        "-bf",
+        "2",
+        video.to_str().unwrap(),
+    ]);
+    let mut reader = VideoReader::open(&video).unwrap();
+    let mut times = Vec::new();
+    while reader.next_frame().unwrap().is_some() {
+        times.push(reader.frame_time(reader.frames_read - 1));
+    }
+    assert_eq!(times.len(), 60, "{times:?}");
+    for (n, t) in times.iter().enumerate() {
+        assert!((t - n as f64 / 30.0).abs() < 1e-6, "{times:?}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
