@@ -254,6 +254,98 @@ fn videos_match_mediapipe() {
     assert!(failures.is_empty(), "{failures:?}");
 }
 
+/// `frame` beside its mirror image, the mirror a little brighter: two faces alike enough that
+/// the detector's order of them changes from frame to frame.
+fn beside_its_mirror(frame: &Frame) -> Frame {
+    let (w, h) = (frame.width, frame.height);
+    let mut rgb = Vec::with_capacity(2 * w * h * 3);
+    for row in frame.rgb.chunks_exact(w * 3) {
+        rgb.extend_from_slice(row);
+        for px in row.chunks_exact(3).rev() {
+            rgb.extend(px.iter().map(|&v| v.saturating_add(13)));
+        }
+    }
+    Frame {
+        width: 2 * w,
+        height: h,
+        rgb,
+    }
+}
+
+/// In a video a face keeps its track number: of two people side by side, each keeps theirs in
+/// every frame (face_id had been the order of the detector's scores, and swapped between them),
+/// and one face is not reported twice (a tracked region and a detection of the same face that
+/// overlap less than `min_tracking_iou`: the first 2 s of `single_face.mp4`, encoded again and
+/// marked to be shown a quarter turned, had three frames with two).
+#[test]
+fn video_faces_keep_their_track_numbers() {
+    let Some(dir) = shared_data() else { return };
+    let lm = landmarker();
+    let video = dir.join("faces/pyfeat/single_face.mp4");
+    let mut reader = VideoReader::open(&video).unwrap_or_else(|e| panic!("{e}"));
+    let mut tracker = FaceTracker::default();
+    let mut frames = 0;
+    while let Some(frame) = reader.next_frame().unwrap() {
+        frames += 1;
+        let faces = tracker
+            .next_tracked(&lm, &beside_its_mirror(&frame))
+            .unwrap();
+        let sides: Vec<(u32, bool)> = faces
+            .iter()
+            .map(|(id, f)| (*id, f.landmarks[1][0] < 0.5))
+            .collect();
+        assert_eq!(sides, [(0, true), (1, false)], "frame {frames}");
+    }
+    assert_eq!(frames, 72);
+
+    let scratch = std::env::temp_dir().join(format!("myoface-turned-{}", std::process::id()));
+    std::fs::create_dir_all(&scratch).unwrap();
+    let (again, turned) = (scratch.join("again.mp4"), scratch.join("turned.mp4"));
+    let ffmpeg = |args: &[&std::ffi::OsStr]| {
+        let ok = std::process::Command::new("ffmpeg")
+            .args(["-v", "error", "-y", "-nostdin"])
+            .args(args)
+            .status()
+            .expect("ffmpeg (installed by scripts/setup.sh)")
+            .success();
+        assert!(ok, "ffmpeg {args:?}");
+    };
+    let os = |s: &'static str| std::ffi::OsStr::new(s);
+    ffmpeg(&[
+        os("-i"),
+        video.as_os_str(),
+        os("-t"),
+        os("2"),
+        os("-c:v"),
+        os("libx264"),
+        again.as_os_str(),
+    ]);
+    ffmpeg(&[
+        os("-i"),
+        again.as_os_str(),
+        os("-c"),
+        os("copy"),
+        os("-metadata:s:v"),
+        os("rotate=270"),
+        turned.as_os_str(),
+    ]);
+    let mut reader = VideoReader::open(&turned).unwrap();
+    let mut tracker = FaceTracker::default();
+    let mut frames = 0;
+    while let Some(frame) = reader.next_frame().unwrap() {
+        frames += 1;
+        let ids: Vec<u32> = tracker
+            .next_tracked(&lm, &frame)
+            .unwrap()
+            .iter()
+            .map(|(id, _)| *id)
+            .collect();
+        assert_eq!(ids, [0], "frame {frames}: one face, one track");
+    }
+    assert_eq!(frames, 60);
+    std::fs::remove_dir_all(&scratch).ok();
+}
+
 /// AUs of one photo, by name.
 fn aus_of(dir: &Path, lm: &FaceLandmarker, file: &str) -> Vec<(&'static str, f32)> {
     let frame = Frame::open(&dir.join("faces").join(file)).unwrap();

@@ -21,7 +21,9 @@ pub struct DetectArgs {
     /// webm; decoded by ffmpeg) and folders of photos.
     #[arg(required = true, value_name = "PATH")]
     inputs: Vec<PathBuf>,
-    /// The CSV to write: one row per face (a row with `success` 0 for a photo without one).
+    /// The CSV to write: one row per face (a row with `success` 0 for a photo or frame without
+    /// one). In a video a person keeps their `face_id` from frame to frame; `confidence` is the
+    /// landmark network's presence score.
     #[arg(short, long, default_value = "aus.csv")]
     output: PathBuf,
     /// Most faces per photo, strongest first.
@@ -225,9 +227,12 @@ pub fn run(args: DetectArgs) -> Result<()> {
     Ok(())
 }
 
-/// The rows of the faces of one frame (a `success` 0 row when there is none).
+/// The rows of the faces of one frame (a `success` 0 row when there is none), each face with
+/// its `face_id`: its place in a photo, its track number in a video. The confidence is the
+/// landmark network's presence score, which a face tracked from the frame before has as well as
+/// a detected one (OpenFace's confidence is likewise its landmark model's).
 fn frame_rows(
-    faces: &[Face],
+    faces: &[(u32, Face)],
     solver: &HeadPoseSolver,
     frame: &Frame,
     input: &str,
@@ -240,15 +245,14 @@ fn frame_rows(
     }
     faces
         .iter()
-        .enumerate()
-        .map(|(i, f)| {
+        .map(|(id, f)| {
             let intensity = aus::intensities(f, w, h);
             AuFrame {
                 input: input.to_owned(),
                 frame: index,
-                face_id: i as u32,
+                face_id: *id,
                 timestamp,
-                confidence: f.detection.score,
+                confidence: f.presence,
                 success: true,
                 intensity,
                 present: aus::presence(&intensity),
@@ -283,7 +287,7 @@ fn detect_video(
         };
         let index = reader.frames_read;
         let faces = tracker
-            .next(landmarker, &frame)
+            .next_tracked(landmarker, &frame)
             .with_context(|| format!("{}: frame {index}: face networks", file.display()))?;
         rows.extend(frame_rows(
             &faces,
@@ -314,9 +318,13 @@ fn detect_one(
     overlay: Option<&Path>,
 ) -> Result<Vec<AuFrame>> {
     let frame = Frame::open(file)?;
-    let faces = landmarker
-        .detect(&frame)
-        .with_context(|| format!("{}: face networks", file.display()))?;
+    let faces: Vec<(u32, Face)> = (0..)
+        .zip(
+            landmarker
+                .detect(&frame)
+                .with_context(|| format!("{}: face networks", file.display()))?,
+        )
+        .collect();
     let rows = frame_rows(&faces, solver, &frame, &file.display().to_string(), 1, 0.0);
     if let Some(dir) = overlay {
         draw_overlay(&frame, &faces, file, dir)?;
@@ -325,14 +333,14 @@ fn detect_one(
 }
 
 /// The photo with each face's landmarks as small green dots, as `DIR/<name>.png`.
-fn draw_overlay(frame: &Frame, faces: &[Face], file: &Path, dir: &Path) -> Result<()> {
+fn draw_overlay(frame: &Frame, faces: &[(u32, Face)], file: &Path, dir: &Path) -> Result<()> {
     let mut img =
         image::RgbImage::from_raw(frame.width as u32, frame.height as u32, frame.rgb.clone())
             .context("image buffer")?;
     let r = ((frame.width.max(frame.height) as f32) / 400.0)
         .ceil()
         .max(1.0) as i64;
-    for f in faces {
+    for (_, f) in faces {
         for p in &f.landmarks {
             let (cx, cy) = (
                 (p[0] * frame.width as f32) as i64,

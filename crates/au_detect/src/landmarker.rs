@@ -412,6 +412,13 @@ pub fn region_iou(a: &NormRect, b: &NormRect) -> f32 {
 /// [`FaceTracker::min_tracking_iou`] (MediaPipe's association of the two). While as many faces
 /// as [`LandmarkerOptions::max_faces`] are tracked, the detector is not run; a face whose
 /// presence drops is no longer tracked, and the detector looks for it again.
+///
+/// Each face carries a track number ([`FaceTracker::next_tracked`]), so that a person keeps theirs from
+/// frame to frame: a tracked face keeps its number, a detection that replaces a tracked region
+/// takes that region's, and a new face takes the next unused one (from 0). Two faces whose
+/// landmarks' regions overlap by more than `min_tracking_iou` are one face read twice (a
+/// tracked region and a detection of the same face that overlap less than that), and only the
+/// one with the older track is kept.
 #[derive(Debug, Clone)]
 pub struct FaceTracker {
     /// Overlap above which a detection replaces a tracked region, in [0, 1). Default 0.5.
@@ -419,7 +426,9 @@ pub struct FaceTracker {
     /// would ever replace a tracked region, and each frame's detection of a tracked face
     /// would be reported beside it as a second face.
     pub min_tracking_iou: f32,
-    previous: Vec<NormRect>,
+    /// The last frame's faces' track numbers and regions from their landmarks.
+    previous: Vec<(u32, NormRect)>,
+    next_id: u32,
 }
 
 impl Default for FaceTracker {
@@ -427,17 +436,31 @@ impl Default for FaceTracker {
         Self {
             min_tracking_iou: 0.5,
             previous: Vec::new(),
+            next_id: 0,
         }
     }
 }
 
 impl FaceTracker {
-    /// The faces of the next frame.
+    /// The faces of the next frame, in the order of their track numbers.
     pub fn next(&mut self, lm: &FaceLandmarker, frame: &Frame) -> Result<Vec<Face>, TfliteError> {
-        if !(0.0..1.0).contains(&self.min_tracking_iou) {
+        Ok(self
+            .next_tracked(lm, frame)?
+            .into_iter()
+            .map(|(_, f)| f)
+            .collect())
+    }
+
+    /// [`FaceTracker::next`] with each face's track number.
+    pub fn next_tracked(
+        &mut self,
+        lm: &FaceLandmarker,
+        frame: &Frame,
+    ) -> Result<Vec<(u32, Face)>, TfliteError> {
+        let min_iou = self.min_tracking_iou;
+        if !(0.0..1.0).contains(&min_iou) {
             return Err(TfliteError::Setting(format!(
-                "min_tracking_iou {} is not in [0, 1)",
-                self.min_tracking_iou
+                "min_tracking_iou {min_iou} is not in [0, 1)"
             )));
         }
         let (w, h) = (frame.width as f32, frame.height as f32);
@@ -447,19 +470,27 @@ impl FaceTracker {
         } else {
             lm.detect_regions(frame)?
         };
-        let mut regions: Vec<(Option<Detection>, NormRect)> = Vec::new();
-        for prev in &self.previous {
-            if !found
-                .iter()
-                .any(|(_, r)| region_iou(prev, r) > self.min_tracking_iou)
-            {
-                regions.push((None, *prev));
+        let mut regions: Vec<(Option<u32>, Option<Detection>, NormRect)> = Vec::new();
+        for (id, prev) in &self.previous {
+            if !found.iter().any(|(_, r)| region_iou(prev, r) > min_iou) {
+                regions.push((Some(*id), None, *prev));
             }
         }
-        regions.extend(found.into_iter().map(|(d, r)| (Some(d), r)));
+        for (d, r) in found {
+            // The tracked region this detection replaces, if one is left for it.
+            let replaced = self
+                .previous
+                .iter()
+                .filter(|(id, p)| {
+                    region_iou(p, &r) > min_iou && !regions.iter().any(|(i, ..)| *i == Some(*id))
+                })
+                .max_by(|a, b| region_iou(&a.1, &r).total_cmp(&region_iou(&b.1, &r)))
+                .map(|(id, _)| *id);
+            regions.push((replaced, Some(d), r));
+        }
         regions.truncate(lm.options.max_faces);
-        let mut faces = Vec::new();
-        for (d, r) in regions {
+        let mut faces: Vec<(Option<u32>, Face, NormRect)> = Vec::new();
+        for (id, d, r) in regions {
             let d = d.unwrap_or(Detection {
                 xmin: r.x - r.width / 2.0,
                 ymin: r.y - r.height / 2.0,
@@ -469,13 +500,29 @@ impl FaceTracker {
                 score: 1.0,
             });
             if let Some(face) = lm.landmarks_in(frame, d, r)? {
-                faces.push(face);
+                let next = region_from_landmarks(&face.landmarks, w, h, lm.options.region_scale);
+                faces.push((id, face, next));
             }
         }
-        self.previous = faces
-            .iter()
-            .map(|f| region_from_landmarks(&f.landmarks, w, h, lm.options.region_scale))
+        // One face read twice: the older track (a known number before a new face) is kept.
+        faces.sort_by_key(|(id, ..)| id.map_or(u64::MAX, u64::from));
+        let mut kept: Vec<(Option<u32>, Face, NormRect)> = Vec::new();
+        for f in faces {
+            if !kept.iter().any(|k| region_iou(&k.2, &f.2) > min_iou) {
+                kept.push(f);
+            }
+        }
+        let tracked: Vec<(u32, Face, NormRect)> = kept
+            .into_iter()
+            .map(|(id, face, next)| {
+                let id = id.unwrap_or_else(|| {
+                    self.next_id += 1;
+                    self.next_id - 1
+                });
+                (id, face, next)
+            })
             .collect();
-        Ok(faces)
+        self.previous = tracked.iter().map(|(id, _, r)| (*id, *r)).collect();
+        Ok(tracked.into_iter().map(|(id, f, _)| (id, f)).collect())
     }
 }

@@ -21,13 +21,15 @@ use crate::landmarker::BLENDSHAPE_NAMES;
 pub struct AuFrame {
     /// The input file the frame came from (empty when the file does not say).
     pub input: String,
-    /// Frame number (0 for a photo).
+    /// Frame number, from 1 (a photo is frame 1, as OpenFace numbers it).
     pub frame: u64,
-    /// Index of the face in the frame.
+    /// The face: its place in a photo; in a video its track, the same for one person from
+    /// frame to frame ([`crate::landmarker::FaceTracker`]).
     pub face_id: u32,
     /// Time of the frame, s.
     pub timestamp: f64,
-    /// Detection confidence in [0, 1].
+    /// Confidence that this is a face, in [0, 1]: `myoface detect` writes the landmark
+    /// network's presence score (0 in a row without a face).
     pub confidence: f32,
     /// Whether a face was found (a row with `success` 0 has zero AUs).
     pub success: bool,
