@@ -212,7 +212,7 @@ pub fn run(args: DetectArgs) -> Result<()> {
         files.len(),
         args.output.display()
     );
-    println!("{}", args.output.display());
+    crate::say(args.output.display())?;
     if !failed.is_empty() {
         for f in &failed {
             eprintln!("error: {f}");

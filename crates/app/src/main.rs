@@ -238,6 +238,20 @@ pub(crate) fn check_small_input_file(path: &std::path::Path, what: &str) -> Resu
     Ok(())
 }
 
+/// Prints a line of the program's output on standard output: the names of the files written,
+/// or the muscle list. A reader that has gone away (`| head -1`) is no error, since everything
+/// is written; any other failure (`> /dev/full`) is an error that names it, where `println!`
+/// would panic.
+pub(crate) fn say(line: impl std::fmt::Display) -> Result<()> {
+    use std::io::Write;
+    match writeln!(std::io::stdout(), "{line}") {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(anyhow::anyhow!("could not write to standard output: {e}"))
+        }
+        _ => Ok(()),
+    }
+}
+
 pub(crate) fn usage(e: impl std::fmt::Display) -> anyhow::Error {
     UsageError(e.to_string()).into()
 }
@@ -416,7 +430,7 @@ fn sim(args: SimArgs) -> Result<()> {
                 .filter(|_| i < muscles::MUSCLE_COUNT)
                 .map(|m| format!("  AU {:?}", m.action_units))
                 .unwrap_or_default();
-            println!("{i:2} {name}{aus}");
+            crate::say(format_args!("{i:2} {name}{aus}"))?;
         }
         return Ok(());
     }
@@ -462,7 +476,7 @@ fn sim(args: SimArgs) -> Result<()> {
     let texels = myoface::render::skin_texture::paint(&model.surface.uvs, size);
     let skin = outputs::png_bytes(&texels, size, size, image::ExtendedColorType::Rgba8)?;
     glb::write_glb(&model, &state, activations.jaw(), Some(&skin), &args.output)?;
-    println!("{}", args.output.display());
+    crate::say(args.output.display())?;
     Ok(())
 }
 

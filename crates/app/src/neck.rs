@@ -221,7 +221,7 @@ pub fn run(args: NeckArgs) -> Result<()> {
         None => None,
     };
     staged.commit()?;
-    println!("{}", args.output.display());
+    crate::say(args.output.display())?;
     if let Some(png) = &args.plot {
         if labelled == Some(false) {
             eprintln!(
@@ -230,7 +230,7 @@ pub fn run(args: NeckArgs) -> Result<()> {
                 png.display()
             );
         }
-        println!("{}", png.display());
+        crate::say(png.display())?;
     }
     Ok(())
 }

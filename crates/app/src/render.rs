@@ -365,7 +365,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     let image = scene.image(head)?;
     save_png(&image, &args.output)?;
     eprintln!("myoface: solved and drew the face ({:.2?})", t.elapsed());
-    println!("{}", args.output.display());
+    crate::say(args.output.display())?;
     Ok(())
 }
 
@@ -435,7 +435,7 @@ fn sheet(scene: &mut Scene<'_>, head: HeadPose, output: &Path) -> Result<()> {
     bar.finish_and_clear();
     draw_labels(&mut sheet, &labels, label_h)?;
     save_png(&sheet, output)?;
-    println!("{}", output.display());
+    crate::say(output.display())?;
     Ok(())
 }
 
@@ -786,7 +786,7 @@ fn ramp(
     }
     bar.finish_and_clear();
     let path = sink.finish(frames + 1)?;
-    println!("{}", path.display());
+    crate::say(path.display())?;
     Ok(())
 }
 

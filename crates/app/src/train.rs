@@ -172,8 +172,8 @@ pub fn run(args: TrainArgs) -> Result<()> {
             png.display()
         );
     }
-    println!("{}", args.output.display());
-    println!("{}", csv.display());
-    println!("{}", png.display());
+    crate::say(args.output.display())?;
+    crate::say(csv.display())?;
+    crate::say(png.display())?;
     Ok(())
 }

@@ -522,3 +522,34 @@ fn list_muscles_names_all_56_values() {
     assert_eq!(text.lines().count(), 56);
     assert!(text.contains("zygomaticus_major_left") && text.contains("jaw_twist"));
 }
+
+/// What the program prints on standard output (here the muscle list) cannot be written: to a
+/// full device it is an error that says so, exit code 1; to a reader that has gone away it is
+/// none, since everything else is done. (`println!` had panicked in both, exit code 101.)
+#[test]
+fn standard_output_that_cannot_be_written_is_no_panic() {
+    let run = |stdout: std::process::Stdio| {
+        Command::new(env!("CARGO_BIN_EXE_myoface"))
+            .args(["sim", "--list-muscles"])
+            .stdout(stdout)
+            .output()
+            .expect("the binary runs")
+    };
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .expect("/dev/full");
+    let o = run(full.into());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("could not write to standard output") && !err.contains("panicked"),
+        "{err}"
+    );
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let o = run(writer.into());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(err.is_empty(), "{err}");
+}
