@@ -33,7 +33,9 @@ pub(crate) fn temporary_beside(output: &Path, tag: &str) -> PathBuf {
 }
 
 /// Writes `bytes` to `path` with [`myoface_files::write_replacing`], naming `path` in the error.
+/// A forced stop waits for the write ([`crate::interrupt::writing`]).
 pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    let _writing = crate::interrupt::writing();
     myoface_files::write_replacing(path, bytes)
         .with_context(|| format!("could not write {}", path.display()))
 }
@@ -257,9 +259,11 @@ pub(crate) fn check_distinct(outputs: &[(&str, &Path)], inputs: &[(&str, &Path)]
 
 /// Outputs written to hidden staging files beside their final names, and renamed into place
 /// together by [`Staged::commit`]; whatever is not committed is removed when this is dropped.
+/// A forced stop (the second Ctrl-C) removes the staging files too.
 #[derive(Default)]
 pub(crate) struct Staged {
     files: Vec<(PathBuf, PathBuf)>,
+    _forced_stop: Vec<crate::interrupt::Temporary>,
 }
 
 impl Staged {
@@ -267,6 +271,8 @@ impl Staged {
     /// atomic and writers that go by the extension still do).
     pub(crate) fn stage(&mut self, output: &Path) -> PathBuf {
         let staging = temporary_beside(output, "staging");
+        self._forced_stop
+            .push(crate::interrupt::remove_on_forced_stop(&staging));
         self.files.push((staging.clone(), output.to_owned()));
         staging
     }
