@@ -197,20 +197,16 @@ impl Geometry {
 
     /// Calls `f(tap, pixel)` for each filter tap (`ky * kw + kx`) of output pixel `(oy, ox)` of
     /// image `b` that falls inside the input, with the input pixel's index (`(b * h + iy) * w +
-    /// ix`); taps in the padding are skipped.
+    /// ix`); taps in the padding are not visited, so a window far larger than the input (a pool
+    /// of 2^31 taps, from a corrupt model) costs what the input's pixels do.
     #[inline(always)]
     fn for_each_tap(&self, b: usize, oy: usize, ox: usize, mut f: impl FnMut(usize, usize)) {
-        for ky in 0..self.k[0] {
-            let iy = (oy * self.stride[0] + ky * self.dilation[0]) as isize - self.pad[0] as isize;
-            if iy < 0 || iy >= self.h as isize {
-                continue;
-            }
-            for kx in 0..self.k[1] {
-                let ix =
-                    (ox * self.stride[1] + kx * self.dilation[1]) as isize - self.pad[1] as isize;
-                if ix < 0 || ix >= self.w as isize {
-                    continue;
-                }
+        let top = (oy * self.stride[0]) as isize - self.pad[0] as isize;
+        let left = (ox * self.stride[1]) as isize - self.pad[1] as isize;
+        for ky in taps_inside(top, self.dilation[0], self.k[0], self.h) {
+            let iy = top + (ky * self.dilation[0]) as isize;
+            for kx in taps_inside(left, self.dilation[1], self.k[1], self.w) {
+                let ix = left + (kx * self.dilation[1]) as isize;
                 f(
                     ky * self.k[1] + kx,
                     (b * self.h + iy as usize) * self.w + ix as usize,
@@ -218,6 +214,16 @@ impl Geometry {
             }
         }
     }
+}
+
+/// The taps `t` in `0..k` whose pixel `first + t * step` lies in `0..len` (`step` at least 1).
+fn taps_inside(first: isize, step: usize, k: usize, len: usize) -> std::ops::Range<usize> {
+    let (step, k) = (step.max(1) as isize, k as isize);
+    // The first tap at or past pixel 0, and the first at or past pixel `len`.
+    let at_or_past = |pixel: isize| ((pixel - first).max(0) + step - 1) / step;
+    let from = at_or_past(0).min(k);
+    let to = at_or_past(len as isize).min(k);
+    from as usize..to.max(from) as usize
 }
 
 /// CONV_2D on an `[n, h, w, cin]` input, with what follows it folded in (`epilogue`: its
@@ -556,7 +562,9 @@ pub fn max_pool(
     // Output rows in parallel. `if s > v` (not `f32::max`, whose NaN rule costs a blend per
     // element) is one vector maximum; a NaN input is passed over, as TFLite's comparison does.
     out.par_chunks_mut(ow * c)
-        .with_min_len(rows_per_task(ow * c * k[0] * k[1]))
+        .with_min_len(rows_per_task(
+            (ow * c).saturating_mul(k[0].saturating_mul(k[1])),
+        ))
         .enumerate()
         .for_each(|(row, orow)| {
             let (b, oy) = (row / oh, row % oh);
@@ -1028,6 +1036,54 @@ mod tests {
 
     fn value(i: usize, salt: usize) -> f32 {
         (((i * 7919 + salt * 104_729) % 2000) as f32 / 1000.0) - 1.0
+    }
+
+    /// A pool window far larger than its input (2^31 taps across, as a corrupt model's options
+    /// can give) visits only the taps inside it: it takes as long as a window just covering the
+    /// input, and gives the same maxima. (It visited every tap, 2^31 per output, and hung.)
+    #[test]
+    fn a_huge_pool_window_costs_only_the_taps_inside_the_input() {
+        let shape = [1, 3, 5, 2];
+        let x: Vec<f32> = (0..30).map(|i| value(i, 3)).collect();
+        let win = Window {
+            stride: [1, 1],
+            dilation: [1, 1],
+            padding: Padding::Same,
+        };
+        let start = std::time::Instant::now();
+        let (huge, huge_shape) =
+            max_pool(&x, &shape, win, [1, 1 << 31], Activation::None, Vec::new()).unwrap();
+        assert!(start.elapsed() < std::time::Duration::from_secs(5));
+        let (covering, covering_shape) =
+            max_pool(&x, &shape, win, [1, 11], Activation::None, Vec::new()).unwrap();
+        assert_eq!(huge_shape, covering_shape);
+        assert_eq!(huge, covering);
+        // Each row's maximum per channel, in every output pixel of that row.
+        for (row, out) in huge.chunks_exact(10).enumerate() {
+            for ch in 0..2 {
+                let want = (0..5)
+                    .map(|x_| x[(row * 5 + x_) * 2 + ch])
+                    .fold(f32::NEG_INFINITY, f32::max);
+                assert!(out.iter().skip(ch).step_by(2).all(|&v| v == want));
+            }
+        }
+    }
+
+    #[test]
+    fn the_taps_inside_an_input_are_those_whose_pixel_is_in_it() {
+        for first in -7isize..7 {
+            for step in 1..4 {
+                for k in 0..6 {
+                    for len in 0..6 {
+                        let want: Vec<usize> = (0..k)
+                            .filter(|&t| (0..len as isize).contains(&(first + (t * step) as isize)))
+                            .collect();
+                        let got: Vec<usize> = taps_inside(first, step, k, len).collect();
+                        assert_eq!(got, want, "first {first} step {step} k {k} len {len}");
+                    }
+                }
+            }
+        }
     }
 
     /// Both depthwise kernels (runs of taps at a horizontal stride of 1, pixel by pixel
