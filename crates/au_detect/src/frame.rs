@@ -134,6 +134,15 @@ impl Frame {
         let mut d = jpeg_decoder::Decoder::new(&bytes[..]);
         d.read_info().map_err(|e| err(format!("JPEG: {e}")))?;
         if let Some(info) = d.info() {
+            // Decoded without an error but with its colours scrambled (ffmpeg's `ljpeg`; Pillow
+            // and libjpeg 6 do not read it at all).
+            if info.coding_process == jpeg_decoder::CodingProcess::Lossless {
+                return Err(err(
+                    "lossless JPEG is not read (its colours would come out wrong); convert it \
+                     to PNG or an ordinary JPEG"
+                        .into(),
+                ));
+            }
             // Its components, before any conversion (CMYK has four).
             let decoded = rgb_bytes(info.width.into(), info.height.into()) / 3
                 * info.pixel_format.pixel_bytes() as u64;

@@ -1,10 +1,12 @@
-//! Videos made by ffmpeg: one whose packets are corrupt all through, and one whose frame rate
-//! varies. Needs ffmpeg, which `scripts/setup.sh` installs.
+//! Videos made by ffmpeg: one whose packets are corrupt all through, one whose frame rate
+//! varies, and an AVI whose packets lack times; and a lossless JPEG that ffmpeg writes. Needs
+//! ffmpeg, which `scripts/setup.sh` installs.
 
 use std::process::Command;
 use std::sync::mpsc;
 use std::time::Duration;
 
+use myoface_au::frame::Frame;
 use myoface_au::video::VideoReader;
 
 fn ffmpeg(args: &[&str]) {
@@ -134,5 +136,33 @@ fn an_avi_whose_packets_lack_times_is_read_at_its_constant_rate() {
     for (n, t) in times.iter().enumerate() {
         assert!((t - n as f64 / 30.0).abs() < 1e-6, "{times:?}");
     }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A lossless JPEG (ffmpeg's `ljpeg`), whose colours the decoder scrambles without an error, is
+/// refused with a message that says what to do; it had given a face-less frame of colour noise.
+#[test]
+fn a_lossless_jpeg_is_refused_saying_so() {
+    let dir = std::env::temp_dir().join(format!("myoface-ljpeg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let photo = dir.join("lossless.jpg");
+    ffmpeg(&[
+        "-f",
+        "lavfi",
+        "-i",
+        "testsrc=s=64x48:d=1",
+        "-frames:v",
+        "1",
+        "-c:v",
+        "ljpeg",
+        "-strict",
+        "-1",
+        photo.to_str().unwrap(),
+    ]);
+    let e = Frame::open(&photo).unwrap_err().to_string();
+    assert!(
+        e.contains("lossless.jpg") && e.contains("lossless JPEG is not read"),
+        "{e}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
