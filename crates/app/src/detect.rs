@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use myoface::au_detect::aus;
-use myoface::au_detect::frame::Frame;
+use myoface::au_detect::frame::{Frame, FrameError};
 use myoface::au_detect::landmarker::{Face, FaceLandmarker, LandmarkerOptions};
 use myoface::au_detect::openface::{AuFrame, write_csv};
 use myoface::au_detect::pose::HeadPoseSolver;
@@ -17,8 +17,9 @@ use crate::usage;
 
 #[derive(clap::Args)]
 pub struct DetectArgs {
-    /// Photos (JPEG, PNG, BMP, TIFF, WebP, GIF's first frame), videos (mp4, mov, avi, mkv,
-    /// webm; decoded by ffmpeg) and folders of photos.
+    /// Photos (JPEG, PNG, BMP, TIFF, WebP, GIF's first frame), videos (mp4, m4v, mov, avi, mkv,
+    /// webm, mpg, mpeg, ts, mts, m2ts, 3gp, wmv, flv, ogv; decoded by ffmpeg) and folders of
+    /// photos. A file or folder that does not exist is bad usage, before any work.
     #[arg(required = true, value_name = "PATH")]
     inputs: Vec<PathBuf>,
     /// The CSV to write: one row per face (a row with `success` 0 for a photo or frame without
@@ -27,18 +28,31 @@ pub struct DetectArgs {
     #[arg(short, long, default_value = "aus.csv")]
     output: PathBuf,
     /// Most faces per photo, strongest first.
-    #[arg(long, allow_negative_numbers = true, default_value_t = 4)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 4, value_parser = at_least_one::<usize>)]
     max_faces: usize,
     /// Also write each photo (and video frame) with its landmarks drawn into this folder (PNG).
     #[arg(long, value_name = "DIR")]
     overlay: Option<PathBuf>,
     /// Read at most this many frames of each video.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least_one::<u64>)]
     max_frames: Option<u64>,
 }
 
+/// A count given on the command line: a whole number of at least 1 (the parser's own message
+/// for `-1` was "invalid digit found in string").
+fn at_least_one<T: std::str::FromStr + PartialOrd + From<u8>>(text: &str) -> Result<T, String> {
+    match text.parse::<T>() {
+        Ok(v) if v >= T::from(1) => Ok(v),
+        _ => Err("expected a whole number of at least 1".into()),
+    }
+}
+
 const IMAGE_EXTENSIONS: [&str; 8] = ["jpg", "jpeg", "png", "bmp", "tif", "tiff", "webp", "gif"];
-const VIDEO_EXTENSIONS: [&str; 5] = ["mp4", "mov", "avi", "mkv", "webm"];
+/// The extensions read as videos: containers that ffmpeg reads, and that no photo has.
+const VIDEO_EXTENSIONS: [&str; 15] = [
+    "mp4", "m4v", "mov", "avi", "mkv", "webm", "mpg", "mpeg", "ts", "mts", "m2ts", "3gp", "wmv",
+    "flv", "ogv",
+];
 
 fn extension(p: &Path) -> String {
     p.extension()
@@ -98,9 +112,6 @@ fn expand(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
 }
 
 pub fn run(args: DetectArgs) -> Result<()> {
-    if args.max_faces == 0 {
-        return Err(usage("--max-faces must be at least 1"));
-    }
     let files = expand(&args.inputs)?;
     if files.is_empty() {
         // Only folders can come up empty: every file given is read.
@@ -116,9 +127,6 @@ pub fn run(args: DetectArgs) -> Result<()> {
             if folders.len() == 1 { "s" } else { "" },
             IMAGE_EXTENSIONS.join(", ")
         )));
-    }
-    if args.max_frames == Some(0) {
-        return Err(usage("--max-frames must be at least 1"));
     }
     crate::check_output_file(&args.output, "csv", "an OpenFace-style CSV")?;
     let inputs: Vec<(&str, &Path)> = files.iter().map(|f| ("input", f.as_path())).collect();
@@ -206,8 +214,9 @@ pub fn run(args: DetectArgs) -> Result<()> {
     }
     write_csv(&args.output, &rows)?;
     let faces = rows.iter().filter(|r| r.success).count();
+    // "In full": a damaged video's rows before the damage are written, but it is not read.
     eprintln!(
-        "myoface: {} of {} inputs read, {faces} faces, written to {}",
+        "myoface: {} of {} inputs read in full, {faces} faces, written to {}",
         files.len() - failed.len(),
         files.len(),
         args.output.display()
@@ -317,7 +326,19 @@ fn detect_one(
     file: &Path,
     overlay: Option<&Path>,
 ) -> Result<Vec<AuFrame>> {
-    let frame = Frame::open(file)?;
+    let frame = Frame::open(file).map_err(|e| match e {
+        // A file named for neither: the decoder's own words ("The file extension `."ts"` was
+        // not recognized") do not say what is read.
+        FrameError::Decode { path, detail }
+            if !IMAGE_EXTENSIONS.contains(&extension(file).as_str()) =>
+        {
+            anyhow::anyhow!(
+                "{path}: not a photo this reads ({detail}), and not named as a video ({})",
+                VIDEO_EXTENSIONS.join(", ")
+            )
+        }
+        e => e.into(),
+    })?;
     let faces: Vec<(u32, Face)> = (0..)
         .zip(
             landmarker

@@ -23,6 +23,9 @@ fn detect_writes_rows_and_reports_bad_inputs() {
     let corrupt = dir.join("truncated.jpg");
     let jpeg = std::fs::read(faces.join("faceapi/angry.jpg")).unwrap();
     std::fs::write(&corrupt, &jpeg[..jpeg.len() / 3]).unwrap();
+    // Named neither as a photo nor as a video.
+    let unknown = dir.join("clip.heic");
+    std::fs::write(&unknown, "not an image").unwrap();
     let csv = dir.join("aus.csv");
     let overlay = dir.join("overlay");
     let o = Command::new(env!("CARGO_BIN_EXE_myoface"))
@@ -30,6 +33,7 @@ fn detect_writes_rows_and_reports_bad_inputs() {
         .arg(faces.join("faceapi/faces.jpg"))
         .arg(faces.join("faceapi/white.png"))
         .arg(&corrupt)
+        .arg(&unknown)
         .arg(faces.join("pyfeat/single_face.jpg"))
         .arg(faces.join("pyfeat/no_face.mp4"))
         .args(["--max-frames", "10"])
@@ -47,6 +51,12 @@ fn detect_writes_rows_and_reports_bad_inputs() {
         err.contains("truncated.jpg"),
         "the bad input is named: {err}"
     );
+    assert!(
+        err.contains("clip.heic: not a photo this reads (")
+            && err.contains("and not named as a video (mp4, m4v,"),
+        "{err}"
+    );
+    assert!(err.contains("4 of 6 inputs read in full"), "{err}");
     let rows = read_csv(&csv).unwrap();
     let of = |name: &str| {
         rows.iter()
@@ -226,4 +236,27 @@ fn outputs_never_replace_inputs_or_an_earlier_csv() {
         std::fs::read_to_string(&table).unwrap(),
         "earlier,rows\n1,2\n"
     );
+}
+
+/// A count below 1 is bad usage that says what a count must be, negative numbers too (they had
+/// been "invalid digit found in string").
+#[test]
+fn counts_below_one_are_refused_saying_what_they_must_be() {
+    for (option, value) in [
+        ("--max-faces", "-1"),
+        ("--max-faces", "0"),
+        ("--max-frames", "-5"),
+    ] {
+        let o = Command::new(env!("CARGO_BIN_EXE_myoface"))
+            .args(["detect", "photo.jpg", option, value])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains(&format!("invalid value '{value}' for '{option}"))
+                && err.contains("expected a whole number of at least 1"),
+            "{err}"
+        );
+    }
 }
