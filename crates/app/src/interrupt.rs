@@ -11,6 +11,7 @@
 //! finished outputs are being renamed into place ([`committing`]), a press waits for the
 //! renames.
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -104,13 +105,14 @@ fn stop_at_once() -> ! {
         .count();
     // The claim only where something was removed (a press between the main thread's own
     // clean-up and its message finds nothing left); the stop is said either way.
-    if removed > 0 {
-        eprintln!(
-            "\nmyoface: stopped at once by Ctrl-C; the outputs are as they were before the run"
-        );
+    // Not `eprintln!`, which panics when standard error cannot be written (`2>/dev/full`): the
+    // panic would end this thread with the stop begun, and the process would never exit.
+    let said = if removed > 0 {
+        "\nmyoface: stopped at once by Ctrl-C; the outputs are as they were before the run"
     } else {
-        eprintln!("\nmyoface: stopped at once by Ctrl-C");
-    }
+        "\nmyoface: stopped at once by Ctrl-C"
+    };
+    let _ = writeln!(std::io::stderr(), "{said}");
     std::process::exit(130);
 }
 
@@ -143,9 +145,10 @@ pub(crate) fn committing() -> Guard {
     Guard::new(&COMMITTING)
 }
 
-/// Held while one output is written through a temporary file whose name only the writer knows
-/// ([`myoface_files::write_replacing`]: `detect --overlay`'s images, each command's single
-/// outputs). A forced stop waits for the write to end (milliseconds; at most
+/// Held while an output is written through a temporary file whose name only the writer knows
+/// ([`myoface_files::write_replacing`], which every output goes through: the images of
+/// `render` and `detect --overlay`, `sim`'s glTF, `detect`'s CSV, `train`'s three files and
+/// `neck`'s two). A forced stop waits for the write to end (milliseconds; at most
 /// [`MOST_WAIT_FOR_WRITES`]), so that the temporary file is not left behind (a Ctrl-C during
 /// `detect --overlay` left a hidden `.myoface-*.partial` in one run of eight), and a write that
 /// would begin once the stop has begun waits for the process to end instead.
@@ -180,13 +183,21 @@ pub(crate) fn install() {
     let handler = || {
         let again = PRESSED.swap(true, Ordering::SeqCst);
         if COMMITTING.load(Ordering::SeqCst) > 0 {
-            eprintln!("\nmyoface: Ctrl-C while the outputs are moved into place: they are, first");
+            let _ = writeln!(
+                std::io::stderr(),
+                "\nmyoface: Ctrl-C while the outputs are moved into place: they are, first"
+            );
             return;
         }
         if CHECKING.load(Ordering::SeqCst) == 0 || again {
             stop_at_once();
         }
-        eprintln!("\nmyoface: stopping before the next step (Ctrl-C again to stop at once)");
+        // Not `eprintln!` (see `stop_at_once`): a panic would end the thread that handles the
+        // presses to come.
+        let _ = writeln!(
+            std::io::stderr(),
+            "\nmyoface: stopping before the next step (Ctrl-C again to stop at once)"
+        );
     };
     if let Err(e) = ctrlc::set_handler(handler) {
         tracing::warn!("Ctrl-C will stop myoface at once, without tidying up: {e}");
