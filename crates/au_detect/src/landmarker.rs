@@ -488,9 +488,14 @@ impl FaceTracker {
                 .map(|(id, _)| *id);
             regions.push((replaced, Some(d), r));
         }
-        regions.truncate(lm.options.max_faces);
-        let mut faces: Vec<(Option<u32>, Face, NormRect)> = Vec::new();
+        // Known faces first (their tracks in order), then new ones by score: the faces kept
+        // when there are more than `max_faces` are the ones already followed.
+        regions.sort_by_key(|(id, ..)| id.map_or(u64::MAX, u64::from));
+        let mut kept: Vec<(Option<u32>, Face, NormRect)> = Vec::new();
         for (id, d, r) in regions {
+            if kept.len() == lm.options.max_faces {
+                break;
+            }
             let d = d.unwrap_or(Detection {
                 xmin: r.x - r.width / 2.0,
                 ymin: r.y - r.height / 2.0,
@@ -499,17 +504,14 @@ impl FaceTracker {
                 keypoints: [[r.x, r.y]; 6],
                 score: 1.0,
             });
-            if let Some(face) = lm.landmarks_in(frame, d, r)? {
-                let next = region_from_landmarks(&face.landmarks, w, h, lm.options.region_scale);
-                faces.push((id, face, next));
-            }
-        }
-        // One face read twice: the older track (a known number before a new face) is kept.
-        faces.sort_by_key(|(id, ..)| id.map_or(u64::MAX, u64::from));
-        let mut kept: Vec<(Option<u32>, Face, NormRect)> = Vec::new();
-        for f in faces {
-            if !kept.iter().any(|k| region_iou(&k.2, &f.2) > min_iou) {
-                kept.push(f);
+            let Some(face) = lm.landmarks_in(frame, d, r)? else {
+                continue;
+            };
+            let next = region_from_landmarks(&face.landmarks, w, h, lm.options.region_scale);
+            // One face read twice: the one kept before it (an older track) stays, and the
+            // place is left for another face.
+            if !kept.iter().any(|k| region_iou(&k.2, &next) > min_iou) {
+                kept.push((id, face, next));
             }
         }
         let tracked: Vec<(u32, Face, NormRect)> = kept
