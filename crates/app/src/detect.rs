@@ -212,20 +212,25 @@ pub fn run(args: DetectArgs) -> Result<()> {
             args.output.display()
         );
     }
-    write_csv(&args.output, &rows)?;
+    {
+        // A forced stop waits for the write's temporary file.
+        let _writing = crate::interrupt::writing();
+        write_csv(&args.output, &rows)?;
+    }
     let faces = rows.iter().filter(|r| r.success).count();
-    // "In full": a damaged video's rows before the damage are written, but it is not read.
+    // A damaged video's rows before the damage are written, but it was not read without one.
     eprintln!(
-        "myoface: {} of {} inputs read in full, {faces} faces, written to {}",
+        "myoface: {} of {} inputs read without an error, {faces} faces, written to {}",
         files.len() - failed.len(),
         files.len(),
         args.output.display()
     );
+    // The inputs' errors before the output's name, which may fail to print (`> /dev/full`).
+    for f in &failed {
+        eprintln!("error: {f}");
+    }
     crate::say(args.output.display())?;
     if !failed.is_empty() {
-        for f in &failed {
-            eprintln!("error: {f}");
-        }
         bail!(
             "{} of {} inputs could not be read, or not in full; the rows that were read are in {}",
             failed.len(),
@@ -327,10 +332,11 @@ fn detect_one(
     overlay: Option<&Path>,
 ) -> Result<Vec<AuFrame>> {
     let frame = Frame::open(file).map_err(|e| match e {
-        // A file named for neither: the decoder's own words ("The file extension `."ts"` was
-        // not recognized") do not say what is read.
+        // A file named for neither, which could be read but not decoded: the decoder's own
+        // words ("The file extension `."heic"` was not recognized") do not say what is read.
         FrameError::Decode { path, detail }
-            if !IMAGE_EXTENSIONS.contains(&extension(file).as_str()) =>
+            if !IMAGE_EXTENSIONS.contains(&extension(file).as_str())
+                && std::fs::File::open(file).is_ok() =>
         {
             anyhow::anyhow!(
                 "{path}: not a photo this reads ({detail}), and not named as a video ({})",

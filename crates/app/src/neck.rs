@@ -118,7 +118,7 @@ fn far_from_target_note(target: HeadTarget, head: [f64; 3]) -> Option<String> {
         ("roll", target.roll, head[2]),
     ]
     .into_iter()
-    .map(|(axis, t, h)| (axis, t.to_degrees(), (t - h).abs().to_degrees()))
+    .map(|(axis, t, h)| (axis, shown_degrees(t), (t - h).abs().to_degrees()))
     .fold(
         ("yaw", 0.0, 0.0),
         |far, a| if a.2 > far.2 { a } else { far },

@@ -56,7 +56,7 @@ fn detect_writes_rows_and_reports_bad_inputs() {
             && err.contains("and not named as a video (mp4, m4v,"),
         "{err}"
     );
-    assert!(err.contains("4 of 6 inputs read in full"), "{err}");
+    assert!(err.contains("4 of 6 inputs read without an error"), "{err}");
     let rows = read_csv(&csv).unwrap();
     let of = |name: &str| {
         rows.iter()

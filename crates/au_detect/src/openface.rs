@@ -24,7 +24,7 @@ pub struct AuFrame {
     /// Frame number, from 1 (a photo is frame 1, as OpenFace numbers it).
     pub frame: u64,
     /// The face: its place in a photo; in a video its track, the same for one person from
-    /// frame to frame ([`crate::landmarker::FaceTracker`]).
+    /// frame to frame ([`crate::landmarker::FaceTracker`]). 0 in a row without a face.
     pub face_id: u32,
     /// Time of the frame, s.
     pub timestamp: f64,

@@ -53,7 +53,7 @@ pub struct VideoReader {
     /// Frames read so far.
     pub frames_read: u64,
     /// A variable-rate video's presentation times from the first, s, in order; empty for a
-    /// constant rate ([`Self::frame_time`]).
+    /// constant rate, and where some packets have no time ([`Self::frame_time`]).
     times: Vec<f64>,
 }
 
@@ -68,7 +68,9 @@ fn run_tool(tool: &'static str) -> Command {
 /// with times closer than that can have fewer frames than these, and its later frames take the
 /// times of earlier ones.) Empty when a shown packet has no time: an AVI of MPEG-4 Part 2 with
 /// B-frames gives `N/A` for a third of them, and the times left, read as a variable rate, put
-/// a 2 s clip's frames up to 0.6 s late; such a video is read at its constant rate.
+/// a 2 s clip's frames up to 0.6 s late; such a video is read at its constant rate. (So is a
+/// variable-rate one with packets that lack times, as MPEG transport and program streams can
+/// have: its frames are then repeated or dropped to ffmpeg's constant rate.)
 fn presentation_times(packets: &serde_json::Value) -> Vec<f64> {
     let shown = packets
         .as_array()
