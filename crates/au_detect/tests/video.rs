@@ -18,6 +18,16 @@ fn ffmpeg(args: &[&str]) {
     assert!(status.success(), "ffmpeg {args:?}");
 }
 
+/// The times of every frame of `video`, s from the first.
+fn frame_times(video: &std::path::Path) -> Vec<f64> {
+    let mut reader = VideoReader::open(video).unwrap();
+    let mut times = Vec::new();
+    while reader.next_frame().unwrap().is_some() {
+        times.push(reader.frame_time(reader.frames_read - 1));
+    }
+    times
+}
+
 /// ffmpeg reports an error for nearly every frame, far more than a pipe holds, and the reader
 /// still reaches the end and says the video is damaged. (It used to hang: ffmpeg's error log
 /// was read only after the last frame, and ffmpeg stopped sending frames once the log's pipe
@@ -89,11 +99,7 @@ fn a_variable_rate_video_gives_each_frame_once_at_its_time() {
         "yuv420p",
         video.to_str().unwrap(),
     ]);
-    let mut reader = VideoReader::open(&video).unwrap();
-    let mut times = Vec::new();
-    while reader.next_frame().unwrap().is_some() {
-        times.push(reader.frame_time(reader.frames_read - 1));
-    }
+    let times = frame_times(&video);
     // The encoder moves some of the later times by up to 0.1 s (the file holds 1.8 s where
     // 1.9 was asked): the checks are the first ten's, the gaps after and the last.
     assert_eq!(times.len(), 20, "{times:?}");
@@ -127,11 +133,7 @@ fn an_avi_whose_packets_lack_times_is_read_at_its_constant_rate() {
         "2",
         video.to_str().unwrap(),
     ]);
-    let mut reader = VideoReader::open(&video).unwrap();
-    let mut times = Vec::new();
-    while reader.next_frame().unwrap().is_some() {
-        times.push(reader.frame_time(reader.frames_read - 1));
-    }
+    let times = frame_times(&video);
     assert_eq!(times.len(), 60, "{times:?}");
     for (n, t) in times.iter().enumerate() {
         assert!((t - n as f64 / 30.0).abs() < 1e-6, "{times:?}");
