@@ -212,11 +212,7 @@ pub fn run(args: DetectArgs) -> Result<()> {
             args.output.display()
         );
     }
-    {
-        // A forced stop waits for the write's temporary file.
-        let _writing = crate::interrupt::writing();
-        write_csv(&args.output, &rows)?;
-    }
+    write_csv(&args.output, &rows)?;
     let faces = rows.iter().filter(|r| r.success).count();
     // A damaged video's rows before the damage are written, but it was not read without one.
     eprintln!(

@@ -7,7 +7,8 @@
 //! empty folders the run created ([`remove_on_forced_stop_if_empty`]), and the staging files of
 //! a command's outputs: the other commands write each output whole, through a temporary file
 //! that lives for one write (`detect --overlay` writes each overlay as its input is read, the
-//! CSV at the end), and a forced stop waits for such a write to end ([`writing`]). While
+//! CSV at the end), and a forced stop waits for such a write to end
+//! ([`myoface_files::finish_writes`]). While
 //! finished outputs are being renamed into place ([`committing`]), a press waits for the
 //! renames.
 
@@ -32,10 +33,9 @@ pub(crate) fn wait_for_a_forced_stop() {
 static CHECKING: AtomicUsize = AtomicUsize::new(0);
 /// How many [`committing`] guards are alive.
 static COMMITTING: AtomicUsize = AtomicUsize::new(0);
-/// How many [`writing`] guards are alive.
-static WRITING: AtomicUsize = AtomicUsize::new(0);
-/// The longest a forced stop waits for the writes under way ([`writing`]): a write that hangs
-/// (a file system that stopped answering) must not keep Ctrl-C from ending the process.
+/// The longest a forced stop waits for the writes under way ([`myoface_files::finish_writes`]):
+/// a write that hangs (a file system that stopped answering) must not keep Ctrl-C from ending
+/// the process.
 const MOST_WAIT_FOR_WRITES: std::time::Duration = std::time::Duration::from_secs(2);
 /// What a forced stop removes: the paths of the live [`Temporary`] guards, each with whether
 /// it goes only when empty.
@@ -80,10 +80,10 @@ fn lock_temporaries() -> std::sync::MutexGuard<'static, Vec<(PathBuf, bool)>> {
 /// removed under it and ends once its input closes with the process.
 fn stop_at_once() -> ! {
     STOPPING.store(true, Ordering::SeqCst);
-    let start = std::time::Instant::now();
-    while WRITING.load(Ordering::SeqCst) > 0 && start.elapsed() < MOST_WAIT_FOR_WRITES {
-        std::thread::sleep(std::time::Duration::from_millis(1));
-    }
+    // Every output goes through `write_replacing`, whose temporary file only it knows: the
+    // writes under way end first (a Ctrl-C during `detect --overlay` had left a hidden
+    // `.myoface-*.partial` in one run of eight), and later ones write nothing.
+    myoface_files::finish_writes(MOST_WAIT_FOR_WRITES);
     let paths: Vec<(PathBuf, bool)> = lock_temporaries().clone();
     let (folders, temporaries): (Vec<_>, Vec<_>) = paths.into_iter().partition(|(_, e)| *e);
     // Only what is still there: a partial video already renamed into place is the output. At
@@ -143,26 +143,6 @@ pub(crate) fn checking() -> Guard {
 /// it would have without the press.
 pub(crate) fn committing() -> Guard {
     Guard::new(&COMMITTING)
-}
-
-/// Held while an output is written through a temporary file whose name only the writer knows
-/// ([`myoface_files::write_replacing`], which every output goes through: the images of
-/// `render` and `detect --overlay`, `sim`'s glTF, `detect`'s CSV, `train`'s three files and
-/// `neck`'s two). A forced stop waits for the write to end (milliseconds; at most
-/// [`MOST_WAIT_FOR_WRITES`]), so that the temporary file is not left behind (a Ctrl-C during
-/// `detect --overlay` left a hidden `.myoface-*.partial` in one run of eight), and a write that
-/// would begin once the stop has begun waits for the process to end instead.
-pub(crate) fn writing() -> Guard {
-    // Counted before the stop is looked at, and the stop set before the count is (both
-    // SeqCst): either this write sees the stop, or the stop sees this write.
-    let guard = Guard::new(&WRITING);
-    if STOPPING.load(Ordering::SeqCst) {
-        drop(guard);
-        loop {
-            std::thread::park();
-        }
-    }
-    guard
 }
 
 /// The error of a command stopped by Ctrl-C.

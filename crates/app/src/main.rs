@@ -475,11 +475,7 @@ fn sim(args: SimArgs) -> Result<()> {
     let size = myoface::render::SKIN_TEXTURE_SIZE;
     let texels = myoface::render::skin_texture::paint(&model.surface.uvs, size);
     let skin = outputs::png_bytes(&texels, size, size, image::ExtendedColorType::Rgba8)?;
-    {
-        // A forced stop waits for the write's temporary file ([`interrupt::writing`]).
-        let _writing = interrupt::writing();
-        glb::write_glb(&model, &state, activations.jaw(), Some(&skin), &args.output)?;
-    }
+    glb::write_glb(&model, &state, activations.jaw(), Some(&skin), &args.output)?;
     crate::say(args.output.display())?;
     Ok(())
 }

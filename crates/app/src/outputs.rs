@@ -33,9 +33,7 @@ pub(crate) fn temporary_beside(output: &Path, tag: &str) -> PathBuf {
 }
 
 /// Writes `bytes` to `path` with [`myoface_files::write_replacing`], naming `path` in the error.
-/// A forced stop waits for the write ([`crate::interrupt::writing`]).
 pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
-    let _writing = crate::interrupt::writing();
     myoface_files::write_replacing(path, bytes)
         .with_context(|| format!("could not write {}", path.display()))
 }

@@ -152,8 +152,6 @@ pub fn run(args: TrainArgs) -> Result<()> {
     // All three are written before any replaces what was there: a plot that fails does not
     // leave new weights beside an old curve.
     let mut staged = crate::outputs::Staged::default();
-    // A forced stop waits for each write's temporary file, which only the writer knows.
-    let writing = crate::interrupt::writing();
     trained
         .network
         .save(&staged.stage(&args.output))
@@ -166,7 +164,6 @@ pub fn run(args: TrainArgs) -> Result<()> {
     let labelled = curve
         .write_png(&staged.stage(&png), 800, 500)
         .with_context(|| format!("could not draw the loss plot {}", png.display()))?;
-    drop(writing);
     staged.commit()?;
     if !labelled {
         eprintln!(

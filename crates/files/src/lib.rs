@@ -1,16 +1,67 @@
 //! Output files, for every crate of the workspace: each is written to a temporary file of a
 //! fresh name beside it and renamed into place, so that an existing file is replaced whole or
-//! not at all and no file of the user's is touched on the way.
+//! not at all and no file of the user's is touched on the way. A program about to end at
+//! once (on a second Ctrl-C) calls [`finish_writes`] first, so that no temporary file is left.
 
 use std::path::Path;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+/// How many writes are under way, and whether new ones are refused ([`finish_writes`]).
+static WRITES: AtomicUsize = AtomicUsize::new(0);
+static FINISHING: AtomicBool = AtomicBool::new(false);
+
+/// For a program about to end without returning (a forced stop: `process::exit` from a signal
+/// handler's thread): refuses every write that begins from now on, with an error of kind
+/// [`std::io::ErrorKind::Interrupted`] and before it makes a file, and waits at most `most` for
+/// those under way to end, so that none leaves its temporary file behind (their names are
+/// known only to the writers). Returns whether they all ended in time.
+pub fn finish_writes(most: Duration) -> bool {
+    FINISHING.store(true, Ordering::SeqCst);
+    let start = Instant::now();
+    while WRITES.load(Ordering::SeqCst) > 0 {
+        if start.elapsed() >= most {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    true
+}
+
+/// Counts a write under way while it lives.
+struct Writing;
+
+impl Writing {
+    fn begin() -> std::io::Result<Self> {
+        // Counted before the flag is looked at, and the flag set before the count is (both
+        // SeqCst): either this write sees the flag, or `finish_writes` sees this write.
+        WRITES.fetch_add(1, Ordering::SeqCst);
+        let writing = Self;
+        if FINISHING.load(Ordering::SeqCst) {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::Interrupted,
+                "not written: the program is ending",
+            ));
+        }
+        Ok(writing)
+    }
+}
+
+impl Drop for Writing {
+    fn drop(&mut self) {
+        WRITES.fetch_sub(1, Ordering::SeqCst);
+    }
+}
 
 /// Writes `bytes` to `path` through a temporary file beside it, of a fresh name and created new
 /// (never a file of the user's nor a link), synced and then renamed over `path`: an existing
 /// file is replaced whole or not at all, and a failed write leaves no temporary file behind.
 /// The error is the system's alone (its kind and text, e.g. "No space left on device"): the
 /// caller names `path`, and the temporary file, gone by then, is not named. A file replaced
-/// keeps its permissions ([`keep_permissions`]).
+/// keeps its permissions ([`keep_permissions`]). After [`finish_writes`] it writes nothing and
+/// fails.
 pub fn write_replacing(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let _writing = Writing::begin()?;
     write_through_temporary(path, bytes).map_err(system_error)
 }
 
