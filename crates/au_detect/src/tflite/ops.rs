@@ -179,19 +179,16 @@ impl Geometry {
         mut f: impl FnMut(usize, usize, usize),
     ) {
         debug_assert_eq!(self.dilation[1], 1);
+        let top = (oy * self.stride[0]) as isize - self.pad[0] as isize;
         let left = (ox * self.stride[1]) as isize - self.pad[1] as isize;
-        let first = (-left).max(0) as usize;
-        let end = (self.w as isize - left).clamp(0, self.k[1] as isize) as usize;
-        if end <= first {
+        let columns = taps_inside(left, 1, self.k[1], self.w);
+        if columns.is_empty() {
             return;
         }
-        for ky in 0..self.k[0] {
-            let iy = (oy * self.stride[0] + ky * self.dilation[0]) as isize - self.pad[0] as isize;
-            if iy < 0 || iy >= self.h as isize {
-                continue;
-            }
-            let px = (b * self.h + iy as usize) * self.w + (left + first as isize) as usize;
-            f(ky * self.k[1] + first, px, end - first);
+        for ky in taps_inside(top, self.dilation[0], self.k[0], self.h) {
+            let iy = top + (ky * self.dilation[0]) as isize;
+            let px = (b * self.h + iy as usize) * self.w + (left + columns.start as isize) as usize;
+            f(ky * self.k[1] + columns.start, px, columns.len());
         }
     }
 
