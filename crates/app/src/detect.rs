@@ -81,7 +81,7 @@ fn expand(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
             // they are not passed over in silence either.
             let videos = listed.iter().filter(|f| is_video(f)).count();
             if videos > 0 {
-                eprintln!(
+                tell!(
                     "myoface: note: {} holds {videos} video{}, which a folder does not read; \
                      give {} as files to read {}",
                     p.display(),
@@ -204,7 +204,7 @@ pub fn run(args: DetectArgs) -> Result<()> {
     // Nothing read at all (a damaged video's first frames count): an older CSV stays.
     if failed.len() == files.len() && rows.is_empty() {
         for f in &failed {
-            eprintln!("error: {f}");
+            tell!("error: {f}");
         }
         bail!(
             "none of the {} inputs could be read; {} was not written",
@@ -215,7 +215,7 @@ pub fn run(args: DetectArgs) -> Result<()> {
     write_csv(&args.output, &rows)?;
     let faces = rows.iter().filter(|r| r.success).count();
     // A damaged video's rows before the damage are written, but it was not read without one.
-    eprintln!(
+    tell!(
         "myoface: {} of {} inputs read without an error, {faces} faces, written to {}",
         files.len() - failed.len(),
         files.len(),
@@ -223,7 +223,7 @@ pub fn run(args: DetectArgs) -> Result<()> {
     );
     // The inputs' errors before the output's name, which may fail to print (`> /dev/full`).
     for f in &failed {
-        eprintln!("error: {f}");
+        tell!("error: {f}");
     }
     crate::say(args.output.display())?;
     if !failed.is_empty() {

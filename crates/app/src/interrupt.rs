@@ -1,23 +1,30 @@
-//! Ctrl-C. While a long loop that checks for it runs (today the frames of `render --ramp`), the
-//! first press asks it to stop before its next step: the command then ends with exit code 130
-//! (as a shell reports SIGINT), its hidden folder of frames or partial video removed and the
-//! output as it was before the run. A second press, or a press anywhere else, ends the process
-//! at once, as Ctrl-C does without a handler, after removing the hidden files and folders that
-//! are registered with [`remove_on_forced_stop`] (a ramp's frames or partial video), and the
-//! empty folders the run created ([`remove_on_forced_stop_if_empty`]), and the staging files of
-//! a command's outputs: the other commands write each output whole, through a temporary file
-//! that lives for one write (`detect --overlay` writes each overlay as its input is read, the
-//! CSV at the end), and a forced stop waits for such a write to end
-//! ([`myoface_files::finish_writes`]). While
-//! finished outputs are being renamed into place ([`committing`]), a press waits for the
-//! renames.
+//! Ctrl-C, and on Unix SIGTERM (what `kill`, `timeout` and a batch system's time limit send),
+//! which is handled the same way. While a long loop that checks for it runs (today the frames of
+//! `render --ramp`), the first signal asks it to stop before its next step: the command then
+//! ends with exit code 128 plus the signal's number, as a shell reports a process the signal
+//! killed (130 for Ctrl-C, 143 for SIGTERM), its hidden folder of frames or partial video removed
+//! and the output as it was before the run. A second signal, or one anywhere else, ends the
+//! process at once, as the signal does without a handler, after removing the hidden files and
+//! folders that are registered with [`remove_on_forced_stop`] (a ramp's frames or partial
+//! video), and the empty folders the run created ([`remove_on_forced_stop_if_empty`]), and the
+//! staging files of a command's outputs: the other commands write each output whole, through a
+//! temporary file that lives for one write (`detect --overlay` writes each overlay as its input
+//! is read, the CSV at the end), and a forced stop waits for such a write to end
+//! ([`myoface_files::finish_writes`]). While finished outputs are being renamed into place
+//! ([`committing`]), a signal waits for the renames. SIGHUP is left as it is: a run started
+//! under `nohup` must keep ignoring it.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI32, AtomicUsize, Ordering};
 
 static PRESSED: AtomicBool = AtomicBool::new(false);
+/// The number of the first signal received (0 before any).
+static SIGNAL: AtomicI32 = AtomicI32::new(0);
+/// SIGINT's number, Ctrl-C's: 2 on every platform, Windows' C runtime included.
+const SIGINT: i32 = 2;
+#[cfg(unix)]
+use signal_hook::consts::SIGTERM;
 /// Set while a forced stop removes the temporaries and ends the process.
 static STOPPING: AtomicBool = AtomicBool::new(false);
 
@@ -75,7 +82,25 @@ fn lock_temporaries() -> std::sync::MutexGuard<'static, Vec<(PathBuf, bool)>> {
     TEMPORARIES.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// Ends the process with exit code 130 after removing the registered temporaries. A ramp's
+/// What the messages call the first signal received.
+fn signal_name() -> &'static str {
+    match SIGNAL.load(Ordering::SeqCst) {
+        #[cfg(unix)]
+        SIGTERM => "SIGTERM",
+        _ => "Ctrl-C",
+    }
+}
+
+/// The exit code of a run that a signal stopped: 128 plus its number, as a shell reports a
+/// process that the signal killed.
+pub(crate) fn exit_code() -> u8 {
+    match SIGNAL.load(Ordering::SeqCst) {
+        0 => 128 + SIGINT as u8,
+        signal => 128 + signal as u8,
+    }
+}
+
+/// Ends the process with exit code [`exit_code`] after removing the registered temporaries. A ramp's
 /// ffmpeg, should it still be running (a terminal's Ctrl-C stops it too), has its partial file
 /// removed under it and ends once its input closes with the process.
 fn stop_at_once() -> ! {
@@ -104,16 +129,18 @@ fn stop_at_once() -> ! {
         .filter(|(path, _)| std::fs::remove_dir(path).is_ok())
         .count();
     // The claim only where something was removed (a press between the main thread's own
-    // clean-up and its message finds nothing left); the stop is said either way.
-    // Not `eprintln!`, which panics when standard error cannot be written (`2>/dev/full`): the
-    // panic would end this thread with the stop begun, and the process would never exit.
-    let said = if removed > 0 {
-        "\nmyoface: stopped at once by Ctrl-C; the outputs are as they were before the run"
+    // clean-up and its message finds nothing left); the stop is said either way. With `tell!`,
+    // which cannot panic: a panic here would end this thread with the stop begun, and the
+    // process would never exit.
+    let signal = signal_name();
+    if removed > 0 {
+        tell!(
+            "\nmyoface: stopped at once by {signal}; the outputs are as they were before the run"
+        );
     } else {
-        "\nmyoface: stopped at once by Ctrl-C"
-    };
-    let _ = writeln!(std::io::stderr(), "{said}");
-    std::process::exit(130);
+        tell!("\nmyoface: stopped at once by {signal}");
+    }
+    std::process::exit(exit_code().into());
 }
 
 /// Counts itself in one of the counters above while it lives.
@@ -132,59 +159,81 @@ impl Drop for Guard {
     }
 }
 
-/// Held by a loop that calls [`check`] before each step: while one is alive, the first Ctrl-C
+/// Held by a loop that calls [`check`] before each step: while one is alive, the first signal
 /// only asks it to stop.
 pub(crate) fn checking() -> Guard {
     Guard::new(&CHECKING)
 }
 
-/// Held while finished outputs are moved into place (a few renames): Ctrl-C then waits for
+/// Held while finished outputs are moved into place (a few renames): a signal then waits for
 /// the moves, so that it never leaves some outputs new and others old. The command then ends as
-/// it would have without the press.
+/// it would have without the signal.
 pub(crate) fn committing() -> Guard {
     Guard::new(&COMMITTING)
 }
 
-/// The error of a command stopped by Ctrl-C.
+/// The error of a command stopped by Ctrl-C or SIGTERM.
 #[derive(Debug)]
 pub(crate) struct Interrupted;
 
 impl std::fmt::Display for Interrupted {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("interrupted by Ctrl-C: the outputs are as they were before the run")
+        write!(
+            f,
+            "interrupted by {}: the outputs are as they were before the run",
+            signal_name()
+        )
     }
 }
 
 impl std::error::Error for Interrupted {}
 
-/// Installs the handler. Without it Ctrl-C still stops the process, only less tidily, so a
-/// failure is a warning.
-pub(crate) fn install() {
-    let handler = || {
-        let again = PRESSED.swap(true, Ordering::SeqCst);
-        if COMMITTING.load(Ordering::SeqCst) > 0 {
-            let _ = writeln!(
-                std::io::stderr(),
-                "\nmyoface: Ctrl-C while the outputs are moved into place: they are, first"
-            );
-            return;
-        }
-        if CHECKING.load(Ordering::SeqCst) == 0 || again {
-            stop_at_once();
-        }
-        // Not `eprintln!` (see `stop_at_once`): a panic would end the thread that handles the
-        // presses to come.
-        let _ = writeln!(
-            std::io::stderr(),
-            "\nmyoface: stopping before the next step (Ctrl-C again to stop at once)"
+/// What a signal does: a first one while a [`checking`] loop runs asks it to stop; any other
+/// stops the process at once (after the outputs being moved into place are).
+fn received(signal: i32) {
+    let _ = SIGNAL.compare_exchange(0, signal, Ordering::SeqCst, Ordering::SeqCst);
+    let again = PRESSED.swap(true, Ordering::SeqCst);
+    if COMMITTING.load(Ordering::SeqCst) > 0 {
+        tell!(
+            "\nmyoface: {} while the outputs are moved into place: they are, first",
+            signal_name()
         );
-    };
-    if let Err(e) = ctrlc::set_handler(handler) {
-        tracing::warn!("Ctrl-C will stop myoface at once, without tidying up: {e}");
+        return;
+    }
+    if CHECKING.load(Ordering::SeqCst) == 0 || again {
+        stop_at_once();
+    }
+    if SIGNAL.load(Ordering::SeqCst) == SIGINT {
+        tell!("\nmyoface: stopping before the next step (Ctrl-C again to stop at once)");
+    } else {
+        tell!(
+            "\nmyoface: {} received, stopping before the next step (a second signal stops at \
+             once)",
+            signal_name()
+        );
     }
 }
 
-/// An [`Interrupted`] error once Ctrl-C has been pressed.
+/// Installs the handlers. Without them the signals still stop the process, only less tidily,
+/// so a failure is a warning.
+pub(crate) fn install() {
+    if let Err(e) = ctrlc::set_handler(|| received(SIGINT)) {
+        tracing::warn!("Ctrl-C will stop myoface at once, without tidying up: {e}");
+    }
+    #[cfg(unix)]
+    {
+        let listening = signal_hook::iterator::Signals::new([SIGTERM]).and_then(|mut signals| {
+            std::thread::Builder::new()
+                .name("myoface-sigterm".into())
+                .spawn(move || signals.forever().for_each(received))
+        });
+        if let Err(e) = listening {
+            tracing::warn!("SIGTERM will stop myoface at once, without tidying up: {e}");
+        }
+    }
+}
+
+/// An [`Interrupted`] error once Ctrl-C has been pressed or SIGTERM received.
 pub(crate) fn check() -> anyhow::Result<()> {
     if PRESSED.load(Ordering::SeqCst) {
         Err(Interrupted.into())
@@ -193,8 +242,8 @@ pub(crate) fn check() -> anyhow::Result<()> {
     }
 }
 
-/// `result`, except that an error after Ctrl-C is [`Interrupted`]: a terminal's Ctrl-C also stops
-/// the children (ffmpeg), whose failure is then no error of its own.
+/// `result`, except that an error after a signal is [`Interrupted`]: a terminal's Ctrl-C also
+/// stops the children (ffmpeg), whose failure is then no error of its own.
 pub(crate) fn or_interrupted<T>(result: anyhow::Result<T>) -> anyhow::Result<T> {
     match result {
         Err(_) if PRESSED.load(Ordering::SeqCst) => Err(Interrupted.into()),

@@ -1,7 +1,21 @@
 //! The `myoface` command-line program.
 //!
 //! Exit codes: 0 ok, 1 the work failed, 2 bad usage (including invalid activation values), 130
-//! stopped by Ctrl-C (see `interrupt`).
+//! stopped by Ctrl-C and 143 by SIGTERM (see `interrupt`).
+//!
+//! Messages to the user go to standard error through [`tell!`], what a command produces
+//! (the names of the files written, the muscle list) to standard output through [`say`].
+
+/// `eprintln!` that never panics: a message to a standard error that cannot be written (a full
+/// device, a terminal that has gone) is dropped, and the command ends as it would have.
+/// `eprintln!` panicked there, turning an exit code of 0, 1 or 2 into 101 and, in a signal's
+/// handler, ending the thread with a stop begun.
+macro_rules! tell {
+    ($($message:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($message)*);
+    }};
+}
 
 mod detect;
 mod interrupt;
@@ -144,11 +158,11 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {}", message(&e));
+            tell!("error: {}", message(&e));
             if e.downcast_ref::<UsageError>().is_some() {
                 ExitCode::from(2)
             } else if e.downcast_ref::<interrupt::Interrupted>().is_some() {
-                ExitCode::from(130)
+                ExitCode::from(interrupt::exit_code())
             } else {
                 ExitCode::FAILURE
             }
@@ -163,7 +177,7 @@ pub(crate) fn register_font() -> bool {
     let found = myoface::mlp::train::register_font();
     if let Some(problem) = myoface::mlp::train::chosen_font_problem() {
         WARNED.call_once(|| {
-            eprintln!(
+            tell!(
                 "myoface: warning: {problem}; {}",
                 if found {
                     "a system font is used instead"
@@ -414,7 +428,7 @@ fn activations_from(args: &ActivationArgs, base: Activations) -> Result<Activati
 /// where the CPU twin is faster.
 pub(crate) fn cpu_driver_note(gpu: &GpuContext) {
     if gpu.is_cpu_driver() {
-        eprintln!(
+        tell!(
             "myoface: note: {} is a Vulkan driver that runs on the CPU; here `--cpu` (the CPU \
              twin) solves the face faster (2 to 6 times on the machines we measured)",
             gpu.adapter_info.name
@@ -439,7 +453,7 @@ fn sim(args: SimArgs) -> Result<()> {
     outputs::check_distinct(&[("-o", &args.output)], &args.activations.inputs())?;
     let t = Instant::now();
     let (model, params) = load_model(args.subdivision)?;
-    eprintln!(
+    tell!(
         "myoface: face model at subdivision {}: {} vertices, {} nodes, {} springs ({:.0?})",
         params.subdivision,
         model.vertex_count(),
@@ -462,7 +476,7 @@ fn sim(args: SimArgs) -> Result<()> {
         let eq = solve_equilibrium(&mut sim, &activations)?;
         (eq, sim.state()?, format!("GPU ({name})"))
     };
-    eprintln!(
+    tell!(
         "myoface: equilibrium on {device}: {} iterations, residual {:.2e} mm, {:.2?}",
         eq.iterations,
         eq.residual_mm,

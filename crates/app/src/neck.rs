@@ -183,7 +183,7 @@ pub fn run(args: NeckArgs) -> Result<()> {
     let mut neck = Neck::new(&data, PlantParams::default(), control);
     let set = neck.set_target(target).map_err(usage)?;
     if set != target {
-        eprintln!(
+        tell!(
             "myoface: target clamped to the neck's range: yaw {:.1}, pitch {:.1}, roll {:.1} deg",
             shown_degrees(set.yaw),
             shown_degrees(set.pitch),
@@ -196,7 +196,7 @@ pub fn run(args: NeckArgs) -> Result<()> {
         samples.push(s.clone())
     })?;
     let last = samples.last().expect("at least the first sample");
-    eprintln!(
+    tell!(
         "myoface: {:.2} s simulated in {:.2?}; head at yaw {:.1}, pitch {:.1}, roll {:.1} deg",
         args.duration,
         t.elapsed(),
@@ -205,7 +205,7 @@ pub fn run(args: NeckArgs) -> Result<()> {
         shown_degrees(last.head[2])
     );
     if let Some(note) = far_from_target_note(set, last.head) {
-        eprintln!("myoface: note: {note}");
+        tell!("myoface: note: {note}");
     }
     let muscles: Vec<&str> = data.muscles.iter().map(|m| m.name.as_str()).collect();
     let joints: Vec<&str> = data.joints.iter().map(|j| j.name.as_str()).collect();
@@ -224,7 +224,7 @@ pub fn run(args: NeckArgs) -> Result<()> {
     crate::say(args.output.display())?;
     if let Some(png) = &args.plot {
         if labelled == Some(false) {
-            eprintln!(
+            tell!(
                 "myoface: warning: no TrueType font found, so {} has no text; install \
                  fonts-dejavu-core or set MYOFACE_FONT",
                 png.display()

@@ -176,7 +176,7 @@ pub(crate) fn check_output_dir(dir: &Path) -> Result<OutputDir> {
 /// What [`check_output_dir`] returns: the folder it created, if it did one.
 pub(crate) struct OutputDir {
     created: Option<PathBuf>,
-    /// A second Ctrl-C, which ends the process without running `drop`, removes it too.
+    /// A second Ctrl-C (or SIGTERM), which ends the process without running `drop`, removes it too.
     _forced_stop: Option<crate::interrupt::Temporary>,
 }
 
@@ -257,7 +257,7 @@ pub(crate) fn check_distinct(outputs: &[(&str, &Path)], inputs: &[(&str, &Path)]
 
 /// Outputs written to hidden staging files beside their final names, and renamed into place
 /// together by [`Staged::commit`]; whatever is not committed is removed when this is dropped.
-/// A forced stop (the second Ctrl-C) removes the staging files too.
+/// A forced stop (the second Ctrl-C or SIGTERM) removes the staging files too.
 #[derive(Default)]
 pub(crate) struct Staged {
     files: Vec<(PathBuf, PathBuf)>,

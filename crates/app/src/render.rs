@@ -333,7 +333,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         "the renderer needs a GPU device (on Debian: apt-get install mesa-vulkan-drivers \
          libvulkan1 for the software one)",
     )?;
-    eprintln!(
+    tell!(
         "myoface: face model at subdivision {} ({} vertices), GPU {} ({:.0?})",
         params.subdivision,
         model.vertex_count(),
@@ -349,7 +349,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     }
     let target = target.expect("set unless --sheet");
     if let Some(ms) = ramp_ms {
-        // The frames take long: the first Ctrl-C stops them tidily (see `interrupt`).
+        // The frames take long: the first Ctrl-C or SIGTERM stops them tidily (see `interrupt`).
         let _checking = crate::interrupt::checking();
         return crate::interrupt::or_interrupted(ramp(
             &mut scene,
@@ -364,7 +364,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     scene.solve(&target)?;
     let image = scene.image(head)?;
     save_png(&image, &args.output)?;
-    eprintln!("myoface: solved and drew the face ({:.2?})", t.elapsed());
+    tell!("myoface: solved and drew the face ({:.2?})", t.elapsed());
     crate::say(args.output.display())?;
     Ok(())
 }
@@ -443,7 +443,7 @@ fn sheet(scene: &mut Scene<'_>, head: HeadPose, output: &Path) -> Result<()> {
 fn draw_labels(sheet: &mut RgbaImage, labels: &[(u32, u32, String)], size: u32) -> Result<()> {
     use plotters::prelude::*;
     if !crate::register_font() {
-        eprintln!(
+        tell!(
             "myoface: no TrueType font found (install fonts-dejavu-core); the sheet has no labels"
         );
         return Ok(());
@@ -483,7 +483,7 @@ fn frame_name(index: usize) -> String {
 struct FrameFolder {
     dir: PathBuf,
     staging: PathBuf,
-    /// A second Ctrl-C removes the hidden folder too.
+    /// A second signal removes the hidden folder too.
     _forced_stop: crate::interrupt::Temporary,
 }
 
@@ -549,12 +549,12 @@ struct VideoSink {
     child: Option<std::process::Child>,
     path: PathBuf,
     partial: PathBuf,
-    /// A second Ctrl-C removes the partial file too.
+    /// A second signal removes the partial file too.
     _forced_stop: crate::interrupt::Temporary,
 }
 
 impl Drop for VideoSink {
-    /// A ramp that stops before the end (an error, Ctrl-C) stops ffmpeg, which would otherwise
+    /// A ramp that stops before the end (an error, Ctrl-C, SIGTERM) stops ffmpeg, which would otherwise
     /// finish the partial file once its input closes, and removes that file.
     fn drop(&mut self) {
         if let Some(mut child) = self.child.take() {
@@ -575,7 +575,7 @@ impl FrameSink {
             Some(e) if VIDEO_EXTENSIONS.contains(&e.as_str()) => {
                 if w % 2 == 1 || h % 2 == 1 {
                     // yuv420p halves the colour's resolution, so its sides must be even.
-                    eprintln!(
+                    tell!(
                         "myoface: the video is {} x {}: its sides must be even, so each frame \
                          of {w} x {h} gets a black row or column at its bottom or right",
                         w.next_multiple_of(2),
@@ -732,7 +732,7 @@ fn remove_stale_frames(dir: &Path, frames: usize) -> Result<()> {
         }
     }
     if removed > 0 {
-        eprintln!(
+        tell!(
             "myoface: removed {removed} frames of an earlier, longer ramp from {}",
             dir.display()
         );

@@ -105,13 +105,13 @@ pub fn run(args: TrainArgs) -> Result<()> {
     let (held_out, trained_on) = config.split(data.len());
     let batch = config.batch_for(data.len());
     if batch < config.batch_size {
-        eprintln!(
+        tell!(
             "myoface: --batch-size {} is more than the {trained_on} pairs trained on; each step \
              takes all {batch} (full batch)",
             config.batch_size
         );
     }
-    eprintln!(
+    tell!(
         "myoface: training on {} pairs from {} ({held_out} held out), {} epochs of batch {batch}",
         data.len(),
         args.data.display(),
@@ -137,7 +137,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     })?;
     bar.finish_and_clear();
     let curve = &trained.curve;
-    eprintln!(
+    tell!(
         "myoface: trained in {:.1?}: train MSE {:.3e}{}",
         t.elapsed(),
         curve.train.last().copied().unwrap_or(f64::NAN),
@@ -166,7 +166,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         .with_context(|| format!("could not draw the loss plot {}", png.display()))?;
     staged.commit()?;
     if !labelled {
-        eprintln!(
+        tell!(
             "myoface: warning: no TrueType font found, so {} has no text; install \
              fonts-dejavu-core or set MYOFACE_FONT to a .ttf file",
             png.display()

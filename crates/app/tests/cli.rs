@@ -553,3 +553,48 @@ fn standard_output_that_cannot_be_written_is_no_panic() {
     assert_eq!(o.status.code(), Some(0), "{err}");
     assert!(err.is_empty(), "{err}");
 }
+
+/// Messages to a standard error that cannot be written (a full device) are dropped, and the
+/// command ends as it would have: bad usage with exit code 2, a solve with 0 and its file.
+/// (`eprintln!` had panicked, exit code 101, and the panic's own message was lost.)
+#[test]
+fn standard_error_that_cannot_be_written_is_no_panic() {
+    let dir = scratch("stderr-full");
+    let out = dir.join("face.glb");
+    let run = |args: &[&str]| {
+        let full = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .expect("/dev/full");
+        Command::new(env!("CARGO_BIN_EXE_myoface"))
+            .args(args)
+            .env("WGPU_BACKEND", "vulkan")
+            .stderr(full)
+            .output()
+            .expect("the binary runs")
+    };
+    let o = run(&[
+        "sim",
+        "--cpu",
+        "--muscle",
+        "nope=1",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!out.exists());
+    let o = run(&[
+        "sim",
+        "--cpu",
+        "--subdivision",
+        "0",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0));
+    assert!(out.is_file());
+    assert_eq!(
+        String::from_utf8_lossy(&o.stdout).trim(),
+        out.to_str().unwrap()
+    );
+}

@@ -183,8 +183,9 @@ fn a_ramp_writes_png_frames_and_a_video() {
 /// Ctrl-C during a long ramp (SIGINT to the process, as a terminal sends it): the ramp stops
 /// before its next frame with exit code 130 and says so; the hidden folder of frames, or ffmpeg
 /// and its partial video, are gone; the folder's own file and an older video are as they were.
+/// SIGTERM (`kill`, a batch system's time limit) does the same with exit code 143.
 #[test]
-fn a_ramp_stopped_by_ctrl_c_exits_130_and_leaves_the_output_as_it_was() {
+fn a_ramp_stopped_by_ctrl_c_or_sigterm_leaves_the_output_as_it_was() {
     let dir = scratch("render", "interrupt");
     let frames = dir.join("frames");
     std::fs::create_dir(&frames).unwrap();
@@ -202,16 +203,18 @@ fn a_ramp_stopped_by_ctrl_c_exits_130_and_leaves_the_output_as_it_was() {
     };
     // Each output with one press, then the frames with two in quick succession (a second press
     // stops at once, and still removes the hidden folder), and a folder that the run creates,
-    // which goes again with either press.
+    // which goes again with either press. Then SIGTERM, once and twice.
     let fresh = dir.join("fresh_frames");
-    let runs: [(&std::path::Path, &std::path::Path, u32); 5] = [
-        (&frames, &frames, 1),
-        (&video, &dir, 1),
-        (&frames, &frames, 2),
-        (&fresh, &fresh, 1),
-        (&fresh, &fresh, 2),
+    let runs: [(&std::path::Path, &std::path::Path, u32, &str); 7] = [
+        (&frames, &frames, 1, "INT"),
+        (&video, &dir, 1, "INT"),
+        (&frames, &frames, 2, "INT"),
+        (&fresh, &fresh, 1, "INT"),
+        (&fresh, &fresh, 2, "INT"),
+        (&video, &dir, 1, "TERM"),
+        (&fresh, &fresh, 2, "TERM"),
     ];
-    for (output, folder, presses) in runs {
+    for (output, folder, presses, signal) in runs {
         let child = std::process::Command::new(env!("CARGO_BIN_EXE_myoface"))
             .args([
                 "render",
@@ -241,7 +244,7 @@ fn a_ramp_stopped_by_ctrl_c_exits_130_and_leaves_the_output_as_it_was() {
         }
         std::thread::sleep(std::time::Duration::from_millis(500));
         // The shell's own `kill` (procps's may not be installed).
-        let press = format!("kill -INT {}", child.id());
+        let press = format!("kill -{signal} {}", child.id());
         let kill = std::process::Command::new("sh")
             .args(["-c", &vec![press; presses as usize].join("; sleep 0.01; ")])
             .status()
@@ -249,10 +252,14 @@ fn a_ramp_stopped_by_ctrl_c_exits_130_and_leaves_the_output_as_it_was() {
         assert!(kill.success());
         let out = child.wait_with_output().unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(130), "{stderr}");
+        let (code, name) = match signal {
+            "INT" => (130, "Ctrl-C"),
+            _ => (143, "SIGTERM"),
+        };
+        assert_eq!(out.status.code(), Some(code), "SIG{signal}: {stderr}");
         // Two presses may stop it either way, as the first reaches the ramp before the second.
-        let said = stderr.contains("interrupted by Ctrl-C")
-            || presses == 2 && stderr.contains("stopped at once by Ctrl-C");
+        let said = stderr.contains(&format!("interrupted by {name}"))
+            || presses == 2 && stderr.contains(&format!("stopped at once by {name}"));
         assert!(said, "{stderr}");
         assert!(
             hidden(folder).is_empty(),
