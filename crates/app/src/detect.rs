@@ -40,9 +40,15 @@ pub struct DetectArgs {
 
 /// A count given on the command line: a whole number of at least 1 (the parser's own message
 /// for `-1` was "invalid digit found in string").
-fn at_least_one<T: std::str::FromStr + PartialOrd + From<u8>>(text: &str) -> Result<T, String> {
+fn at_least_one<T>(text: &str) -> Result<T, String>
+where
+    T: std::str::FromStr<Err = std::num::ParseIntError> + PartialOrd + From<u8>,
+{
     match text.parse::<T>() {
         Ok(v) if v >= T::from(1) => Ok(v),
+        Err(e) if *e.kind() == std::num::IntErrorKind::PosOverflow => {
+            Err("too large a number for a count".into())
+        }
         _ => Err("expected a whole number of at least 1".into()),
     }
 }

@@ -239,13 +239,23 @@ fn outputs_never_replace_inputs_or_an_earlier_csv() {
 }
 
 /// A count below 1 is bad usage that says what a count must be, negative numbers too (they had
-/// been "invalid digit found in string").
+/// been "invalid digit found in string"), and one past the type's range says it is too large
+/// (it had been told "at least 1").
 #[test]
 fn counts_below_one_are_refused_saying_what_they_must_be() {
-    for (option, value) in [
-        ("--max-faces", "-1"),
-        ("--max-faces", "0"),
-        ("--max-frames", "-5"),
+    for (option, value, says) in [
+        ("--max-faces", "-1", "expected a whole number of at least 1"),
+        ("--max-faces", "0", "expected a whole number of at least 1"),
+        (
+            "--max-frames",
+            "-5",
+            "expected a whole number of at least 1",
+        ),
+        (
+            "--max-faces",
+            "99999999999999999999",
+            "too large a number for a count",
+        ),
     ] {
         let o = Command::new(env!("CARGO_BIN_EXE_myoface"))
             .args(["detect", "photo.jpg", option, value])
@@ -254,8 +264,7 @@ fn counts_below_one_are_refused_saying_what_they_must_be() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{err}");
         assert!(
-            err.contains(&format!("invalid value '{value}' for '{option}"))
-                && err.contains("expected a whole number of at least 1"),
+            err.contains(&format!("invalid value '{value}' for '{option}")) && err.contains(says),
             "{err}"
         );
     }
