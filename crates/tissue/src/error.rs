@@ -18,10 +18,13 @@ pub enum TissueError {
         /// Where it was looked for.
         path: PathBuf,
     },
-    /// The bundle is there but is not the expected file.
+    /// The bundle is there but is not the expected file. The fix names the script, which
+    /// writes a verified copy over it (into `MYOFACE_ASSETS` when that is set), rather than
+    /// asking for the file to be deleted: it may be the user's own copy, to be looked at.
     #[error(
-        "the model bundle at {path} is corrupt or not the expected file ({detail}): delete it and \
-         run `bash scripts/fetch-assets.sh` again"
+        "the model bundle at {path} is corrupt or not the expected file ({detail}): run `bash \
+         scripts/fetch-assets.sh`, which replaces it with a verified copy, or set MYOFACE_ASSETS \
+         to a folder that holds a good one"
     )]
     AssetCorrupt {
         /// The file that was read.
