@@ -18,6 +18,7 @@ pub struct Frame {
 
 /// A problem reading an image.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum FrameError {
     /// The file could not be read or decoded.
     #[error("{path}: {detail}")]

@@ -68,6 +68,7 @@ pub const POSE_COLUMNS: [&str; 6] = [
 
 /// A problem with an AU file.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum CsvError {
     /// The file could not be read or written.
     #[error("{path}: {detail}")]

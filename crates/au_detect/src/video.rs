@@ -13,6 +13,7 @@ use crate::frame::Frame;
 
 /// A problem with a video.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum VideoError {
     /// `ffmpeg` or `ffprobe` is not installed.
     #[error(

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 /// An error of the network crate. Every variant names what is wrong and, for files, where.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum MlpError {
     /// Training ran away: the loss stopped being a finite number, or grew a million times past
     /// what predicting the mean would score.

@@ -35,6 +35,7 @@ mod vector;
 
 /// An error of the neck crate.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum NeckError {
     /// The osim file could not be converted.
     #[error("osim conversion: {0}")]

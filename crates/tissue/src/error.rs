@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 /// Everything that can go wrong while building or simulating the face.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum TissueError {
     /// The MediaPipe bundle is not where it was looked for.
     #[error(

@@ -20,6 +20,7 @@ pub use model::{Activation, Data, Model, Node, Op, Padding, SliceMasks, TensorIn
 
 /// An error reading or running a model.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum TfliteError {
     /// The file is not a well-formed TFLite model (truncated, corrupt offsets).
     #[error("corrupt TFLite model: {0}")]

@@ -19,6 +19,7 @@ const ACTIVATION_RANGE: (f32, f32, &str) = (0.0, 1.0, "[0, 1]");
 
 /// A problem with training data.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum DataError {
     /// The file could not be read or written.
     #[error("{path}: {source}")]

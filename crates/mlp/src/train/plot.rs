@@ -24,6 +24,7 @@ pub struct LossCurve {
 
 /// The plot or CSV could not be written.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum PlotError {
     /// Writing the file failed.
     #[error("{path}: {detail}")]
