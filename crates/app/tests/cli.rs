@@ -598,3 +598,24 @@ fn standard_error_that_cannot_be_written_is_no_panic() {
         out.to_str().unwrap()
     );
 }
+
+/// `WGPU_ADAPTER_NAME` that no adapter's name holds is an error that names the variable and
+/// the adapters there are (wgpu's own lookup panics, exit code 101), and nothing is written.
+#[test]
+fn an_adapter_name_that_matches_none_is_an_error() {
+    let dir = scratch("adapter-name");
+    let out = dir.join("face.glb");
+    let o = myoface(
+        &["sim", "--subdivision", "0", "-o", out.to_str().unwrap()],
+        &[("WGPU_ADAPTER_NAME", "no-such-adapter")],
+    );
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("WGPU_ADAPTER_NAME is \"no-such-adapter\"")
+            && err.contains("the adapters here are")
+            && !err.contains("panicked"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}

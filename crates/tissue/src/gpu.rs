@@ -60,14 +60,41 @@ pub struct GpuContext {
 }
 
 impl GpuContext {
-    /// The adapter from `WGPU_BACKEND` / `WGPU_ADAPTER_NAME`, or the system's default.
+    /// The adapter from `WGPU_BACKEND` / `WGPU_ADAPTER_NAME`, or the system's default
+    /// (`WGPU_POWER_PREF` is heeded). `WGPU_ADAPTER_NAME` picks the first adapter whose name
+    /// holds it, ignoring case, as `wgpu::util::initialize_adapter_from_env` does; a name that
+    /// no adapter has is an error that lists the adapters there are (that wgpu function panics).
     pub fn new() -> Result<Self> {
         let instance =
             wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-        let adapter = pollster::block_on(wgpu::util::initialize_adapter_from_env_or_default(
-            &instance, None,
-        ))
-        .map_err(|e| no_adapter(&e.to_string()))?;
+        let wanted = std::env::var("WGPU_ADAPTER_NAME").ok();
+        let adapter = match wanted {
+            Some(name) => {
+                let adapters =
+                    pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
+                let names: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
+                let key = name.to_lowercase();
+                adapters
+                    .into_iter()
+                    .find(|a| a.get_info().name.to_lowercase().contains(&key))
+                    .ok_or_else(|| {
+                        TissueError::Gpu(format!(
+                            "WGPU_ADAPTER_NAME is {name:?}, and no adapter's name holds it; the \
+                             adapters here are {}; unset it for the default adapter",
+                            if names.is_empty() {
+                                "none".to_string()
+                            } else {
+                                names.join(", ")
+                            }
+                        ))
+                    })?
+            }
+            None => pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::from_env().unwrap_or_default(),
+                ..Default::default()
+            }))
+            .map_err(|e| no_adapter(&e.to_string()))?,
+        };
         Self::from_adapter(adapter)
     }
 
