@@ -755,6 +755,35 @@ fn bad_states_options_and_poses_are_errors_that_name_the_problem() {
     let mut c = d;
     c.camera.fov_y_deg = f32::NAN;
     assert!(bad(c).unwrap().contains("field of view"));
+    // The camera's ranges are as their messages give them, ends included (they had been refused).
+    let camera = |distance_mm, fov_y_deg, pitch_deg| {
+        let mut c = RenderOptions {
+            width: 16,
+            height: 16,
+            ..d
+        };
+        c.camera.distance_mm = distance_mm;
+        c.camera.fov_y_deg = fov_y_deg;
+        c.camera.pitch_deg = pitch_deg;
+        bad(c)
+    };
+    assert_eq!(camera(50.0, 1.0, 89.0), None);
+    assert_eq!(camera(1e5, 150.0, -89.0), None);
+    assert!(
+        camera(49.9, 25.0, 0.0)
+            .unwrap()
+            .contains("expected 50 to 100000")
+    );
+    assert!(
+        camera(620.0, 150.1, 0.0)
+            .unwrap()
+            .contains("expected 1 to 150")
+    );
+    assert!(
+        camera(620.0, 25.0, 89.1)
+            .unwrap()
+            .contains("pitch within +-89")
+    );
     let mut c = d;
     c.skin.crease_max = 1.5;
     assert!(bad(c).unwrap().contains("crease"));

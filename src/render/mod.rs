@@ -263,19 +263,19 @@ impl RenderOptions {
             ));
         }
         let c = &self.camera;
-        if !(c.distance_mm.is_finite() && c.distance_mm > 50.0 && c.distance_mm < 1e5) {
+        if !(c.distance_mm.is_finite() && (50.0..=1e5).contains(&c.distance_mm)) {
             return bad(format!(
                 "camera distance {} mm: expected 50 to 100000",
                 c.distance_mm
             ));
         }
-        if !(c.fov_y_deg.is_finite() && c.fov_y_deg > 1.0 && c.fov_y_deg < 150.0) {
+        if !(c.fov_y_deg.is_finite() && (1.0..=150.0).contains(&c.fov_y_deg)) {
             return bad(format!(
                 "field of view {} degrees: expected 1 to 150",
                 c.fov_y_deg
             ));
         }
-        if !(c.yaw_deg.is_finite() && c.pitch_deg.is_finite() && c.pitch_deg.abs() < 89.0) {
+        if !(c.yaw_deg.is_finite() && c.pitch_deg.is_finite() && c.pitch_deg.abs() <= 89.0) {
             return bad(format!(
                 "camera yaw {} / pitch {}: expected finite, pitch within +-89",
                 c.yaw_deg, c.pitch_deg

@@ -157,7 +157,9 @@ pub fn run(args: NeckArgs) -> Result<()> {
         )));
     }
     // The rows are kept in memory and written at the end: a bound on them bounds both.
-    let rows = args.duration * args.sample_rate;
+    // The row at the start, one at each sampling time after it, and one at the end where the
+    // last sampling time falls short of it.
+    let rows = 1.0 + (args.duration * args.sample_rate).ceil();
     if rows > MAX_ROWS {
         return Err(usage(format!(
             "--duration {} s at --sample-rate {} per s is {rows:.0} rows, more than the {MAX_ROWS} \

@@ -66,13 +66,13 @@ pub struct RenderArgs {
     /// Camera orbit about the vertical axis, degrees.
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     camera_yaw: f32,
-    /// Camera elevation, degrees.
+    /// Camera elevation, degrees, -89 to 89.
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     camera_pitch: f32,
-    /// Camera distance from the middle of the face, mm.
+    /// Camera distance from the middle of the face, mm, 50 to 100000.
     #[arg(long, allow_negative_numbers = true, default_value_t = Camera::default().distance_mm)]
     distance: f32,
-    /// Vertical field of view, degrees.
+    /// Vertical field of view, degrees, 1 to 150.
     #[arg(long, allow_negative_numbers = true, default_value_t = Camera::default().fov_y_deg)]
     fov: f32,
     /// Background colour: `#rrggbb` or `r,g,b` in 0..1.

@@ -101,22 +101,25 @@ fn bad_targets_are_usage_errors_and_far_targets_are_clamped() {
         assert_eq!(o.status.code(), Some(2), "{target}: {err}");
         assert!(err.contains(message), "{target}: {err}");
     }
-    // A trace too long to hold: refused at once, naming the rows.
-    let o = myoface(&[
-        "neck",
-        "-o",
-        csv.to_str().unwrap(),
-        "--duration",
-        "600",
-        "--sample-rate",
-        "4000",
-    ]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("is 2400000 rows, more than the 1000000"),
-        "{err}"
-    );
+    // A trace too long to hold: refused at once, naming the rows, the row at 0 s counted (250 s
+    // at 4000 rows a second had been let through with 1,000,001 rows).
+    for (duration, rows) in [("600", 2_400_001), ("250", 1_000_001)] {
+        let o = myoface(&[
+            "neck",
+            "-o",
+            csv.to_str().unwrap(),
+            "--duration",
+            duration,
+            "--sample-rate",
+            "4000",
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains(&format!("is {rows} rows, more than the 1000000")),
+            "{err}"
+        );
+    }
     assert!(!csv.exists(), "nothing written on bad input");
     let o = myoface(&[
         "neck",
