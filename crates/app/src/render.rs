@@ -307,6 +307,18 @@ pub fn run(args: RenderArgs) -> Result<()> {
     if ramp_ms.is_some() && !(args.fps.is_finite() && args.fps >= 1.0 && args.fps <= 240.0) {
         return Err(usage(format!("--fps {}: expected 1 to 240", args.fps)));
     }
+    // A ramp is its frames, one a frame's interval after the other: one shorter than an
+    // interval would be stretched to it (1 ms at 30 fps had made a video of a 33 ms ramp, 0.1 s
+    // at 1.5 fps one of 0.67 s), and a longer one is rounded to whole intervals.
+    if ramp_ms.is_some_and(|ms| ms / 1000.0 * args.fps < 1.0) {
+        return Err(usage(format!(
+            "--ramp {} at --fps {} is shorter than one frame ({:.1} ms); give a longer ramp or a \
+             higher --fps",
+            args.ramp.as_deref().unwrap_or_default(),
+            args.fps,
+            1000.0 / args.fps
+        )));
+    }
     // A ramp writes a video or a folder of PNG frames (which it creates); FrameSink checks its
     // kind.
     // (A folder created here goes again if the ramp writes nothing into it.)

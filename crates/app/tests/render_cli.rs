@@ -291,6 +291,15 @@ fn bad_options_exit_2_and_keep_the_existing_output() {
         (vec!["--yaw", "120"], "90 degrees"),
         (vec!["--muscle", "nope=1"], "nope"),
         (vec!["--ramp", "soon"], "--ramp"),
+        // Shorter than a frame's interval (it had been stretched to one).
+        (
+            vec!["--ramp", "1ms"],
+            "--ramp 1ms at --fps 30 is shorter than one frame (33.3 ms)",
+        ),
+        (
+            vec!["--ramp", "0.1s", "--fps", "1.5"],
+            "shorter than one frame (666.7 ms)",
+        ),
         (vec!["--background", "#12"], "--background"),
         (vec!["--width", "0"], "resolution"),
         // The whole sheet is held to the limit of a single render's side.
