@@ -149,6 +149,16 @@ pub fn run(args: TrainArgs) -> Result<()> {
             .map(|v| format!(", validation MSE {v:.3e}"))
             .unwrap_or_default()
     );
+    // An AU that never varied is one the network cannot read: the user may have meant to
+    // train on it (a column of zeros from a detector that missed it).
+    let ignored = trained.network.normalization().ignored_aus();
+    if !ignored.is_empty() {
+        tell!(
+            "myoface: note: {} did not vary in the pairs trained on, so the network ignores {}",
+            ignored.join(", "),
+            if ignored.len() == 1 { "it" } else { "them" }
+        );
+    }
     // All three are written before any replaces what was there: a plot that fails does not
     // leave new weights beside an old curve.
     let mut staged = crate::outputs::Staged::default();

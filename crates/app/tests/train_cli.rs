@@ -58,6 +58,7 @@ fn train_writes_weights_and_loss_curves() {
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{stderr}");
     assert!(stderr.contains("training on 400 pairs"), "{stderr}");
+    assert!(!stderr.contains("did not vary"), "{stderr}");
     let net = Network::load(&out).unwrap();
     assert_eq!(net.output_names(), muscles::activation_names());
 
@@ -281,4 +282,29 @@ fn bad_data_is_a_usage_error_and_keeps_existing_weights() {
     assert!(stderr.contains("training diverged"), "{stderr}");
     assert_eq!(std::fs::read_to_string(&good).unwrap(), text);
     assert_eq!(std::fs::read(&out).unwrap(), b"previous weights");
+}
+
+/// AUs that take one value in every pair (a detector that never saw them) are named after
+/// training: the network cannot read them.
+#[test]
+fn aus_that_never_vary_are_named() {
+    let dir = scratch("constant");
+    let data = dir.join("pairs.csv");
+    write_pairs(&data, 60);
+    let mut pairs = Dataset::read_csv(&data, &muscles::activation_names()).unwrap();
+    for row in pairs.aus.chunks_exact_mut(AU_COUNT) {
+        row[2] = 0.0; // AU04
+        row[AU_COUNT - 1] = 1.5; // AU45
+    }
+    pairs.write_csv(&data).unwrap();
+    let out = dir.join("net.safetensors");
+    let o = train(&data, &out, &["--epochs", "2"]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(
+        stderr.contains(
+            "AU04, AU45 did not vary in the pairs trained on, so the network ignores them"
+        ),
+        "{stderr}"
+    );
 }

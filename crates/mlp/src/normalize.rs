@@ -40,6 +40,17 @@ impl AuNormalization {
     /// gave activations of up to 2,685 for AUs all 5.
     pub const MIN_STD: f32 = 1e-3;
 
+    /// The AUs that varied by at most [`AuNormalization::MIN_STD`] in the training set, which
+    /// [`AuNormalization::apply`] gives 0 whatever their value: the network ignores them.
+    pub fn ignored_aus(&self) -> Vec<&'static str> {
+        AU_NAMES
+            .iter()
+            .zip(self.std)
+            .filter(|&(_, std)| std <= Self::MIN_STD)
+            .map(|(&name, _)| name)
+            .collect()
+    }
+
     /// No scaling: mean 0, standard deviation 1, no range.
     pub fn identity() -> Self {
         Self {
