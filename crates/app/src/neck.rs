@@ -80,6 +80,13 @@ fn parse_target(text: &str) -> Result<HeadTarget> {
             }
         }
     }
+    // An empty target (a shell variable left unset) would have been a run toward neutral.
+    if given.is_empty() {
+        return Err(usage(format!(
+            "--target `{text}` names no angle: give one or more of yaw, pitch and roll, such as \
+             yaw=30,pitch=-10 (an angle left out is 0)"
+        )));
+    }
     Ok(HeadTarget::degrees(yaw, pitch, roll))
 }
 

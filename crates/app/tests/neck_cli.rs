@@ -94,6 +94,9 @@ fn bad_targets_are_usage_errors_and_far_targets_are_clamped() {
             "--duration 1e-4: expected at least one physics step",
         ),
         (["--duration", "1e308"], "--duration 1e308: expected"),
+        // No angle at all (an unset shell variable) had been a run toward neutral.
+        (["--target", ""], "--target `` names no angle"),
+        (["--target", " , "], "--target ` , ` names no angle"),
     ] {
         let o = myoface(&[&["neck", "-o", csv.to_str().unwrap()], &args[..]].concat());
         let target = args.join(" ");
