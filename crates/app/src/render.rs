@@ -91,7 +91,7 @@ pub struct RenderArgs {
     /// Write the dynamic simulation from neutral to the expression over this time (`2s`,
     /// `1500ms`): the activations rise smoothly over the first half and hold. `-o` is a video
     /// (.mp4, .mov, .mkv, .webm, .avi; needs ffmpeg) or a folder for PNG frames.
-    #[arg(long, value_name = "DURATION")]
+    #[arg(long, value_name = "DURATION", allow_hyphen_values = true)]
     ramp: Option<String>,
     /// Frames per second of a ramp (refused without --ramp rather than ignored).
     #[arg(

@@ -291,6 +291,11 @@ fn bad_options_exit_2_and_keep_the_existing_output() {
         (vec!["--yaw", "120"], "90 degrees"),
         (vec!["--muscle", "nope=1"], "nope"),
         (vec!["--ramp", "soon"], "--ramp"),
+        // A negative duration is told so, not taken for an option.
+        (
+            vec!["--ramp", "-1s"],
+            "--ramp -1s: the duration must be above 0",
+        ),
         // Shorter than a frame's interval (it had been stretched to one).
         (
             vec!["--ramp", "1ms"],
