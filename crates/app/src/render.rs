@@ -319,13 +319,16 @@ pub fn run(args: RenderArgs) -> Result<()> {
             1000.0 / args.fps
         )));
     }
-    // A ramp writes a video or a folder of PNG frames (which it creates); FrameSink checks its
-    // kind.
+    // A ramp writes a video or a folder of PNG frames (which it creates).
     // (A folder created here goes again if the ramp writes nothing into it.)
     let _frames_dir = if ramp_ms.is_none() {
         crate::check_output_file(&args.output, "png", "a PNG image")?;
         None
     } else if args.output.extension().is_some() {
+        // Before the model and the GPU are set up, as every output is checked.
+        if video_extension(&args.output).is_none() {
+            return Err(not_a_video_type(&args.output));
+        }
         crate::check_output_folder(&args.output)?;
         None
     } else {
@@ -577,14 +580,29 @@ impl Drop for VideoSink {
     }
 }
 
+/// The lower-case extension of a ramp's output, if it is a video's.
+fn video_extension(output: &Path) -> Option<String> {
+    output
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .filter(|e| VIDEO_EXTENSIONS.contains(&e.as_str()))
+}
+
+/// The error for a ramp's output that has an extension, but not a video's.
+fn not_a_video_type(output: &Path) -> anyhow::Error {
+    usage(format!(
+        "--ramp -o {}: `.{}` is not a video type ({}); give a folder for PNG frames",
+        output.display(),
+        output.extension().unwrap_or_default().to_string_lossy(),
+        VIDEO_EXTENSIONS.join(", ")
+    ))
+}
+
 impl FrameSink {
     fn open(output: &Path, w: u32, h: u32, fps: f32) -> Result<Self> {
-        let ext = output
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(str::to_ascii_lowercase);
-        match ext {
-            Some(e) if VIDEO_EXTENSIONS.contains(&e.as_str()) => {
+        match (video_extension(output), output.extension()) {
+            (Some(_), _) => {
                 if w % 2 == 1 || h % 2 == 1 {
                     // yuv420p halves the colour's resolution, so its sides must be even.
                     tell!(
@@ -638,12 +656,8 @@ impl FrameSink {
                     partial,
                 }))
             }
-            Some(e) => Err(usage(format!(
-                "--ramp -o {}: `.{e}` is not a video type ({}); give a folder for PNG frames",
-                output.display(),
-                VIDEO_EXTENSIONS.join(", ")
-            ))),
-            None => Ok(Self::Folder(FrameFolder::open(output)?)),
+            (None, Some(_)) => Err(not_a_video_type(output)),
+            (None, None) => Ok(Self::Folder(FrameFolder::open(output)?)),
         }
     }
 

@@ -342,6 +342,15 @@ fn bad_options_exit_2_and_keep_the_existing_output() {
         assert_eq!(r.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(needle), "{args:?}: `{needle}` not in {err}");
     }
+    // A ramp into a file that is not a video, refused before the model is loaded (it had been
+    // after the model and the GPU were set up).
+    let r = myoface(&["render", "--expression", "joy", "--ramp", "2s", "-o", o]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("`.png` is not a video type") && !err.contains("face model"),
+        "{err}"
+    );
     let weights = dir.join("mine.json");
     std::fs::write(
         &weights,
