@@ -448,14 +448,21 @@ fn sheet(scene: &mut Scene<'_>, head: HeadPose, output: &Path) -> Result<()> {
         }
     }
     bar.finish_and_clear();
-    draw_labels(&mut sheet, &labels, label_h)?;
+    draw_labels(&mut sheet, &labels, label_h, w)?;
     save_png(&sheet, output)?;
     crate::say(output.display())?;
     Ok(())
 }
 
-/// Writes the labels with plotters (the first system font; none drawn without one).
-fn draw_labels(sheet: &mut RgbaImage, labels: &[(u32, u32, String)], size: u32) -> Result<()> {
+/// Writes the labels with plotters (the first system font; none drawn without one), in rows
+/// `size` pixels high, each within its tile's `width`: the font is made smaller where the
+/// widest label would run into the next tile (at 64 pixels a tile they overlapped).
+fn draw_labels(
+    sheet: &mut RgbaImage,
+    labels: &[(u32, u32, String)],
+    size: u32,
+    width: u32,
+) -> Result<()> {
     use plotters::prelude::*;
     if !crate::register_font() {
         tell!(
@@ -467,7 +474,23 @@ fn draw_labels(sheet: &mut RgbaImage, labels: &[(u32, u32, String)], size: u32) 
     let mut rgb: Vec<u8> = sheet.pixels().flat_map(|p| [p[0], p[1], p[2]]).collect();
     {
         let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-        let style = ("sans-serif", size as f64 * 0.7).into_font().color(&BLACK);
+        let font_px = size as f64 * 0.7;
+        let widest = labels
+            .iter()
+            .map(|(_, _, text)| {
+                root.estimate_text_size(text, &("sans-serif", font_px).into_font().color(&BLACK))
+                    .map(|(tw, _)| tw)
+            })
+            .try_fold(0, |most, tw| tw.map(|tw| most.max(tw)))
+            .map_err(|e| anyhow::anyhow!("measuring a label failed: {e}"))?;
+        // 6 pixels of margin at the left, as drawn, and 2 at the right.
+        let room = f64::from(width.saturating_sub(8).max(1));
+        let fitted = if f64::from(widest) > room {
+            font_px * room / f64::from(widest)
+        } else {
+            font_px
+        };
+        let style = ("sans-serif", fitted).into_font().color(&BLACK);
         for (x, y, text) in labels {
             root.draw(&Text::new(
                 text.clone(),

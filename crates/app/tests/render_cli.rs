@@ -98,15 +98,33 @@ fn the_sheet_has_a_row_per_expression_and_a_column_per_intensity() {
     render(&[
         "--sheet",
         "--width",
-        "96",
+        "64",
         "--height",
-        "96",
+        "48",
         "-o",
         sheet.to_str().unwrap(),
     ]);
     let img = image::open(&sheet).unwrap();
-    // Four columns (neutral, 1/3, 2/3, 1), six rows of a 14-pixel label over a 96-pixel tile.
-    assert_eq!((img.width(), img.height()), (4 * 96, 6 * (96 + 14)));
+    // Four columns (neutral, 1/3, 2/3, 1), six rows of a 14-pixel label over a 48-pixel tile.
+    assert_eq!((img.width(), img.height()), (4 * 64, 6 * (48 + 14)));
+    // Each label is drawn within its tile: the last two columns of every tile's label row have
+    // no ink (at 64 pixels a tile "sadness 0 (neutral)" had run into the next). Where a font is
+    // installed (the test command installs one), every label has ink.
+    let img = img.to_luma8();
+    let inked = |x0: u32, x1: u32, row: u32| {
+        (x0..x1).any(|x| (row * 62..row * 62 + 14).any(|y| img.get_pixel(x, y)[0] < 160))
+    };
+    let fonts = std::path::Path::new("/usr/share/fonts/truetype/dejavu").is_dir();
+    for row in 0..6 {
+        for col in 0..4 {
+            let x = col * 64;
+            assert!(!inked(x + 62, x + 64, row), "label {row}, {col} runs over");
+            assert!(
+                !fonts || inked(x, x + 62, row),
+                "label {row}, {col} is not drawn"
+            );
+        }
+    }
 }
 
 /// A ramp of `expression` over `duration` at 10 frames per second and 64 x 64 into `output`.
