@@ -274,6 +274,16 @@ fn write_csv(path: &Path, samples: &[Sample], joints: &[&str], muscles: &[&str])
 }
 
 /// Head yaw, pitch and roll against time, with the target as dashed lines, drawn into `path`.
+/// Where the plot's time axis ends: at the last sample (a run of one 0.25 ms step had been
+/// drawn on an axis to 1 ms), or at 1 ms for a trace of no time at all.
+fn time_axis_end(samples: &[Sample]) -> f64 {
+    samples
+        .last()
+        .map(|s| s.time)
+        .filter(|&t| t > 0.0)
+        .unwrap_or(1e-3)
+}
+
 fn plot(path: &Path, samples: &[Sample], target: HeadTarget) -> Result<bool> {
     let with_text = crate::register_font();
     let (w, h) = (900u32, 500u32);
@@ -282,7 +292,7 @@ fn plot(path: &Path, samples: &[Sample], target: HeadTarget) -> Result<bool> {
     {
         let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(&e))?;
-        let t_end = samples.last().map_or(1.0, |s| s.time).max(1e-3);
+        let t_end = time_axis_end(samples);
         let deg = |v: f64| v.to_degrees();
         let values = samples.iter().flat_map(|s| s.head.map(deg)).chain([
             deg(target.yaw),
@@ -354,6 +364,20 @@ fn plot(path: &Path, samples: &[Sample], target: HeadTarget) -> Result<bool> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_time_axis_ends_at_the_last_sample() {
+        let at = |time: f64| Sample {
+            time,
+            head: [0.0; 3],
+            joints: Default::default(),
+            activations: Vec::new(),
+        };
+        assert_eq!(time_axis_end(&[at(0.0), at(0.00025)]), 0.00025);
+        assert_eq!(time_axis_end(&[at(0.0), at(2.0)]), 2.0);
+        assert_eq!(time_axis_end(&[at(0.0)]), 1e-3);
+        assert_eq!(time_axis_end(&[]), 1e-3);
+    }
 
     #[test]
     fn the_far_from_target_note_names_the_angle_and_its_likely_reason() {
