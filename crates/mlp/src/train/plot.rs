@@ -94,14 +94,19 @@ impl LossCurve {
                     .y_label_area_size(72);
             }
             let mut chart = builder
-                .build_cartesian_2d(1usize..last.max(2), lo.log10()..hi.log10())
+                .build_cartesian_2d(
+                    1usize..last.max(2),
+                    LossAxis {
+                        log10: (lo.log10()..hi.log10()).into(),
+                        ticks: loss_ticks(lo, hi),
+                    },
+                )
                 .map_err(|e| err(e.to_string()))?;
             let mut mesh = chart.configure_mesh();
             if with_text {
                 mesh.x_desc("epoch")
                     .y_desc("mean squared error")
-                    .y_labels(8)
-                    .y_label_formatter(&|v| format!("{:.1e}", 10f64.powf(*v)));
+                    .y_label_formatter(&|v| tick_label(10f64.powf(*v)));
             } else {
                 mesh.disable_axes().x_labels(0).y_labels(0);
             }
@@ -155,6 +160,84 @@ impl LossCurve {
             .map_err(|e| err(e.to_string()))?;
         write_atomically(path, &png)?;
         Ok(with_text)
+    }
+}
+
+/// The loss axis' ticks, as log10 of the error: round errors within `lo..hi`, from the
+/// coarsest set that gives at least four (the powers of ten, 1, 2 and 5 times them, then
+/// mantissas in steps of 1, 0.5, 0.2 and 0.1), where the ticks had been evenly spaced in log10,
+/// at errors such as 7.1e-2, 7.9e-2 and 8.9e-2.
+fn loss_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    // Mantissas in tenths (10 is 1.0), coarsest first.
+    let sets: [Vec<u32>; 6] = [
+        vec![10],
+        vec![10, 20, 50],
+        (10..100).step_by(10).collect(),
+        (10..100).step_by(5).collect(),
+        (10..100).step_by(2).collect(),
+        (10..100).collect(),
+    ];
+    let ticks = |tenths: &[u32]| -> Vec<f64> {
+        let (first, last) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
+        (first..=last)
+            .flat_map(|e| {
+                tenths
+                    .iter()
+                    .map(move |&t| f64::from(t) / 10.0 * 10f64.powi(e))
+            })
+            .filter(|v| (lo..=hi).contains(v))
+            .map(f64::log10)
+            .collect()
+    };
+    sets.iter()
+        .map(|set| ticks(set))
+        .find(|t| t.len() >= 4)
+        .unwrap_or_else(|| ticks(&sets[5]))
+}
+
+/// The loss axis: log10 of the error, mapped as plotters maps an `f64` range, with the ticks of
+/// [`loss_ticks`] (plotters' `with_key_points` does not take an `f64` range's labels).
+struct LossAxis {
+    log10: plotters::coord::types::RangedCoordf64,
+    ticks: Vec<f64>,
+}
+
+impl plotters::coord::ranged1d::Ranged for LossAxis {
+    type FormatOption = plotters::coord::ranged1d::DefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
+        self.log10.map(value, limit)
+    }
+
+    fn key_points<Hint: plotters::coord::ranged1d::KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
+        // The ticks' lines only: no lighter lines between them.
+        if hint.weight().allow_light_points() {
+            Vec::new()
+        } else {
+            self.ticks.clone()
+        }
+    }
+
+    fn range(&self) -> std::ops::Range<f64> {
+        self.log10.range()
+    }
+}
+
+/// An error at a tick, with the mantissa's one decimal only where it has one: `2e-3`, `1.2e-1`.
+fn tick_label(v: f64) -> String {
+    let exponent = v.log10().floor() as i32;
+    let tenths = (v / 10f64.powi(exponent) * 10.0).round() as u32;
+    // A mantissa that rounds to 10.0 belongs to the next power.
+    let (tenths, exponent) = if tenths >= 100 {
+        (tenths / 10, exponent + 1)
+    } else {
+        (tenths, exponent)
+    };
+    if tenths % 10 == 0 {
+        format!("{}e{exponent}", tenths / 10)
+    } else {
+        format!("{}.{}e{exponent}", tenths / 10, tenths % 10)
     }
 }
 
@@ -229,4 +312,35 @@ fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), PlotError> {
         detail: e.to_string(),
     };
     myoface_files::write_replacing(path, bytes).map_err(err)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn errors(lo: f64, hi: f64) -> Vec<String> {
+        loss_ticks(lo, hi)
+            .into_iter()
+            .map(|t| tick_label(10f64.powf(t)))
+            .collect()
+    }
+
+    #[test]
+    fn the_loss_axis_has_round_ticks() {
+        // Two decades: 1, 2 and 5 times the powers of ten; more: the powers alone.
+        assert_eq!(
+            errors(7e-4, 9e-2),
+            ["1e-3", "2e-3", "5e-3", "1e-2", "2e-2", "5e-2"]
+        );
+        let wide = errors(5e-5, 2.0);
+        assert_eq!(wide, ["1e-4", "1e-3", "1e-2", "1e-1", "1e0"]);
+        // Within a decade: whole mantissas, then tenths.
+        assert_eq!(
+            errors(2.5e-2, 8.5e-2),
+            ["3e-2", "4e-2", "5e-2", "6e-2", "7e-2", "8e-2"]
+        );
+        assert_eq!(errors(0.0866, 0.168), ["9e-2", "9.5e-2", "1e-1", "1.5e-1"]);
+        assert_eq!(errors(0.11, 0.125), ["1.1e-1", "1.2e-1"]);
+        assert_eq!(tick_label(0.099999999), "1e-1");
+    }
 }
