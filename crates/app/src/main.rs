@@ -122,8 +122,9 @@ struct SimArgs {
     /// Output file.
     #[arg(short, long, default_value = "face.glb")]
     output: PathBuf,
-    /// Print the names of the 56 activations and exit.
-    #[arg(long)]
+    /// Print the names of the 56 activations and exit (given alone: an option beside it would
+    /// be ignored).
+    #[arg(long, exclusive = true)]
     list_muscles: bool,
 }
 

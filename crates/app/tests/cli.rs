@@ -521,6 +521,10 @@ fn list_muscles_names_all_56_values() {
     let text = String::from_utf8_lossy(&o.stdout);
     assert_eq!(text.lines().count(), 56);
     assert!(text.contains("zygomaticus_major_left") && text.contains("jaw_twist"));
+    // With an option beside it, which it would ignore: bad usage.
+    let o = myoface(&["sim", "--list-muscles", "--muscle", "foo=1"], &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("cannot be used with"), "{}", stderr(&o));
 }
 
 /// What the program prints on standard output (here the muscle list) cannot be written: to a
