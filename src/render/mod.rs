@@ -865,17 +865,7 @@ impl Renderer {
     /// ([`myoface_tissue::gpu::state_buffer_size`]); any other size is an error.
     pub fn draw(&mut self, state: &wgpu::Buffer, jaw: JawPose, head: HeadPose) -> Result<()> {
         head.validate()?;
-        for (name, v) in [
-            ("rotation", jaw.rotation),
-            ("slide", jaw.slide),
-            ("twist", jaw.twist),
-        ] {
-            if !(0.0..=1.0).contains(&v) {
-                return Err(Error::InvalidInput(format!(
-                    "jaw {name} {v}: expected 0 to 1, as in the activation vector"
-                )));
-            }
-        }
+        jaw.validate()?;
         // Exact sizes, so that a state of another subdivision level (longer than this skin's)
         // is refused rather than drawn as a tangle.
         let (skin, nodes) = (self.vertex_count as u64 * 16, self.node_count as u64 * 16);

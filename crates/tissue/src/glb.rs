@@ -88,23 +88,52 @@ impl Builder {
     }
 }
 
-/// The skin positions (mm) of a simulator state: the epidermis nodes.
+/// The skin positions (mm) of a simulator state: the epidermis nodes, which come first.
+///
+/// # Panics
+///
+/// If `state` holds fewer entries than the model has skin vertices.
 pub fn skin_positions(model: &FaceModel, state: &[[f32; 4]]) -> Vec<[f32; 3]> {
+    assert!(
+        state.len() >= model.vertex_count(),
+        "a state of {} entries has fewer than the model's {} skin vertices",
+        state.len(),
+        model.vertex_count()
+    );
     state[..model.vertex_count()]
         .iter()
         .map(|p| [p[0], p[1], p[2]])
         .collect()
 }
 
-/// Builds the `.glb` bytes for a state and jaw pose. `skin_texture_png`, when given, is the
-/// skin's base colour as a PNG file in the UVs of [`FaceModel::surface`] (sRGB, its first row
-/// at v = 0, as glTF reads an image); it is embedded as it is.
+/// Builds the `.glb` bytes for a state and jaw pose. `state` is a simulator's (positions then
+/// velocities, [`crate::Simulator::state`]), its positions alone, or the skin's alone (the
+/// first [`FaceModel::vertex_count`]); another length is an error, as is a jaw value outside
+/// [0, 1]. `skin_texture_png`, when given, is the skin's base colour as a PNG file in the UVs
+/// of [`FaceModel::surface`] (sRGB, its first row at v = 0, as glTF reads an image); it is
+/// embedded as it is.
 pub fn to_glb(
     model: &FaceModel,
     state: &[[f32; 4]],
     jaw: JawPose,
     skin_texture_png: Option<&[u8]>,
 ) -> Result<Vec<u8>> {
+    let (skin_len, nodes) = (model.vertex_count(), model.node_count());
+    if ![skin_len, nodes, 2 * nodes].contains(&state.len()) {
+        return Err(TissueError::InvalidParameter {
+            name: "state".into(),
+            detail: format!(
+                "{} entries; this model's state has {skin_len} (the skin), {nodes} (the \
+                 nodes' positions) or {} (positions then velocities): is it a state of another \
+                 subdivision level?",
+                state.len(),
+                2 * nodes
+            ),
+        });
+    }
+    // The rigid parts are posed by the jaw: a NaN had been written into the file, whose bounds
+    // stayed finite.
+    jaw.validate()?;
     let to_m = |p: [f32; 3]| [p[0] * 1e-3, p[1] * 1e-3, p[2] * 1e-3];
     let skin = skin_positions(model, state);
     if skin.iter().flatten().any(|v| !v.is_finite()) {

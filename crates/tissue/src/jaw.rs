@@ -25,6 +25,24 @@ impl Default for JawPose {
     }
 }
 
+impl JawPose {
+    /// Each value must be in [0, 1], as in the activation vector (NaN is not).
+    pub fn validate(&self) -> crate::Result<()> {
+        for (name, v) in [
+            ("rotation", self.rotation),
+            ("slide", self.slide),
+            ("twist", self.twist),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(crate::TissueError::InvalidActivations(format!(
+                    "jaw {name} {v}: expected 0 to 1, as in the activation vector"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Where the jaw hinges and how far it moves.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct JawGeometry {

@@ -504,12 +504,32 @@ impl FaceModel {
 
     /// The 468 landmarks' positions in a state (skin positions first, as
     /// [`FaceModel::rest_state`] lays them out), mm.
+    ///
+    /// # Panics
+    ///
+    /// If `state` holds fewer entries than the model has skin vertices.
     pub fn landmark_positions(&self, state: &[[f32; 4]]) -> Vec<[f32; 3]> {
+        assert!(
+            state.len() >= self.vertex_count(),
+            "a state of {} entries has fewer than the model's {} skin vertices",
+            state.len(),
+            self.vertex_count()
+        );
         self.landmarks.iter().map(|l| l.at(state)).collect()
     }
 
     /// Signed volumes of all prisms for a state.
+    ///
+    /// # Panics
+    ///
+    /// If `state` holds fewer entries than the model has nodes.
     pub fn prism_volumes(&self, state: &[[f32; 4]]) -> Vec<f32> {
+        assert!(
+            state.len() >= self.node_count(),
+            "a state of {} entries has fewer than the model's {} nodes",
+            state.len(),
+            self.node_count()
+        );
         self.prisms
             .iter()
             .map(|pr| {

@@ -266,3 +266,37 @@ fn a_skin_texture_is_the_skins_base_colour() {
     let e = glb::to_glb(model, &state, Default::default(), Some(&jpeg_like)).unwrap_err();
     assert!(e.to_string().contains("not a PNG file"), "{e}");
 }
+
+/// A state of the wrong length or a jaw value outside [0, 1] is an error before any byte is
+/// built: a short state had panicked, and a NaN jaw had been written into the file as NaN
+/// positions of the teeth and the mandible while the bounds stayed finite.
+#[test]
+fn a_wrong_state_or_jaw_is_refused() {
+    let model = common::model(0);
+    let state = model.rest_state();
+    for short in [&[][..], &state[..10], &state[..model.node_count() + 1]] {
+        let e = glb::to_glb(model, short, Default::default(), None).unwrap_err();
+        assert!(e.to_string().contains("another subdivision level"), "{e}");
+    }
+    // The skin, the positions, and the whole state are each taken.
+    for whole in [model.vertex_count(), model.node_count(), state.len()] {
+        glb::to_glb(model, &state[..whole], Default::default(), None).unwrap();
+    }
+    for jaw in [
+        JawPose {
+            rotation: f32::NAN,
+            ..Default::default()
+        },
+        JawPose {
+            slide: 7.0,
+            ..Default::default()
+        },
+        JawPose {
+            twist: -0.1,
+            ..Default::default()
+        },
+    ] {
+        let e = glb::to_glb(model, &state, jaw, None).unwrap_err();
+        assert!(e.to_string().contains("expected 0 to 1"), "{jaw:?}: {e}");
+    }
+}
