@@ -86,7 +86,10 @@ pub trait Simulator {
     fn set_activations(&mut self, activations: &Activations) -> Result<()>;
     /// Runs `steps` steps; returns the largest node residual (mm) of the last one: the force's
     /// scalar correction, and in the relaxation also the node's move weighted as in
-    /// [`Equilibrium::residual_mm`].
+    /// [`Equilibrium::residual_mm`]. A residual that is not finite means that the state has
+    /// become so (from a state far from any the model can hold, or parameters out of their
+    /// stable range) and stays so: a step does not undo itself. [`solve_equilibrium`] and
+    /// [`simulate`] put back the state they started from when that happens.
     fn run(&mut self, steps: u32, mode: StepMode) -> Result<f32>;
     /// Positions then velocities (reads back from the GPU).
     fn state(&mut self) -> Result<Vec<[f32; 4]>>;
@@ -131,6 +134,21 @@ pub trait Simulator {
 pub const JAW_SPEED_PER_MS: f32 = 1.0 / 150.0;
 /// Steps between two jaw updates in [`Simulator::run_dynamics`].
 pub const JAW_CHUNK_STEPS: u32 = 10;
+
+/// The simulator's state, which a solve or a run starts from and puts back if it fails: an
+/// error if it is not finite (a run before it became unstable), which would otherwise be
+/// reported as a state that could not be put back.
+fn finite_state_before(sim: &mut dyn Simulator) -> Result<Vec<[f32; 4]>> {
+    let state = sim.state()?;
+    if state.iter().flatten().any(|v| !v.is_finite()) {
+        return Err(TissueError::Unstable(
+            "the simulator's state is not finite before this solve or run (an earlier run \
+             became unstable); set a finite state first, such as FaceModel::rest_state"
+                .into(),
+        ));
+    }
+    Ok(state)
+}
 
 pub(crate) fn check_state_len(model: &FaceModel, state: &[[f32; 4]]) -> Result<()> {
     if state.len() != 2 * model.node_count() {
@@ -218,12 +236,13 @@ pub const CONVERGED_CHECKS: u32 = 2;
 
 /// Solves the face to equilibrium for `activations`, starting from the simulator's current state
 /// (so consecutive video frames warm-start each other). Velocities are zeroed first. If the
-/// state becomes non-finite, the state before the solve is restored and an error returned.
+/// state becomes non-finite, the state before the solve is restored and an error returned; a
+/// state that is not finite to begin with is an error before any step.
 pub fn solve_equilibrium(
     sim: &mut dyn Simulator,
     activations: &Activations,
 ) -> Result<Equilibrium> {
-    let before = sim.state()?;
+    let before = finite_state_before(sim)?;
     let p = sim.model().params.clone();
     let mut iterations = 0;
     // Large jaw moves are taken in increments, each relaxed before the next.
@@ -320,7 +339,7 @@ pub fn simulate(
         });
     }
     let steps = steps as u32;
-    let before = sim.state()?;
+    let before = finite_state_before(sim)?;
     let mut done = 0;
     while done < steps {
         let batch = 500.min(steps - done);

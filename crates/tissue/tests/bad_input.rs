@@ -8,8 +8,8 @@ use myoface_tissue::canonical::CanonicalMesh;
 use myoface_tissue::cpu::{CpuSim, Threads};
 use myoface_tissue::gpu::{GpuContext, GpuSim};
 use myoface_tissue::{
-    ACTIVATION_LEN, Activations, FaceModel, Simulator, TissueError, TissueParams, simulate,
-    solve_equilibrium,
+    ACTIVATION_LEN, Activations, FaceModel, Simulator, StepMode, TissueError, TissueParams,
+    simulate, solve_equilibrium,
 };
 
 fn bundle_bytes() -> Vec<u8> {
@@ -209,6 +209,36 @@ fn an_unstable_gpu_solve_restores_the_previous_state() {
     let gpu =
         GpuContext::new_fallback().unwrap_or_else(|e| panic!("this test needs a GPU adapter: {e}"));
     assert_unstable_solve_restores(&mut GpuSim::new(&gpu, &huge).unwrap(), &good, &a);
+}
+
+/// A state that a run outside a solve made non-finite (`run` leaves it so, as documented) is
+/// named as such by the next solve or run, which had blamed a `state` parameter that the
+/// caller never gave ("contains NaN or infinity", from failing to put it back).
+#[test]
+fn a_solve_from_a_non_finite_state_says_so() {
+    let model = common::model(0);
+    let mut sim = CpuSim::new(model, Threads::One);
+    // The skin a thousand light years away: finite, so set_state takes it.
+    let mut far = model.rest_state();
+    for p in &mut far[..model.vertex_count()] {
+        p[0] *= 1e30;
+    }
+    sim.set_state(&far).unwrap();
+    let r = sim.run(10, StepMode::Relax).unwrap();
+    assert!(!r.is_finite(), "{r}");
+    let state = sim.state().unwrap();
+    assert!(state.iter().flatten().any(|v| !v.is_finite()));
+    let a = Activations::neutral();
+    let e = solve_equilibrium(&mut sim, &a).unwrap_err();
+    assert!(
+        e.to_string().contains("not finite before this solve"),
+        "{e}"
+    );
+    let e = simulate(&mut sim, &a, 1.0).unwrap_err();
+    assert!(
+        e.to_string().contains("not finite before this solve"),
+        "{e}"
+    );
 }
 
 #[test]
