@@ -523,7 +523,7 @@ fn hand_built_frames_and_odd_options_give_errors_or_answers() {
         keypoints: [[0.5, 0.5]; 6],
         score: 0.9,
     };
-    assert!(lm.landmarks_in(&short, d, region).is_err());
+    assert!(lm.landmarks_in(&short, d.clone(), region).is_err());
     // A tracker whose detections could never replace its tracked faces would report each face
     // twice: NaN and 1 are refused, naming the setting.
     let grey = Frame {
@@ -538,6 +538,36 @@ fn hand_built_frames_and_odd_options_give_errors_or_answers() {
         assert!(e.contains("min_tracking_iou"), "{e}");
     }
     assert!(FaceTracker::default().next(&lm, &grey).unwrap().is_empty());
+    // Settings out of range are refused, naming the setting: NaN confidences had let every
+    // candidate through (four faces in a grey image), negative ones 340.
+    let grey64 = Frame {
+        width: 64,
+        height: 64,
+        rgb: vec![150; 64 * 64 * 3],
+    };
+    assert!(lm.detect(&grey64).unwrap().is_empty());
+    type Spoil = fn(&mut LandmarkerOptions);
+    let settings: [(&str, Spoil); 5] = [
+        ("min_detection_confidence", |o| {
+            o.min_detection_confidence = f32::NAN
+        }),
+        ("min_presence_confidence", |o| {
+            o.min_presence_confidence = -0.5
+        }),
+        ("min_suppression_iou", |o| o.min_suppression_iou = 1.5),
+        ("region_scale", |o| o.region_scale = -1.0),
+        ("max_faces", |o| o.max_faces = 0),
+    ];
+    for (name, spoil) in settings {
+        let mut bad = lm.clone();
+        spoil(&mut bad.options);
+        let e = bad.detect(&grey64).unwrap_err().to_string();
+        assert!(e.contains(name), "{name}: {e}");
+        assert!(
+            bad.landmarks_in(&grey64, d.clone(), region).is_err(),
+            "{name}"
+        );
+    }
     // A pose from NaN or infinite sizes or landmarks is no pose (it was a matrix of NaN).
     let solver = pose_solver();
     let flat: Vec<[f32; 3]> = (0..468)
@@ -562,16 +592,12 @@ fn hand_built_frames_and_odd_options_give_errors_or_answers() {
         return;
     };
     let photo = Frame::open(&dir.join("faces/pyfeat/single_face.jpg")).unwrap();
-    for min_suppression_iou in [1.0, f32::NAN] {
-        let lm = landmarker_with(LandmarkerOptions {
-            min_suppression_iou,
-            ..Default::default()
-        });
-        let faces = lm.detect(&photo).unwrap();
-        println!(
-            "min_suppression_iou {min_suppression_iou}: {} faces",
-            faces.len()
-        );
-        assert!(!faces.is_empty());
-    }
+    // An overlap of 1 merges no detections, and still finds the face (NaN is refused above).
+    let lm = landmarker_with(LandmarkerOptions {
+        min_suppression_iou: 1.0,
+        ..Default::default()
+    });
+    let faces = lm.detect(&photo).unwrap();
+    println!("min_suppression_iou 1: {} faces", faces.len());
+    assert!(!faces.is_empty());
 }

@@ -39,6 +39,35 @@ impl Default for LandmarkerOptions {
     }
 }
 
+impl LandmarkerOptions {
+    /// Each setting in its range: at least one face; confidences and the overlap in [0, 1]; a
+    /// region scale finite and above 0. [`FaceLandmarker::detect`] checks them on every call,
+    /// since the fields are public: with NaN confidences every comparison is false and every
+    /// candidate passed, so a grey image gave four faces.
+    pub fn validate(&self) -> Result<(), TfliteError> {
+        let bad = |what: String| Err(TfliteError::Setting(what));
+        if self.max_faces == 0 {
+            return bad("max_faces 0: expected at least 1".into());
+        }
+        for (name, v) in [
+            ("min_detection_confidence", self.min_detection_confidence),
+            ("min_presence_confidence", self.min_presence_confidence),
+            ("min_suppression_iou", self.min_suppression_iou),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return bad(format!("{name} {v}: expected 0 to 1"));
+            }
+        }
+        if !(self.region_scale.is_finite() && self.region_scale > 0.0) {
+            return bad(format!(
+                "region_scale {}: expected a finite scale above 0",
+                self.region_scale
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// A rectangle normalised to the image, rotated about its centre (radians).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NormRect {
@@ -208,6 +237,7 @@ impl FaceLandmarker {
     /// The detector's faces and their landmark regions, strongest first, at most
     /// [`LandmarkerOptions::max_faces`].
     pub fn detect_regions(&self, frame: &Frame) -> Result<Vec<(Detection, NormRect)>, TfliteError> {
+        self.options.validate()?;
         check_frame(frame)?;
         let (w, h) = (frame.width as f32, frame.height as f32);
         // The whole image, padded to a centred square (the letterbox), at 128 x 128 in [-1, 1].
@@ -253,6 +283,7 @@ impl FaceLandmarker {
         detection: Detection,
         r: NormRect,
     ) -> Result<Option<Face>, TfliteError> {
+        self.options.validate()?;
         check_frame(frame)?;
         let (w, h) = (frame.width as f32, frame.height as f32);
         let rect = RotatedRect {
