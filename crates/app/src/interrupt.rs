@@ -19,7 +19,8 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicI32, AtomicUsize, Ordering};
 
 static PRESSED: AtomicBool = AtomicBool::new(false);
-/// The number of the first signal received (0 before any).
+/// The number of the first signal received (0 before any): the one that asked a loop to stop,
+/// which the command's error and exit code name.
 static SIGNAL: AtomicI32 = AtomicI32::new(0);
 /// SIGINT's number, Ctrl-C's: 2 on every platform, Windows' C runtime included.
 const SIGINT: i32 = 2;
@@ -30,7 +31,7 @@ static STOPPING: AtomicBool = AtomicBool::new(false);
 
 /// Called by `main` before it returns: while a forced stop is ending the process, the main
 /// thread waits for it rather than exit alongside it (two threads in `exit` at once is
-/// undefined, and once killed the process by a signal instead of exit code 130).
+/// undefined, and once killed the process by a signal instead of exit code 130 or 143).
 pub(crate) fn wait_for_a_forced_stop() {
     while STOPPING.load(Ordering::SeqCst) {
         std::thread::sleep(std::time::Duration::from_millis(50));
@@ -41,15 +42,15 @@ static CHECKING: AtomicUsize = AtomicUsize::new(0);
 /// How many [`committing`] guards are alive.
 static COMMITTING: AtomicUsize = AtomicUsize::new(0);
 /// The longest a forced stop waits for the writes under way ([`myoface_files::finish_writes`]):
-/// a write that hangs (a file system that stopped answering) must not keep Ctrl-C from ending
+/// a write that hangs (a file system that stopped answering) must not keep a signal from ending
 /// the process.
 const MOST_WAIT_FOR_WRITES: std::time::Duration = std::time::Duration::from_secs(2);
 /// What a forced stop removes: the paths of the live [`Temporary`] guards, each with whether
 /// it goes only when empty.
 static TEMPORARIES: Mutex<Vec<(PathBuf, bool)>> = Mutex::new(Vec::new());
 
-/// A hidden file or folder that a forced stop (the second Ctrl-C) removes before the process
-/// ends, while this guard lives; its owner removes it itself on every other way out.
+/// A hidden file or folder that a forced stop (a second Ctrl-C or SIGTERM) removes before the
+/// process ends, while this guard lives; its owner removes it itself on every other way out.
 pub(crate) struct Temporary(PathBuf);
 
 /// Registers `path` (a file, or a folder with all in it) for removal by a forced stop.
@@ -82,29 +83,45 @@ fn lock_temporaries() -> std::sync::MutexGuard<'static, Vec<(PathBuf, bool)>> {
     TEMPORARIES.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// What the messages call the first signal received.
-fn signal_name() -> &'static str {
-    match SIGNAL.load(Ordering::SeqCst) {
+/// What the messages call `signal`.
+fn name_of(signal: i32) -> &'static str {
+    match signal {
         #[cfg(unix)]
         SIGTERM => "SIGTERM",
         _ => "Ctrl-C",
     }
 }
 
-/// The exit code of a run that a signal stopped: 128 plus its number, as a shell reports a
+/// The exit code of a process that `signal` stopped: 128 plus its number, as a shell reports a
 /// process that the signal killed.
+fn exit_code_of(signal: i32) -> u8 {
+    128 + signal as u8
+}
+
+/// The exit code of a command that a signal asked to stop ([`Interrupted`]).
 pub(crate) fn exit_code() -> u8 {
+    exit_code_of(first_signal())
+}
+
+/// The first signal received, SIGINT before any.
+fn first_signal() -> i32 {
     match SIGNAL.load(Ordering::SeqCst) {
-        0 => 128 + SIGINT as u8,
-        signal => 128 + signal as u8,
+        0 => SIGINT,
+        signal => signal,
     }
 }
 
-/// Ends the process with exit code [`exit_code`] after removing the registered temporaries. A ramp's
-/// ffmpeg, should it still be running (a terminal's Ctrl-C stops it too), has its partial file
-/// removed under it and ends once its input closes with the process.
-fn stop_at_once() -> ! {
-    STOPPING.store(true, Ordering::SeqCst);
+/// Ends the process after removing the registered temporaries, with the exit code of `signal`,
+/// the one that forced the stop. A ramp's ffmpeg, should it still be running (a terminal's
+/// Ctrl-C stops it too), has its partial file removed under it and ends once its input closes
+/// with the process. Only the first caller goes on: Ctrl-C and SIGTERM each have a thread, and
+/// two threads in `exit` at once is undefined.
+fn stop_at_once(signal: i32) -> ! {
+    if STOPPING.swap(true, Ordering::SeqCst) {
+        loop {
+            std::thread::park();
+        }
+    }
     // Every output goes through `write_replacing`, whose temporary file only it knows: the
     // writes under way end first (a Ctrl-C during `detect --overlay` had left a hidden
     // `.myoface-*.partial` in one run of eight), and later ones write nothing.
@@ -113,7 +130,7 @@ fn stop_at_once() -> ! {
     let (folders, temporaries): (Vec<_>, Vec<_>) = paths.into_iter().partition(|(_, e)| *e);
     // Only what is still there: a partial video already renamed into place is the output. At
     // once, with no second look: a pause here let the main thread reach its own exit while
-    // this one exited, and the process died of a signal instead of exiting with 130.
+    // this one exited, and the process died of a signal instead of exiting with its code.
     let mut removed = 0;
     for (path, _) in &temporaries {
         let gone = if path.is_dir() {
@@ -132,15 +149,13 @@ fn stop_at_once() -> ! {
     // clean-up and its message finds nothing left); the stop is said either way. With `tell!`,
     // which cannot panic: a panic here would end this thread with the stop begun, and the
     // process would never exit.
-    let signal = signal_name();
+    let name = name_of(signal);
     if removed > 0 {
-        tell!(
-            "\nmyoface: stopped at once by {signal}; the outputs are as they were before the run"
-        );
+        tell!("\nmyoface: stopped at once by {name}; the outputs are as they were before the run");
     } else {
-        tell!("\nmyoface: stopped at once by {signal}");
+        tell!("\nmyoface: stopped at once by {name}");
     }
-    std::process::exit(exit_code().into());
+    std::process::exit(exit_code_of(signal).into());
 }
 
 /// Counts itself in one of the counters above while it lives.
@@ -181,7 +196,7 @@ impl std::fmt::Display for Interrupted {
         write!(
             f,
             "interrupted by {}: the outputs are as they were before the run",
-            signal_name()
+            name_of(first_signal())
         )
     }
 }
@@ -196,20 +211,20 @@ fn received(signal: i32) {
     if COMMITTING.load(Ordering::SeqCst) > 0 {
         tell!(
             "\nmyoface: {} while the outputs are moved into place: they are, first",
-            signal_name()
+            name_of(signal)
         );
         return;
     }
     if CHECKING.load(Ordering::SeqCst) == 0 || again {
-        stop_at_once();
+        stop_at_once(signal);
     }
-    if SIGNAL.load(Ordering::SeqCst) == SIGINT {
+    if signal == SIGINT {
         tell!("\nmyoface: stopping before the next step (Ctrl-C again to stop at once)");
     } else {
         tell!(
             "\nmyoface: {} received, stopping before the next step (a second signal stops at \
              once)",
-            signal_name()
+            name_of(signal)
         );
     }
 }
@@ -220,15 +235,24 @@ pub(crate) fn install() {
     if let Err(e) = ctrlc::set_handler(|| received(SIGINT)) {
         tracing::warn!("Ctrl-C will stop myoface at once, without tidying up: {e}");
     }
+    // The thread registers SIGTERM itself: registered first, a thread that then failed to
+    // start would have left SIGTERM caught by nothing, so ignored. Until it has, SIGTERM ends
+    // the process as it does without a handler.
     #[cfg(unix)]
     {
-        let listening = signal_hook::iterator::Signals::new([SIGTERM]).and_then(|mut signals| {
-            std::thread::Builder::new()
-                .name("myoface-sigterm".into())
-                .spawn(move || signals.forever().for_each(received))
-        });
+        let warn = |e: std::io::Error| {
+            tracing::warn!("SIGTERM will stop myoface at once, without tidying up: {e}")
+        };
+        let listening = std::thread::Builder::new()
+            .name("myoface-sigterm".into())
+            .spawn(
+                move || match signal_hook::iterator::Signals::new([SIGTERM]) {
+                    Ok(mut signals) => signals.forever().for_each(received),
+                    Err(e) => warn(e),
+                },
+            );
         if let Err(e) = listening {
-            tracing::warn!("SIGTERM will stop myoface at once, without tidying up: {e}");
+            warn(e);
         }
     }
 }

@@ -145,6 +145,9 @@ fn main() -> ExitCode {
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
         )
         .with_writer(std::io::stderr)
+        // A log line that standard error cannot take is dropped, as `tell!` drops a message:
+        // tracing-subscriber reports such a failure with `eprintln!`, which panics there.
+        .log_internal_errors(false)
         .init();
     let cli = Cli::parse();
     interrupt::install();

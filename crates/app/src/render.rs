@@ -592,8 +592,8 @@ struct VideoSink {
 }
 
 impl Drop for VideoSink {
-    /// A ramp that stops before the end (an error, Ctrl-C, SIGTERM) stops ffmpeg, which would otherwise
-    /// finish the partial file once its input closes, and removes that file.
+    /// A ramp that stops before the end (an error, Ctrl-C, SIGTERM) stops ffmpeg, which would
+    /// otherwise finish the partial file once its input closes, and removes that file.
     fn drop(&mut self) {
         if let Some(mut child) = self.child.take() {
             let _ = child.kill();

@@ -1,7 +1,8 @@
 //! Output files, for every crate of the workspace: each is written to a temporary file of a
 //! fresh name beside it and renamed into place, so that an existing file is replaced whole or
 //! not at all and no file of the user's is touched on the way. A program about to end at
-//! once (on a second Ctrl-C) calls [`finish_writes`] first, so that no temporary file is left.
+//! once (on a second Ctrl-C or SIGTERM) calls [`finish_writes`] first, so that no temporary
+//! file is left.
 
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
