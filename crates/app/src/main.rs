@@ -471,9 +471,9 @@ fn sim(args: SimArgs) -> Result<()> {
         let eq = solve_equilibrium(&mut sim, &activations)?;
         (eq, sim.state()?, "CPU twin".to_string())
     } else {
-        let gpu = GpuContext::new().context(
-            "no GPU device; run with --cpu to use the CPU twin, or install a Vulkan driver",
-        )?;
+        // The cause says what to do (install a driver, or a WGPU_ADAPTER_NAME that matches).
+        let gpu = GpuContext::new()
+            .context("could not set up the GPU (--cpu runs the CPU twin instead)")?;
         let name = gpu.adapter_info.name.clone();
         cpu_driver_note(&gpu);
         let mut sim = GpuSim::new(&gpu, &model)?;

@@ -344,10 +344,8 @@ pub fn run(args: RenderArgs) -> Result<()> {
     }
     let t = Instant::now();
     let (model, params) = load_model(args.subdivision)?;
-    let gpu = GpuContext::new().context(
-        "the renderer needs a GPU device (on Debian: apt-get install mesa-vulkan-drivers \
-         libvulkan1 for the software one)",
-    )?;
+    // The cause says what to do (install a driver, or a WGPU_ADAPTER_NAME that matches).
+    let gpu = GpuContext::new().context("could not set up the GPU, which the renderer needs")?;
     tell!(
         "myoface: face model at subdivision {} ({} vertices), GPU {} ({:.0?})",
         params.subdivision,

@@ -63,11 +63,15 @@ impl GpuContext {
     /// The adapter from `WGPU_BACKEND` / `WGPU_ADAPTER_NAME`, or the system's default
     /// (`WGPU_POWER_PREF` is heeded). `WGPU_ADAPTER_NAME` picks the first adapter whose name
     /// holds it, ignoring case, as `wgpu::util::initialize_adapter_from_env` does; a name that
-    /// no adapter has is an error that lists the adapters there are (that wgpu function panics).
+    /// no adapter has is an error that lists the adapters there are (that wgpu function panics),
+    /// and an empty one counts as unset.
     pub fn new() -> Result<Self> {
         let instance =
             wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-        let wanted = std::env::var("WGPU_ADAPTER_NAME").ok();
+        // Empty counts as unset, as MYOFACE_ASSETS does (wgpu would take the first adapter).
+        let wanted = std::env::var("WGPU_ADAPTER_NAME")
+            .ok()
+            .filter(|n| !n.is_empty());
         let adapter = match wanted {
             Some(name) => {
                 let adapters =
