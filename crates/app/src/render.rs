@@ -91,7 +91,7 @@ pub struct RenderArgs {
     /// Write the dynamic simulation from neutral to the expression over this time (`2s`,
     /// `1500ms`): the activations rise smoothly over the first half and hold. `-o` is a video
     /// (.mp4, .mov, .mkv, .webm, .avi; needs ffmpeg) or a folder for PNG frames.
-    #[arg(long, value_name = "DURATION", allow_hyphen_values = true)]
+    #[arg(long, value_name = "DURATION")]
     ramp: Option<String>,
     /// Frames per second of a ramp (refused without --ramp rather than ignored).
     #[arg(
@@ -452,6 +452,9 @@ fn sheet(scene: &mut Scene<'_>, head: HeadPose, output: &Path) -> Result<()> {
     Ok(())
 }
 
+/// The smallest font a sheet's labels are drawn in, pixels.
+const MIN_LABEL_PX: f64 = 4.0;
+
 /// Writes the labels with plotters (the first system font; none drawn without one), in rows
 /// `size` pixels high, each within its tile's `width`: the font is made smaller where the
 /// widest label would run into the next tile (at 64 pixels a tile they overlapped).
@@ -488,6 +491,15 @@ fn draw_labels(
         } else {
             font_px
         };
+        // Below this a label is no text, and at under 8 pixels a tile its margin would already
+        // start it in the next tile.
+        if fitted < MIN_LABEL_PX {
+            tell!(
+                "myoface: the sheet's tiles ({width} pixels wide) are too narrow for labels; it \
+                 has none"
+            );
+            return Ok(());
+        }
         let style = ("sans-serif", fitted).into_font().color(&BLACK);
         for (x, y, text) in labels {
             root.draw(&Text::new(

@@ -309,10 +309,15 @@ fn bad_options_exit_2_and_keep_the_existing_output() {
         (vec!["--yaw", "120"], "90 degrees"),
         (vec!["--muscle", "nope=1"], "nope"),
         (vec!["--ramp", "soon"], "--ramp"),
-        // A negative duration is told so, not taken for an option.
+        // A negative duration given with `=` is told so; without it, `-1s` is an option, as
+        // `--ramp -o out.mp4` must leave `-o` one.
         (
-            vec!["--ramp", "-1s"],
+            vec!["--ramp=-1s"],
             "--ramp -1s: the duration must be above 0",
+        ),
+        (
+            vec!["--ramp", "-o", "x.mp4"],
+            "a value is required for '--ramp",
         ),
         // Shorter than a frame's interval (it had been stretched to one).
         (
