@@ -8,7 +8,7 @@ use myoface::neck::control::{ControlParams, HeadTarget};
 use myoface::neck::data::NeckData;
 use myoface::neck::multibody::JOINTS;
 use myoface::neck::plant::PlantParams;
-use myoface::neck::sim::{Neck, Sample};
+use myoface::neck::sim::{Neck, Sample, sample_steps};
 use plotters::prelude::*;
 
 use crate::usage;
@@ -90,9 +90,10 @@ fn parse_target(text: &str) -> Result<HeadTarget> {
     Ok(HeadTarget::degrees(yaw, pitch, roll))
 }
 
-/// Most rows of a trace: 250 s at the physics rate. A row is about 800 bytes of CSV, and the
-/// rows are held in memory until the end (120 s at 4000 per s, 480,000 rows, took 770 MB).
-const MAX_ROWS: f64 = 1_000_000.0;
+/// Most rows of a trace: just under 250 s at the physics rate (the row at 0 s counts). A row
+/// is about 800 bytes of CSV, and the rows are held in memory until the end (120 s at 4000 per
+/// s, 480,000 rows, took 770 MB).
+const MAX_ROWS: usize = 1_000_000;
 
 /// A number as a message shows it: in exponent form where the plain one would run long
 /// (1e308 has 309 digits).
@@ -163,18 +164,19 @@ pub fn run(args: NeckArgs) -> Result<()> {
             shown(args.sample_rate)
         )));
     }
-    // The rows are kept in memory and written at the end: a bound on them bounds both.
-    // The row at the start, one at each sampling time after it, and one at the end where the
-    // last sampling time falls short of it.
-    let rows = 1.0 + (args.duration * args.sample_rate).ceil();
+    // The rows are kept in memory and written at the end: a bound on them bounds both. The
+    // row at the start and one at each sample the run hands on (counted as the run counts
+    // them: the end's is one more where the last sampling time falls short of it).
+    let steps = (args.duration / dt).round() as usize;
+    let rows = 1 + sample_steps(steps, 1.0 / args.sample_rate, dt).count();
     if rows > MAX_ROWS {
         return Err(usage(format!(
-            "--duration {} s at --sample-rate {} per s is {rows:.0} rows, more than the {MAX_ROWS} \
+            "--duration {} s at --sample-rate {} per s is {rows} rows, more than the {MAX_ROWS} \
              a trace may hold (about {} MB of CSV, held in memory until written); lower one of \
              them",
             args.duration,
             args.sample_rate,
-            MAX_ROWS as u64 * 800 / 1_000_000
+            MAX_ROWS * 800 / 1_000_000
         )));
     }
     if !(0.0..=1.0).contains(&args.tone) {

@@ -13,6 +13,22 @@ use crate::plant::{Plant, PlantParams, rotation_vector};
 /// step should not start a run of years.
 pub const MAX_RUN_STEPS: u64 = 10_000_000_000;
 
+/// The steps (counted from 1) after which [`Neck::run`] hands on a sample, in a run of `steps`
+/// steps of `dt` s sampled every `every` s: the step nearest each multiple of `every` (every step
+/// if `every` is shorter), and the last. The sample at the start comes before them all.
+pub fn sample_steps(steps: usize, every: f64, dt: f64) -> impl Iterator<Item = usize> {
+    // The step of sample k (1-based), strictly increasing in k.
+    let step_of = move |k: usize| ((k as f64 * every / dt).round() as usize).max(k);
+    let mut next = 1;
+    (1..=steps).filter(move |&s| {
+        let due = s >= step_of(next) || s == steps;
+        while step_of(next) <= s {
+            next += 1;
+        }
+        due
+    })
+}
+
 /// What the simulation reports at a sample time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sample {
@@ -115,9 +131,7 @@ impl Neck {
             )));
         }
         let steps = steps as usize;
-        // The step of sample k (1-based), strictly increasing in k.
-        let step_of = |k: usize| ((k as f64 * every / dt).round() as usize).max(k);
-        let mut next = 1;
+        let mut sampled = sample_steps(steps, every, dt).peekable();
         // Every value a sample hands on, not the head's alone: a NaN activation (a state set
         // by hand) went into the samples while the head was still finite.
         let checked = |sample: Sample| {
@@ -140,10 +154,7 @@ impl Neck {
         on_sample(&checked(self.sample())?);
         for s in 1..=steps {
             self.step();
-            if s >= step_of(next) || s == steps {
-                while step_of(next) <= s {
-                    next += 1;
-                }
+            if sampled.next_if_eq(&s).is_some() {
                 on_sample(&checked(self.sample())?);
             }
         }
