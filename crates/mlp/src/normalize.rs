@@ -43,12 +43,16 @@ impl AuNormalization {
     /// The AUs that varied by at most [`AuNormalization::MIN_STD`] in the training set, which
     /// [`AuNormalization::apply`] gives 0 whatever their value: the network ignores them.
     pub fn ignored_aus(&self) -> Vec<&'static str> {
-        AU_NAMES
-            .iter()
-            .zip(self.std)
-            .filter(|&(_, std)| std <= Self::MIN_STD)
-            .map(|(&name, _)| name)
+        (0..AU_COUNT)
+            .filter(|&k| self.is_ignored(k))
+            .map(|k| AU_NAMES[k])
             .collect()
+    }
+
+    /// Whether AU `k` varied by at most [`AuNormalization::MIN_STD`] in the training set (or
+    /// has a deviation that is no number, in a hand-made normalisation).
+    fn is_ignored(&self, k: usize) -> bool {
+        self.std[k].is_nan() || self.std[k] <= Self::MIN_STD
     }
 
     /// No scaling: mean 0, standard deviation 1, no range.
@@ -131,10 +135,10 @@ impl AuNormalization {
         for (k, a) in aus.iter_mut().enumerate() {
             // max then min, not `clamp`, which would panic on a hand-made range the wrong way.
             let held = a.max(self.min[k]).min(self.max[k]);
-            *a = if self.std[k] > Self::MIN_STD {
-                (held - self.mean[k]) / self.std[k]
-            } else {
+            *a = if self.is_ignored(k) {
                 0.0
+            } else {
+                (held - self.mean[k]) / self.std[k]
             };
         }
     }

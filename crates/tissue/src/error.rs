@@ -20,12 +20,12 @@ pub enum TissueError {
         path: PathBuf,
     },
     /// The bundle is there but is not the expected file. The fix names the script, which
-    /// writes a verified copy over it (into `MYOFACE_ASSETS` when that is set), rather than
-    /// asking for the file to be deleted: it may be the user's own copy, to be looked at.
+    /// writes a verified copy over the one in the folder the bundle is looked for in
+    /// ([`crate::assets::asset_dir`]), so no file needs deleting by hand.
     #[error(
-        "the model bundle at {path} is corrupt or not the expected file ({detail}): run `bash \
-         scripts/fetch-assets.sh`, which replaces it with a verified copy, or set MYOFACE_ASSETS \
-         to a folder that holds a good one"
+        "the model bundle at {path} is corrupt or not the expected file ({detail}): `bash \
+         scripts/fetch-assets.sh` writes a verified copy into MYOFACE_ASSETS (the user cache \
+         folder when that is unset), or set MYOFACE_ASSETS to a folder that holds a good one"
     )]
     AssetCorrupt {
         /// The file that was read.
