@@ -508,6 +508,13 @@ fn hand_built_frames_and_odd_options_give_errors_or_answers() {
     };
     let e = lm.detect(&short).unwrap_err().to_string();
     assert!(e.contains("4 x 4 pixels with 3 bytes"), "{e}");
+    // An empty frame has no face.
+    let empty = Frame {
+        width: 0,
+        height: 0,
+        rgb: Vec::new(),
+    };
+    assert!(lm.detect(&empty).unwrap().is_empty());
     let region = myoface::au_detect::landmarker::NormRect {
         x: 0.5,
         y: 0.5,

@@ -787,6 +787,8 @@ impl Renderer {
     }
 
     /// Projects a model-space point (mm) to pixel coordinates (x right, y down) for a head pose.
+    /// It checks nothing: a pose that [`HeadPose::validate`] refuses gives NaN, as does a point
+    /// at the eye, and a point behind the camera lands mirrored on the image.
     pub fn project(&self, head: HeadPose, point: [f32; 3]) -> [f32; 2] {
         let o = &self.options;
         let (m, _) = head_matrices(head);

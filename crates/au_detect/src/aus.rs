@@ -72,7 +72,17 @@ const SOURCES: [&[&str]; 17] = [
 
 /// AU intensities of a face, 0 to 5, in [`AU_NAMES`] order. `width` and `height` are the image's
 /// (landmarks are normalised to it).
+///
+/// # Panics
+///
+/// If the face has fewer than the landmarker's 478 landmarks (the irises' centres, 468 and
+/// 473, set the scale).
 pub fn intensities(face: &Face, width: f32, height: f32) -> [f32; 17] {
+    assert!(
+        face.landmarks.len() >= 478,
+        "a face of {} landmarks; the landmarker gives 478",
+        face.landmarks.len()
+    );
     let px = |i: usize| [face.landmarks[i][0] * width, face.landmarks[i][1] * height];
     let dist = |a: [f32; 2], b: [f32; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
     let iod = dist(px(468), px(473)).max(1e-6);
@@ -81,7 +91,9 @@ pub fn intensities(face: &Face, width: f32, height: f32) -> [f32; 17] {
 
 /// AU intensities from blendshapes alone (in [`BLENDSHAPE_NAMES`] order) and, when known, the
 /// inner-lip gap over the inter-pupil distance. Without the gap (ARKit files), AU25 is read as
-/// `jawOpen - mouthClose` (the jaw open with the lips not held together), times 5.
+/// `jawOpen - mouthClose` (the jaw open with the lips not held together), times 5. A NaN score
+/// (or gap) gives NaN for the AUs read from it: the landmarker's scores are never NaN, and a
+/// file's are checked where it is read.
 pub fn from_blendshapes(blendshapes: &[f32; 52], lip_gap_over_iod: Option<f32>) -> [f32; 17] {
     let score = |name: &str| {
         let i = BLENDSHAPE_NAMES

@@ -250,6 +250,13 @@ impl Frame {
 
     /// The rotated rectangle `rect` (pixels) resampled to an `out_w` x `out_h` RGB tensor with
     /// values mapped from 0..255 to `range`.
+    ///
+    /// An empty frame crops to black (`range[0]`), whatever the border.
+    ///
+    /// # Panics
+    ///
+    /// If its `rgb` is not `width * height * 3` bytes (the fields are public;
+    /// [`crate::landmarker::FaceLandmarker::detect`] checks them and returns an error).
     pub fn crop(
         &self,
         rect: &RotatedRect,
@@ -258,6 +265,20 @@ impl Frame {
         border: Border,
         range: [f32; 2],
     ) -> Vec<f32> {
+        assert!(
+            self.width
+                .checked_mul(self.height)
+                .and_then(|n| n.checked_mul(3))
+                == Some(self.rgb.len()),
+            "crop of a frame of {} x {} pixels with {} bytes of RGB",
+            self.width,
+            self.height,
+            self.rgb.len()
+        );
+        // No pixel to sample or replicate (Border::Replicate's clamp had panicked).
+        if self.rgb.is_empty() {
+            return vec![range[0]; out_w * out_h * 3];
+        }
         let (s, c) = rect.rotation.sin_cos();
         let scale = (range[1] - range[0]) / 255.0;
         let mut out = Vec::with_capacity(out_w * out_h * 3);
@@ -303,6 +324,36 @@ pub struct RotatedRect {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An empty frame crops to black with either border (Border::Replicate had panicked on
+    /// "min > max"); a frame whose bytes are not its size's is a panic that says so.
+    #[test]
+    fn an_empty_frame_crops_to_black() {
+        let empty = Frame {
+            width: 0,
+            height: 0,
+            rgb: Vec::new(),
+        };
+        let rect = RotatedRect {
+            cx: 0.0,
+            cy: 0.0,
+            width: 4.0,
+            height: 4.0,
+            rotation: 0.0,
+        };
+        for border in [Border::Replicate, Border::Zero] {
+            assert_eq!(empty.crop(&rect, 2, 2, border, [-1.0, 1.0]), vec![-1.0; 12]);
+        }
+        let short = Frame {
+            width: 10,
+            height: 10,
+            rgb: vec![0; 3],
+        };
+        let panic = std::panic::catch_unwind(|| short.crop(&rect, 2, 2, Border::Zero, [0.0, 1.0]))
+            .expect_err("a frame of 3 bytes for 100 pixels");
+        let message = panic.downcast_ref::<String>().cloned().unwrap_or_default();
+        assert!(message.contains("10 x 10 pixels with 3 bytes"), "{message}");
+    }
 
     /// `jpeg` with an EXIF APP1 segment holding only the orientation tag, after the SOI marker.
     fn with_orientation(jpeg: &[u8], orientation: u16) -> Vec<u8> {

@@ -639,6 +639,10 @@ impl Activations {
     }
 
     /// Value `i`.
+    ///
+    /// # Panics
+    ///
+    /// If `i` is [`ACTIVATION_LEN`] or more.
     pub fn get(&self, i: usize) -> f32 {
         self.values[i]
     }
