@@ -13,113 +13,278 @@ As a module:   net = load("weights.safetensors"); y = infer(net, aus)   # aus: (
 From a shell:  myoface_mlp.py infer WEIGHTS IN.f32 OUT.f32   (raw little-endian float32, n x 17
                                                              in, n x 56 out)
                myoface_mlp.py copy WEIGHTS OUT.safetensors    (read, then write with save())
+
+load() checks a file as the Rust loader does (myoface_mlp::Network::load) and raises
+WeightFileError, naming the file and the problem, for one that Rust would refuse: a header that
+is not a JSON object of UTF-8 text, tensors other than the ten of 17-100-100-100-100-56 or not
+float32, byte ranges that overlap, leave gaps or run past the file, values that are not finite,
+metadata that is missing or not the network's. infer() takes (n, 17) or (17,) finite AUs and
+raises ValueError for another shape, or for outputs too large for float32. save() checks what it
+is about to write the same way and writes it whole or not at all (a temporary file beside it,
+renamed into place, with the permissions of a file it replaces).
 """
 
 import json
+import os
 import struct
 import sys
+import tempfile
 
 import numpy as np
 
 LAYERS = 5
-DTYPES = {"F32": "<f4", "F64": "<f8", "F16": "<f2"}
-
-
-def load(path):
-    """The network in a weight file: a dict of numpy arrays and the metadata."""
-    with open(path, "rb") as f:
-        data = f.read()
-    if len(data) < 8:
-        raise ValueError(f"{path}: too short for a safetensors file")
-    (header_len,) = struct.unpack("<Q", data[:8])
-    header = json.loads(data[8 : 8 + header_len])
-    meta = header.pop("__metadata__", {})
-    body = data[8 + header_len :]
-    tensors = {}
-    for name, info in header.items():
-        start, end = info["data_offsets"]
-        dtype = np.dtype(DTYPES[info["dtype"]])
-        # frombuffer on a slice copies nothing; .copy() gives an aligned, writable array.
-        arr = np.frombuffer(body[start:end], dtype=dtype).reshape(info["shape"]).copy()
-        tensors[name] = arr.astype(np.float32)
-    return {
-        "weights": [tensors[f"layers.{k}.weight"] for k in range(LAYERS)],
-        "biases": [tensors[f"layers.{k}.bias"] for k in range(LAYERS)],
-        "inputs": json.loads(meta["inputs"]),
-        "outputs": json.loads(meta["outputs"]),
-        "au_mean": np.array(json.loads(meta["au_mean"]), dtype=np.float32),
-        "au_std": np.array(json.loads(meta["au_std"]), dtype=np.float32),
-        # Each input's range in training; a file written before it was kept has none.
-        "au_min": np.array(json.loads(meta.get("au_min", "null")) or [-F32_MAX] * 17, dtype=np.float32),
-        "au_max": np.array(json.loads(meta.get("au_max", "null")) or [F32_MAX] * 17, dtype=np.float32),
-        "metadata": meta,
-    }
-
-
+# The widths of the network, input to output (myoface_mlp::LAYER_SIZES).
+LAYER_SIZES = [17, 100, 100, 100, 100, 56]
+# The input order (myoface_mlp::AU_NAMES).
+AU_NAMES = [
+    "AU01", "AU02", "AU04", "AU05", "AU06", "AU07", "AU09", "AU10", "AU12", "AU14", "AU15",
+    "AU17", "AU20", "AU23", "AU25", "AU26", "AU45",
+]
+FORMAT = "myoface-mlp"
+FORMAT_VERSION = "1"
+# safetensors' own bound on a header.
+MAX_HEADER_BYTES = 100_000_000
 # AuNormalization::MIN_STD: an AU whose deviation is this or less never varied in training.
 MIN_STD = 1e-3
 # f32::MAX: the bound of an input without a training range.
 F32_MAX = float(np.finfo(np.float32).max)
 
 
+class WeightFileError(ValueError):
+    """A file that is not a myoface network: the message names the file and the problem."""
+
+
+def _shape_of(name):
+    k, kind = int(name.split(".")[1]), name.split(".")[2]
+    return [LAYER_SIZES[k + 1], LAYER_SIZES[k]] if kind == "weight" else [LAYER_SIZES[k + 1]]
+
+
+TENSOR_NAMES = [f"layers.{k}.{kind}" for k in range(LAYERS) for kind in ("weight", "bias")]
+
+
+def _no_constant(name):
+    # JSON has no NaN or Infinity (Python's json reads them; serde_json, as Rust does, does not).
+    raise ValueError(f"{name} is not JSON")
+
+
+def _parse(data, origin):
+    """The network in the bytes of a weight file; `origin` names them in errors."""
+
+    def bad(why):
+        return WeightFileError(f"{origin}: {why}")
+
+    if len(data) < 8:
+        raise bad(f"{len(data)} bytes, too short for a safetensors file")
+    (header_len,) = struct.unpack("<Q", data[:8])
+    if header_len > min(len(data) - 8, MAX_HEADER_BYTES):
+        raise bad(f"its header claims {header_len} bytes; the file has {len(data) - 8} after the length")
+    try:
+        header = json.loads(data[8 : 8 + header_len].decode("utf-8"), parse_constant=_no_constant)
+    except UnicodeDecodeError as e:
+        raise bad(f"the header is not UTF-8 text ({e})") from None
+    except ValueError as e:
+        raise bad(f"the header is not JSON ({e})") from None
+    if not isinstance(header, dict):
+        raise bad("the header is not a JSON object")
+    meta = header.pop("__metadata__", {})
+    if not isinstance(meta, dict) or not all(isinstance(v, str) for v in meta.values()):
+        raise bad("__metadata__ is not an object of strings")
+    body = data[8 + header_len :]
+    spans = []
+    for name, info in header.items():
+        if name not in TENSOR_NAMES:
+            raise bad(f"unexpected tensor `{name}`; a network has {', '.join(TENSOR_NAMES)}")
+        if not isinstance(info, dict):
+            raise bad(f"tensor `{name}` is not described by an object")
+        if info.get("dtype") != "F32":
+            raise bad(f"tensor `{name}` is {info.get('dtype')}, expected F32 (numpy: astype(np.float32))")
+        shape, offsets = info.get("shape"), info.get("data_offsets")
+        if shape != _shape_of(name):
+            raise bad(f"tensor `{name}` has shape {shape}, expected {_shape_of(name)}")
+        ints = isinstance(offsets, list) and len(offsets) == 2 and all(type(v) is int for v in offsets)
+        if not ints or not 0 <= offsets[0] <= offsets[1]:
+            raise bad(f"tensor `{name}` has byte range {offsets}, not two offsets in order")
+        if offsets[1] - offsets[0] != 4 * int(np.prod(shape)):
+            raise bad(f"tensor `{name}` has {offsets[1] - offsets[0]} bytes for shape {shape}")
+        spans.append((offsets[0], offsets[1], name))
+    for name in TENSOR_NAMES:
+        if name not in header:
+            raise bad(f"missing tensor `{name}`")
+    # As safetensors: the tensors' bytes follow one another, from the first byte to the last.
+    end = 0
+    for start, stop, name in sorted(spans):
+        if start != end:
+            raise bad(f"tensor `{name}` starts at byte {start} of the data, expected {end}: byte ranges overlap or leave a gap")
+        end = stop
+    if end != len(body):
+        raise bad(f"the tensors end at byte {end} of the data, which has {len(body)}")
+    tensors = {}
+    for start, stop, name in spans:
+        arr = np.frombuffer(body[start:stop], dtype="<f4").reshape(header[name]["shape"]).astype(np.float32)
+        if not np.isfinite(arr).all():
+            raise bad(f"tensor `{name}` holds a value that is not finite at index {int(np.argmin(np.isfinite(arr.ravel())))}")
+        tensors[name] = arr
+
+    def field(key, required=True):
+        if key not in meta:
+            if required:
+                raise bad(f"metadata `{key}` is missing")
+            return None
+        try:
+            return json.loads(meta[key], parse_constant=_no_constant)
+        except ValueError as e:
+            raise bad(f"metadata `{key}` is not JSON ({e})") from None
+
+    def numbers17(key, required=True):
+        v = field(key, required)
+        if v is None:
+            return None
+        if not (isinstance(v, list) and len(v) == 17 and all(type(x) in (int, float) for x in v)):
+            raise bad(f"metadata `{key}` is not a list of 17 numbers")
+        return np.array(v, dtype=np.float32)
+
+    if meta.get("format") != FORMAT:
+        raise bad(f"metadata `format` is {meta.get('format')!r}, expected {FORMAT!r}")
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise bad(f"metadata `format_version` is {meta.get('format_version')!r}; this reads version {FORMAT_VERSION}")
+    if field("inputs") != AU_NAMES:
+        raise bad(f"metadata `inputs` is not the network's input order {AU_NAMES}")
+    outputs = field("outputs")
+    if not (isinstance(outputs, list) and len(outputs) == LAYER_SIZES[-1] and all(isinstance(n, str) and n.strip() for n in outputs)):
+        raise bad(f"metadata `outputs` is not a list of {LAYER_SIZES[-1]} names")
+    if len(set(outputs)) != len(outputs):
+        raise bad("metadata `outputs` names an output twice")
+    mean, std = numbers17("au_mean"), numbers17("au_std")
+    # Files written before the training range was kept have none: no bound.
+    au_min = numbers17("au_min", required=False)
+    au_max = numbers17("au_max", required=False)
+    au_min = np.full(17, -F32_MAX, dtype=np.float32) if au_min is None else au_min
+    au_max = np.full(17, F32_MAX, dtype=np.float32) if au_max is None else au_max
+    for name, v in [("au_mean", mean), ("au_std", std), ("au_min", au_min), ("au_max", au_max)]:
+        if not np.isfinite(v).all():
+            raise bad(f"metadata `{name}` holds a value that is not finite in float32")
+    if not (std > 0).all():
+        raise bad("metadata `au_std` holds a deviation that is not above 0")
+    if not (au_min <= au_max).all():
+        raise bad("metadata `au_min` is above `au_max` for an AU")
+    return {
+        "weights": [tensors[f"layers.{k}.weight"] for k in range(LAYERS)],
+        "biases": [tensors[f"layers.{k}.bias"] for k in range(LAYERS)],
+        "inputs": AU_NAMES,
+        "outputs": outputs,
+        "au_mean": mean,
+        "au_std": std,
+        "au_min": au_min,
+        "au_max": au_max,
+        "metadata": meta,
+    }
+
+
+def load(path):
+    """The network in a weight file: a dict of numpy arrays and the metadata."""
+    with open(path, "rb") as f:
+        data = f.read()
+    return _parse(data, path)
+
+
 def infer(net, aus):
-    """Outputs (n, 56) for AU intensities (n, 17), computed in float64."""
+    """Outputs (n, 56) for AU intensities (n, 17), or (56,) for (17,), computed in float64."""
+    a = np.asarray(aus)
+    if a.dtype.kind not in "fiu" or a.ndim not in (1, 2) or a.shape[-1] != len(AU_NAMES):
+        raise ValueError(f"expected AU intensities of shape (n, 17) or (17,) as numbers, got {a.dtype} of shape {a.shape}")
+    a = a.astype(np.float64)
+    if not np.isfinite(a).all():
+        raise ValueError(f"AU value {a.ravel()[np.argmin(np.isfinite(a.ravel()))]} at index {int(np.argmin(np.isfinite(a.ravel())))} is not finite")
     std = net["au_std"].astype(np.float64)
     varied = std > np.float32(MIN_STD)
     # Held to the training range first, as AuNormalization::apply does.
-    held = np.clip(np.asarray(aus, dtype=np.float64), net["au_min"], net["au_max"])
+    held = np.clip(a, net["au_min"], net["au_max"])
     x = np.where(varied, (held - net["au_mean"]) / std, 0.0)
     for k in range(LAYERS):
         x = x @ net["weights"][k].astype(np.float64).T + net["biases"][k]
         if k + 1 < LAYERS:
             x = np.maximum(x, 0.0)
+    with np.errstate(over="ignore"):
+        if not np.isfinite(x.astype(np.float32)).all():
+            raise ValueError("the network's outputs are too large for float32 for these inputs")
     return x
 
 
-def save(net, path):
-    """Writes a network dict (as load() returns) as a safetensors file of float32 arrays."""
+def _to_bytes(net):
     arrays = []
     for k in range(LAYERS):
-        arrays.append((f"layers.{k}.weight", net["weights"][k]))
-        arrays.append((f"layers.{k}.bias", net["biases"][k]))
+        arrays.append((f"layers.{k}.weight", np.ascontiguousarray(net["weights"][k], dtype="<f4")))
+        arrays.append((f"layers.{k}.bias", np.ascontiguousarray(net["biases"][k], dtype="<f4")))
     header = {}
     offset = 0
     for name, arr in arrays:
-        size = np.asarray(arr, dtype="<f4").nbytes
-        header[name] = {"dtype": "F32", "shape": list(np.shape(arr)), "data_offsets": [offset, offset + size]}
-        offset += size
+        header[name] = {"dtype": "F32", "shape": list(arr.shape), "data_offsets": [offset, offset + arr.nbytes]}
+        offset += arr.nbytes
+    numbers = lambda v: json.dumps([float(x) for x in np.asarray(v, dtype=np.float32)])
     meta = dict(net.get("metadata", {}))
     meta.update(
         {
-            "format": "myoface-mlp",
-            "format_version": "1",
-            "inputs": json.dumps(net["inputs"]),
-            "outputs": json.dumps(net["outputs"]),
-            "au_mean": json.dumps([float(v) for v in net["au_mean"]]),
-            "au_std": json.dumps([float(v) for v in net["au_std"]]),
-            "au_min": json.dumps([float(v) for v in net["au_min"]]),
-            "au_max": json.dumps([float(v) for v in net["au_max"]]),
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "inputs": json.dumps(list(net["inputs"])),
+            "outputs": json.dumps(list(net["outputs"])),
+            "au_mean": numbers(net["au_mean"]),
+            "au_std": numbers(net["au_std"]),
+            "au_min": numbers(net["au_min"]),
+            "au_max": numbers(net["au_max"]),
         }
     )
     header["__metadata__"] = meta
     text = json.dumps(header).encode()
     text += b" " * (-len(text) % 8)  # keep the tensor data 8-byte aligned
-    with open(path, "wb") as f:
-        f.write(struct.pack("<Q", len(text)))
-        f.write(text)
-        for _, arr in arrays:
-            f.write(np.ascontiguousarray(arr, dtype="<f4").tobytes())
+    return struct.pack("<Q", len(text)) + text + b"".join(arr.tobytes() for _, arr in arrays)
+
+
+def save(net, path):
+    """Writes a network dict (as load() returns) as a safetensors file of float32 arrays, after
+    checking it as load() would, whole or not at all."""
+    data = _to_bytes(net)
+    _parse(data, f"the network to be written to {path}")
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, staging = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=".partial", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        try:
+            os.chmod(staging, os.stat(path).st_mode & 0o7777)
+        except FileNotFoundError:
+            os.chmod(staging, 0o666 & ~_umask())
+        os.replace(staging, path)
+    except BaseException:
+        os.unlink(staging)
+        raise
+
+
+def _umask():
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def main(argv):
-    if len(argv) == 5 and argv[1] == "infer":
-        net = load(argv[2])
-        aus = np.fromfile(argv[3], dtype="<f4").reshape(-1, len(net["inputs"]))
-        infer(net, aus).astype("<f4").tofile(argv[4])
-        return 0
-    if len(argv) == 4 and argv[1] == "copy":
-        save(load(argv[2]), argv[3])
-        return 0
+    try:
+        if len(argv) == 5 and argv[1] == "infer":
+            net = load(argv[2])
+            raw = np.fromfile(argv[3], dtype=np.uint8)
+            row = 4 * len(AU_NAMES)
+            if raw.size % row:
+                raise ValueError(f"{argv[3]} holds {raw.size} bytes, not whole rows of 17 float32 ({row} bytes)")
+            aus = raw.view("<f4").reshape(-1, len(AU_NAMES))
+            infer(net, aus).astype("<f4").tofile(argv[4])
+            return 0
+        if len(argv) == 4 and argv[1] == "copy":
+            save(load(argv[2]), argv[3])
+            return 0
+    except (OSError, ValueError) as e:
+        print(f"myoface_mlp.py: error: {e}", file=sys.stderr)
+        return 1
     print(__doc__, file=sys.stderr)
     return 2
 

@@ -18,14 +18,19 @@ fn script() -> PathBuf {
     .join("python/myoface_mlp.py")
 }
 
-fn python(args: &[&Path]) {
-    let out = Command::new("python3")
+/// The script's run with `args`.
+fn python_output(args: &[&Path]) -> std::process::Output {
+    Command::new("python3")
         .arg(script())
         .args(args)
         .output()
         .unwrap_or_else(|e| {
             panic!("cannot run python3 ({e}); install it with numpy: apt-get install python3-numpy")
-        });
+        })
+}
+
+fn python(args: &[&Path]) {
+    let out = python_output(args);
     assert!(
         out.status.success(),
         "python3 {} failed (is numpy installed? apt-get install python3-numpy):\n{}",
@@ -91,5 +96,70 @@ fn numpy_reads_the_file_and_reproduces_the_inference() {
     assert_eq!(back.output_names(), net.output_names());
     let one: [f32; AU_COUNT] = aus[..AU_COUNT].try_into().unwrap();
     assert_eq!(back.infer(&one).unwrap(), net.infer(&one).unwrap());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// numpy refuses what Rust refuses, naming the file and the problem with exit code 1, and
+/// writes nothing over an older output: a file cut short, one with bytes after its tensors,
+/// one whose tensor is another shape; and AUs that are not whole rows of 17. (It had read all
+/// three files, broadcasting the wrong bias over every output, and dropped the odd bytes.)
+#[test]
+fn numpy_refuses_what_rust_refuses() {
+    let dir = std::env::temp_dir().join(format!("myoface-mlp-py-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let weights = dir.join("weights.safetensors");
+    common::random_network(23).save(&weights).unwrap();
+    let bytes = std::fs::read(&weights).unwrap();
+    let header_len = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let header = std::str::from_utf8(&bytes[8..8 + header_len]).unwrap();
+    // The last layer's bias declared as [1, 56]: the same bytes, another shape.
+    let reshaped = header.replacen("\"shape\":[56]", "\"shape\":[1,56]", 1);
+    assert_ne!(
+        reshaped, header,
+        "the header names the bias's shape as [56]"
+    );
+    let mut other_shape = (reshaped.len() as u64).to_le_bytes().to_vec();
+    other_shape.extend(reshaped.as_bytes());
+    other_shape.extend(&bytes[8 + header_len..]);
+    let cases: [(&str, Vec<u8>, &str); 3] = [
+        (
+            "short",
+            bytes[..bytes.len() - 100].to_vec(),
+            "the tensors end at byte",
+        ),
+        (
+            "trailing",
+            [&bytes[..], &[0; 64]].concat(),
+            "the tensors end at byte",
+        ),
+        ("shape", other_shape, "has shape [1, 56], expected [56]"),
+    ];
+    let copy = dir.join("copy.safetensors");
+    for (name, file_bytes, says) in cases {
+        let file = dir.join(format!("{name}.safetensors"));
+        std::fs::write(&file, file_bytes).unwrap();
+        assert!(Network::load(&file).is_err(), "{name}: Rust refuses it");
+        std::fs::write(&copy, "older").unwrap();
+        let out = python_output(&[Path::new("copy"), &file, &copy]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{name}: {err}");
+        assert!(
+            err.contains(file.to_str().unwrap())
+                && err.contains(says)
+                && !err.contains("Traceback"),
+            "{name}: {err}"
+        );
+        assert_eq!(std::fs::read_to_string(&copy).unwrap(), "older", "{name}");
+    }
+    let (inputs, outputs) = (dir.join("odd.f32"), dir.join("out.f32"));
+    write_f32(&inputs, &[0.5; 20]);
+    let out = python_output(&[Path::new("infer"), &weights, &inputs, &outputs]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("80 bytes, not whole rows of 17 float32"),
+        "{err}"
+    );
+    assert!(!outputs.exists());
     std::fs::remove_dir_all(&dir).ok();
 }
