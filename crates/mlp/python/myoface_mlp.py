@@ -136,9 +136,9 @@ def _parse(data, origin):
             raise bad(f"metadata `{key}` is not JSON ({e})") from None
 
     def numbers17(key, required=True):
-        v = field(key, required)
-        if v is None:
+        if key not in meta and not required:
             return None
+        v = field(key)
         if not (isinstance(v, list) and len(v) == 17 and all(type(x) in (int, float) for x in v)):
             raise bad(f"metadata `{key}` is not a list of 17 numbers")
         return np.array(v, dtype=np.float32)
