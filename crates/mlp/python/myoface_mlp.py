@@ -24,11 +24,13 @@ is about to write the same way and writes it whole or not at all (a temporary fi
 renamed into place, with the permissions of a file it replaces).
 """
 
+import contextlib
 import json
 import os
+import secrets
+import stat
 import struct
 import sys
-import tempfile
 
 import numpy as np
 
@@ -67,6 +69,23 @@ def _no_constant(name):
     raise ValueError(f"{name} is not JSON")
 
 
+# What Rust's str::trim takes away (Unicode's White_Space); Python's str.strip also takes the
+# information separators U+001C to U+001F, which Rust keeps.
+_RUST_WHITESPACE = "\t\n\v\f\r \x85\xa0\u1680" + "".join(map(chr, range(0x2000, 0x200B))) + "\u2028\u2029\u202f\u205f\u3000"
+
+
+def _a_name(n):
+    """Whether `n` is an output name Rust takes: text that is not all white space, and UTF-8
+    (JSON's lone surrogate escapes, which serde_json refuses, are not)."""
+    if not isinstance(n, str) or not n.strip(_RUST_WHITESPACE):
+        return False
+    try:
+        n.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
+
+
 def _parse(data, origin):
     """The network in the bytes of a weight file; `origin` names them in errors."""
 
@@ -76,14 +95,17 @@ def _parse(data, origin):
     if len(data) < 8:
         raise bad(f"{len(data)} bytes, too short for a safetensors file")
     (header_len,) = struct.unpack("<Q", data[:8])
-    if header_len > min(len(data) - 8, MAX_HEADER_BYTES):
+    if header_len > MAX_HEADER_BYTES:
+        raise bad(f"its header claims {header_len} bytes, more than safetensors' {MAX_HEADER_BYTES}")
+    if header_len > len(data) - 8:
         raise bad(f"its header claims {header_len} bytes; the file has {len(data) - 8} after the length")
     try:
         header = json.loads(data[8 : 8 + header_len].decode("utf-8"), parse_constant=_no_constant)
     except UnicodeDecodeError as e:
         raise bad(f"the header is not UTF-8 text ({e})") from None
-    except ValueError as e:
-        raise bad(f"the header is not JSON ({e})") from None
+    except (ValueError, RecursionError) as e:
+        # RecursionError: nesting deeper than Python's stack (serde_json stops at 128 levels).
+        raise bad(f"the header is not JSON ({type(e).__name__}: {e})") from None
     if not isinstance(header, dict):
         raise bad("the header is not a JSON object")
     meta = header.pop("__metadata__", {})
@@ -99,7 +121,8 @@ def _parse(data, origin):
         if info.get("dtype") != "F32":
             raise bad(f"tensor `{name}` is {info.get('dtype')}, expected F32 (numpy: astype(np.float32))")
         shape, offsets = info.get("shape"), info.get("data_offsets")
-        if shape != _shape_of(name):
+        # Whole numbers, not 100.0 (which equals 100 in Python; Rust reads sizes as integers).
+        if not (isinstance(shape, list) and all(type(d) is int for d in shape)) or shape != _shape_of(name):
             raise bad(f"tensor `{name}` has shape {shape}, expected {_shape_of(name)}")
         ints = isinstance(offsets, list) and len(offsets) == 2 and all(type(v) is int for v in offsets)
         if not ints or not 0 <= offsets[0] <= offsets[1]:
@@ -120,7 +143,7 @@ def _parse(data, origin):
         raise bad(f"the tensors end at byte {end} of the data, which has {len(body)}")
     tensors = {}
     for start, stop, name in spans:
-        arr = np.frombuffer(body[start:stop], dtype="<f4").reshape(header[name]["shape"]).astype(np.float32)
+        arr = np.frombuffer(body[start:stop], dtype="<f4").reshape(_shape_of(name)).astype(np.float32)
         if not np.isfinite(arr).all():
             raise bad(f"tensor `{name}` holds a value that is not finite at index {int(np.argmin(np.isfinite(arr.ravel())))}")
         tensors[name] = arr
@@ -132,8 +155,8 @@ def _parse(data, origin):
             return None
         try:
             return json.loads(meta[key], parse_constant=_no_constant)
-        except ValueError as e:
-            raise bad(f"metadata `{key}` is not JSON ({e})") from None
+        except (ValueError, RecursionError) as e:
+            raise bad(f"metadata `{key}` is not JSON ({type(e).__name__}: {e})") from None
 
     def numbers17(key, required=True):
         if key not in meta and not required:
@@ -141,7 +164,11 @@ def _parse(data, origin):
         v = field(key)
         if not (isinstance(v, list) and len(v) == 17 and all(type(x) in (int, float) for x in v)):
             raise bad(f"metadata `{key}` is not a list of 17 numbers")
-        return np.array(v, dtype=np.float32)
+        try:
+            return np.array([float(x) for x in v], dtype=np.float32)
+        except OverflowError:
+            # An integer too large for a float (1 and 400 zeros): not finite in float32 either.
+            raise bad(f"metadata `{key}` holds a value that is not finite in float32") from None
 
     if meta.get("format") != FORMAT:
         raise bad(f"metadata `format` is {meta.get('format')!r}, expected {FORMAT!r}")
@@ -150,7 +177,7 @@ def _parse(data, origin):
     if field("inputs") != AU_NAMES:
         raise bad(f"metadata `inputs` is not the network's input order {AU_NAMES}")
     outputs = field("outputs")
-    if not (isinstance(outputs, list) and len(outputs) == LAYER_SIZES[-1] and all(isinstance(n, str) and n.strip() for n in outputs)):
+    if not (isinstance(outputs, list) and len(outputs) == LAYER_SIZES[-1] and all(_a_name(n) for n in outputs)):
         raise bad(f"metadata `outputs` is not a list of {LAYER_SIZES[-1]} names")
     if len(set(outputs)) != len(outputs):
         raise bad("metadata `outputs` names an output twice")
@@ -242,30 +269,29 @@ def _to_bytes(net):
 
 def save(net, path):
     """Writes a network dict (as load() returns) as a safetensors file of float32 arrays, after
-    checking it as load() would, whole or not at all."""
+    checking it as load() would, whole or not at all: to a temporary file beside `path`, renamed
+    into place. As the Rust writer does, a regular file replaced lends its permissions, and a link
+    at `path` is replaced by the file (its target left as it was)."""
     data = _to_bytes(net)
     _parse(data, f"the network to be written to {path}")
     folder = os.path.dirname(os.path.abspath(path))
-    fd, staging = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=".partial", dir=folder)
+    staging = os.path.join(folder, f".{os.path.basename(path)}.{secrets.token_hex(6)}.partial")
+    # Created with 0o666 less the umask, as a new file is.
+    fd = os.open(staging, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
-        try:
-            os.chmod(staging, os.stat(path).st_mode & 0o7777)
-        except FileNotFoundError:
-            os.chmod(staging, 0o666 & ~_umask())
+        with contextlib.suppress(FileNotFoundError):
+            old = os.lstat(path)
+            if stat.S_ISREG(old.st_mode):
+                os.chmod(staging, stat.S_IMODE(old.st_mode))
         os.replace(staging, path)
     except BaseException:
-        os.unlink(staging)
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(staging)
         raise
-
-
-def _umask():
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def main(argv):

@@ -87,9 +87,27 @@ fn numpy_reads_the_file_and_reproduces_the_inference() {
     println!("worst difference {worst:.2e} (relative to max(1, |y|)); outputs up to {scale:.2}");
     assert!(worst <= 1e-5, "numpy and Rust differ by {worst:e}");
 
-    // And the other way: numpy writes, Rust reads the same network.
+    // And the other way: numpy writes, Rust reads the same network. It replaces a file as the
+    // Rust writer does: whole, with the replaced file's permissions, and no temporary left.
     let copy = dir.join("copy.safetensors");
+    std::fs::write(&copy, "older").unwrap();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&copy, std::fs::Permissions::from_mode(0o600)).unwrap();
+    }
     python(&[Path::new("copy"), &weights, &copy]);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(&copy).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o600, "the replaced file's permissions");
+    }
+    let names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(!names.iter().any(|n| n.ends_with(".partial")), "{names:?}");
     let back = Network::load(&copy).unwrap();
     assert_eq!(back.layers(), net.layers());
     assert_eq!(back.normalization(), net.normalization());
@@ -121,7 +139,25 @@ fn numpy_refuses_what_rust_refuses() {
     let mut other_shape = (reshaped.len() as u64).to_le_bytes().to_vec();
     other_shape.extend(reshaped.as_bytes());
     other_shape.extend(&bytes[8 + header_len..]);
-    let cases: [(&str, Vec<u8>, &str); 3] = [
+    // A file of the same bytes under another header.
+    let with_header = |header: &str| {
+        let mut file = (header.len() as u64).to_le_bytes().to_vec();
+        file.extend(header.as_bytes());
+        file.extend(&bytes[8 + header_len..]);
+        file
+    };
+    let mut edited: serde_json::Value = serde_json::from_str(header).unwrap();
+    edited["layers.4.bias"]["shape"] = serde_json::json!([56.0]);
+    let float_shape = edited.to_string();
+    let mut edited: serde_json::Value = serde_json::from_str(header).unwrap();
+    let mean = edited["__metadata__"]["au_mean"]
+        .as_str()
+        .unwrap()
+        .to_owned();
+    let huge = format!("[1{}{}", "0".repeat(400), &mean[mean.find(',').unwrap()..]);
+    edited["__metadata__"]["au_mean"] = serde_json::Value::String(huge);
+    let huge_mean = edited.to_string();
+    let cases: [(&str, Vec<u8>, &str); 6] = [
         (
             "short",
             bytes[..bytes.len() - 100].to_vec(),
@@ -133,6 +169,18 @@ fn numpy_refuses_what_rust_refuses() {
             "the tensors end at byte",
         ),
         ("shape", other_shape, "has shape [1, 56], expected [56]"),
+        // Each of these had escaped as a Python exception of another kind, with a traceback.
+        ("float-shape", with_header(&float_shape), "has shape [56.0]"),
+        (
+            "huge-mean",
+            with_header(&huge_mean),
+            "`au_mean` holds a value that is not finite",
+        ),
+        (
+            "deep",
+            with_header(&"[".repeat(100_000)),
+            "the header is not JSON",
+        ),
     ];
     let copy = dir.join("copy.safetensors");
     for (name, file_bytes, says) in cases {
