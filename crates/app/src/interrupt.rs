@@ -29,12 +29,15 @@ use signal_hook::consts::SIGTERM;
 /// Set while a forced stop removes the temporaries and ends the process.
 static STOPPING: AtomicBool = AtomicBool::new(false);
 
-/// Called by `main` before it returns: while a forced stop is ending the process, the main
-/// thread waits for it rather than exit alongside it (two threads in `exit` at once is
-/// undefined, and once killed the process by a signal instead of exit code 130 or 143).
-pub(crate) fn wait_for_a_forced_stop() {
-    while STOPPING.load(Ordering::SeqCst) {
-        std::thread::sleep(std::time::Duration::from_millis(50));
+/// Called by `main` before it returns: it claims the process's end, as a forced stop does, so
+/// that only one thread calls `exit` (two at once is undefined, and once killed the process by a
+/// signal instead of exit code 130 or 143). While a forced stop is ending the process, the main
+/// thread waits for it; a signal after the claim finds the process ending, and waits too.
+pub(crate) fn claim_the_exit() {
+    if STOPPING.swap(true, Ordering::SeqCst) {
+        loop {
+            std::thread::park();
+        }
     }
 }
 /// How many [`checking`] guards are alive.
@@ -235,24 +238,31 @@ pub(crate) fn install() {
     if let Err(e) = ctrlc::set_handler(|| received(SIGINT)) {
         tracing::warn!("Ctrl-C will stop myoface at once, without tidying up: {e}");
     }
-    // The thread registers SIGTERM itself: registered first, a thread that then failed to
-    // start would have left SIGTERM caught by nothing, so ignored. Until it has, SIGTERM ends
-    // the process as it does without a handler.
+    // The thread registers SIGTERM itself (registered first, a thread that then failed to
+    // start would have left SIGTERM caught by nothing, so ignored), and says when it has, so
+    // that from here on SIGTERM tidies up.
     #[cfg(unix)]
     {
-        let warn = |e: std::io::Error| {
-            tracing::warn!("SIGTERM will stop myoface at once, without tidying up: {e}")
-        };
+        let (registered, told) = std::sync::mpsc::channel();
         let listening = std::thread::Builder::new()
             .name("myoface-sigterm".into())
             .spawn(
                 move || match signal_hook::iterator::Signals::new([SIGTERM]) {
-                    Ok(mut signals) => signals.forever().for_each(received),
-                    Err(e) => warn(e),
+                    Ok(mut signals) => {
+                        let _ = registered.send(Ok(()));
+                        signals.forever().for_each(received);
+                    }
+                    Err(e) => {
+                        let _ = registered.send(Err(e));
+                    }
                 },
             );
-        if let Err(e) = listening {
-            warn(e);
+        let result = listening.and_then(|_| {
+            told.recv()
+                .unwrap_or_else(|_| Err(std::io::Error::other("its thread ended")))
+        });
+        if let Err(e) = result {
+            tracing::warn!("SIGTERM will stop myoface at once, without tidying up: {e}");
         }
     }
 }

@@ -158,7 +158,7 @@ fn main() -> ExitCode {
         Command::Detect(args) => detect::run(args),
         Command::Render(args) => render::run(*args),
     };
-    interrupt::wait_for_a_forced_stop();
+    interrupt::claim_the_exit();
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -471,7 +471,8 @@ fn sim(args: SimArgs) -> Result<()> {
         let eq = solve_equilibrium(&mut sim, &activations)?;
         (eq, sim.state()?, "CPU twin".to_string())
     } else {
-        // The cause says what to do (install a driver, or a WGPU_ADAPTER_NAME that matches).
+        // The cause names the problem (no driver, a WGPU_ADAPTER_NAME that matches none, a
+        // limit the adapter lacks).
         let gpu = GpuContext::new()
             .context("could not set up the GPU (--cpu runs the CPU twin instead)")?;
         let name = gpu.adapter_info.name.clone();

@@ -344,7 +344,8 @@ pub fn run(args: RenderArgs) -> Result<()> {
     }
     let t = Instant::now();
     let (model, params) = load_model(args.subdivision)?;
-    // The cause says what to do (install a driver, or a WGPU_ADAPTER_NAME that matches).
+    // The cause names the problem (no driver, a WGPU_ADAPTER_NAME that matches none, a limit
+    // the adapter lacks).
     let gpu = GpuContext::new().context("could not set up the GPU, which the renderer needs")?;
     tell!(
         "myoface: face model at subdivision {} ({} vertices), GPU {} ({:.0?})",

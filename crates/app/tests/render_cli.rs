@@ -223,16 +223,20 @@ fn a_ramp_stopped_by_ctrl_c_or_sigterm_leaves_the_output_as_it_was() {
     // stops at once, and still removes the hidden folder), and a folder that the run creates,
     // which goes again with either press. Then SIGTERM, once and twice.
     let fresh = dir.join("fresh_frames");
-    let runs: [(&std::path::Path, &std::path::Path, u32, &str); 7] = [
-        (&frames, &frames, 1, "INT"),
-        (&video, &dir, 1, "INT"),
-        (&frames, &frames, 2, "INT"),
-        (&fresh, &fresh, 1, "INT"),
-        (&fresh, &fresh, 2, "INT"),
-        (&video, &dir, 1, "TERM"),
-        (&fresh, &fresh, 2, "TERM"),
+    // Each signal sent, 10 ms apart.
+    let runs: [(&std::path::Path, &std::path::Path, &[&str]); 8] = [
+        (&frames, &frames, &["INT"]),
+        (&video, &dir, &["INT"]),
+        (&frames, &frames, &["INT", "INT"]),
+        (&fresh, &fresh, &["INT"]),
+        (&fresh, &fresh, &["INT", "INT"]),
+        (&video, &dir, &["TERM"]),
+        (&fresh, &fresh, &["TERM", "TERM"]),
+        // A forced stop names, and exits with the code of, the signal that forced it.
+        (&video, &dir, &["INT", "TERM"]),
     ];
-    for (output, folder, presses, signal) in runs {
+    for (output, folder, signals) in runs {
+        let presses = signals.len();
         let child = std::process::Command::new(env!("CARGO_BIN_EXE_myoface"))
             .args([
                 "render",
@@ -262,23 +266,37 @@ fn a_ramp_stopped_by_ctrl_c_or_sigterm_leaves_the_output_as_it_was() {
         }
         std::thread::sleep(std::time::Duration::from_millis(500));
         // The shell's own `kill` (procps's may not be installed).
-        let press = format!("kill -{signal} {}", child.id());
+        let kills: Vec<String> = signals
+            .iter()
+            .map(|signal| format!("kill -{signal} {}", child.id()))
+            .collect();
         let kill = std::process::Command::new("sh")
-            .args(["-c", &vec![press; presses as usize].join("; sleep 0.01; ")])
+            .args(["-c", &kills.join("; sleep 0.01; ")])
             .status()
             .unwrap();
         assert!(kill.success());
         let out = child.wait_with_output().unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
-        let (code, name) = match signal {
+        let code_and_name = |signal: &str| match signal {
             "INT" => (130, "Ctrl-C"),
             _ => (143, "SIGTERM"),
         };
-        assert_eq!(out.status.code(), Some(code), "SIG{signal}: {stderr}");
-        // Two presses may stop it either way, as the first reaches the ramp before the second.
-        let said = stderr.contains(&format!("interrupted by {name}"))
-            || presses == 2 && stderr.contains(&format!("stopped at once by {name}"));
-        assert!(said, "{stderr}");
+        // Two signals may stop it either way, as the first reaches the ramp before the second:
+        // the first asks the ramp to stop, the second forces the stop.
+        let (first, last) = (
+            code_and_name(signals[0]),
+            code_and_name(signals[presses - 1]),
+        );
+        let asked = out.status.code() == Some(first.0)
+            && stderr.contains(&format!("interrupted by {}", first.1));
+        let forced = presses == 2
+            && out.status.code() == Some(last.0)
+            && stderr.contains(&format!("stopped at once by {}", last.1));
+        assert!(
+            asked || forced,
+            "{signals:?}: {:?} {stderr}",
+            out.status.code()
+        );
         assert!(
             hidden(folder).is_empty(),
             "left behind: {:?}",
