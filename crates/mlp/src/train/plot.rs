@@ -106,6 +106,7 @@ impl LossCurve {
             if with_text {
                 mesh.x_desc("epoch")
                     .y_desc("mean squared error")
+                    .y_labels(8)
                     .y_label_formatter(&|v| tick_label(10f64.powf(*v)));
             } else {
                 mesh.disable_axes().x_labels(0).y_labels(0);
@@ -189,10 +190,14 @@ fn loss_ticks(lo: f64, hi: f64) -> Vec<f64> {
             .map(f64::log10)
             .collect()
     };
-    sets.iter()
-        .map(|set| ticks(set))
-        .find(|t| t.len() >= 4)
-        .unwrap_or_else(|| ticks(&sets[5]))
+    let mut found = Vec::new();
+    for set in &sets {
+        found = ticks(set);
+        if found.len() >= 4 {
+            break;
+        }
+    }
+    found
 }
 
 /// The loss axis: log10 of the error, mapped as plotters maps an `f64` range, with the ticks of
@@ -211,12 +216,15 @@ impl plotters::coord::ranged1d::Ranged for LossAxis {
     }
 
     fn key_points<Hint: plotters::coord::ranged1d::KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
-        // The ticks' lines only: no lighter lines between them.
-        if hint.weight().allow_light_points() {
-            Vec::new()
-        } else {
-            self.ticks.clone()
+        // The ticks' lines only: no lighter lines between them. At most as many as the mesh
+        // asks for (none for `y_labels(0)`), every k-th of them where there are more (a curve
+        // over many decades).
+        let most = hint.max_num_points();
+        if hint.weight().allow_light_points() || most == 0 {
+            return Vec::new();
         }
+        let every = self.ticks.len().div_ceil(most).max(1);
+        self.ticks.iter().copied().step_by(every).collect()
     }
 
     fn range(&self) -> std::ops::Range<f64> {
@@ -342,5 +350,18 @@ mod tests {
         assert_eq!(errors(0.0866, 0.168), ["9e-2", "9.5e-2", "1e-1", "1.5e-1"]);
         assert_eq!(errors(0.11, 0.125), ["1.1e-1", "1.2e-1"]);
         assert_eq!(tick_label(0.099999999), "1e-1");
+        // Thirty decades: at most the 8 labels the plot asks for, and none where it asks for 0.
+        use plotters::coord::ranged1d::Ranged;
+        let axis = LossAxis {
+            log10: (-30.0..1.0).into(),
+            ticks: loss_ticks(1e-30, 10.0),
+        };
+        assert!(axis.ticks.len() >= 30, "{:?}", axis.ticks);
+        let shown = axis.key_points(plotters::coord::ranged1d::BoldPoints(8));
+        assert!(shown.len() <= 8 && shown.len() >= 6, "{shown:?}");
+        assert!(
+            axis.key_points(plotters::coord::ranged1d::BoldPoints(0))
+                .is_empty()
+        );
     }
 }
