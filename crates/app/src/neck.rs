@@ -8,7 +8,7 @@ use myoface::neck::control::{ControlParams, HeadTarget};
 use myoface::neck::data::NeckData;
 use myoface::neck::multibody::JOINTS;
 use myoface::neck::plant::PlantParams;
-use myoface::neck::sim::{Neck, Sample, sample_steps};
+use myoface::neck::sim::{Neck, Sample, sample_count};
 use plotters::prelude::*;
 
 use crate::usage;
@@ -167,8 +167,7 @@ pub fn run(args: NeckArgs) -> Result<()> {
     // The rows are kept in memory and written at the end: a bound on them bounds both. The
     // row at the start and one at each sample the run hands on (counted as the run counts
     // them: the end's is one more where the last sampling time falls short of it).
-    let steps = (args.duration / dt).round() as usize;
-    let rows = 1 + sample_steps(steps, 1.0 / args.sample_rate, dt).count();
+    let rows = sample_count(args.duration, 1.0 / args.sample_rate, dt);
     if rows > MAX_ROWS {
         return Err(usage(format!(
             "--duration {} s at --sample-rate {} per s is {rows} rows, more than the {MAX_ROWS} \

@@ -29,6 +29,17 @@ pub fn sample_steps(steps: usize, every: f64, dt: f64) -> impl Iterator<Item = u
     })
 }
 
+/// The samples [`Neck::run`] hands on in a run of `duration` s at a step of `dt` s, sampled every
+/// `every` s: the one at the start and those of [`sample_steps`].
+pub fn sample_count(duration: f64, every: f64, dt: f64) -> usize {
+    1 + sample_steps(run_steps(duration, dt) as usize, every, dt).count()
+}
+
+/// The physics steps of a run of `duration` s at a step of `dt` s.
+fn run_steps(duration: f64, dt: f64) -> f64 {
+    (duration / dt).round()
+}
+
 /// What the simulation reports at a sample time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sample {
@@ -123,7 +134,7 @@ impl Neck {
             )));
         }
         let dt = self.plant.params.dt;
-        let steps = (duration / dt).round();
+        let steps = run_steps(duration, dt);
         if steps > MAX_RUN_STEPS as f64 {
             return Err(NeckError::Invalid(format!(
                 "a run of {duration} s at a step of {dt} s is {steps:e} steps, more than the \

@@ -5,7 +5,7 @@ use glam::DVec3;
 use myoface_neck::control::{ControlParams, HeadTarget, head_range};
 use myoface_neck::data::NeckData;
 use myoface_neck::plant::PlantParams;
-use myoface_neck::sim::{Neck, sample_steps};
+use myoface_neck::sim::{Neck, sample_count};
 
 fn neck(control: ControlParams) -> Neck {
     Neck::new(&NeckData::default_model(), PlantParams::default(), control)
@@ -158,15 +158,14 @@ fn samples_fall_at_the_steps_nearest_each_period() {
     for (t, e) in times.iter().zip(expected) {
         assert!((t - e).abs() < 1e-9, "{times:?}");
     }
-    // `sample_steps`, which the CLI counts a trace's rows by before it runs, is the run's
-    // samples after the first: 1.1 s at 100 per s had been counted as 112 rows (1 + the ceiling
+    // `sample_count`, by which the CLI counts a trace's rows before it runs, is the run's
+    // samples: 1.1 s at 100 per s had been counted as 112 rows (1 + the ceiling
     // of 110.00000000000001), where the run gives 111.
     let dt = PlantParams::default().dt;
     for (duration, rate) in [(1.1, 100.0), (1.0, 3.0), (0.00025, 4000.0), (0.3, 7.0)] {
         let mut samples = 0;
         n.run(duration, 1.0 / rate, |_| samples += 1).unwrap();
-        let steps = (duration / dt).round() as usize;
-        let counted = 1 + sample_steps(steps, 1.0 / rate, dt).count();
+        let counted = sample_count(duration, 1.0 / rate, dt);
         assert_eq!(counted, samples, "{duration} s at {rate} per s");
     }
     let mut samples = 0;
