@@ -622,4 +622,11 @@ fn an_adapter_name_that_matches_none_is_an_error() {
         "{err}"
     );
     assert!(!out.exists());
+    // An empty name counts as unset: the default adapter.
+    let o = myoface(
+        &["sim", "--subdivision", "0", "-o", out.to_str().unwrap()],
+        &[("WGPU_ADAPTER_NAME", "")],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.is_file());
 }
