@@ -226,8 +226,9 @@ impl FaceLandmarker {
     /// The faces in `frame`, strongest detection first.
     pub fn detect(&self, frame: &Frame) -> Result<Vec<Face>, TfliteError> {
         let mut faces = Vec::new();
-        for (d, region) in self.detect_regions(frame)? {
-            if let Some(face) = self.landmarks_in(frame, d, region)? {
+        self.check_inputs(frame)?;
+        for (d, region) in self.detect_regions_checked(frame)? {
+            if let Some(face) = self.landmarks_in_checked(frame, d, region)? {
                 faces.push(face);
             }
         }
@@ -237,8 +238,15 @@ impl FaceLandmarker {
     /// The detector's faces and their landmark regions, strongest first, at most
     /// [`LandmarkerOptions::max_faces`].
     pub fn detect_regions(&self, frame: &Frame) -> Result<Vec<(Detection, NormRect)>, TfliteError> {
-        self.options.validate()?;
-        check_frame(frame)?;
+        self.check_inputs(frame)?;
+        self.detect_regions_checked(frame)
+    }
+
+    /// [`FaceLandmarker::detect_regions`] for a frame and settings already checked.
+    fn detect_regions_checked(
+        &self,
+        frame: &Frame,
+    ) -> Result<Vec<(Detection, NormRect)>, TfliteError> {
         let (w, h) = (frame.width as f32, frame.height as f32);
         // The whole image, padded to a centred square (the letterbox), at 128 x 128 in [-1, 1].
         let side = w.max(h);
@@ -276,6 +284,13 @@ impl FaceLandmarker {
             .collect())
     }
 
+    /// The checks of every entry point, once per frame: the settings (public fields) and the
+    /// frame's size.
+    fn check_inputs(&self, frame: &Frame) -> Result<(), TfliteError> {
+        self.options.validate()?;
+        check_frame(frame)
+    }
+
     /// The landmark network on one region, then the blendshapes; `None` if no face is present.
     pub fn landmarks_in(
         &self,
@@ -283,8 +298,19 @@ impl FaceLandmarker {
         detection: Detection,
         r: NormRect,
     ) -> Result<Option<Face>, TfliteError> {
-        self.options.validate()?;
-        check_frame(frame)?;
+        self.check_inputs(frame)?;
+        self.landmarks_in_checked(frame, detection, r)
+    }
+
+    /// [`FaceLandmarker::landmarks_in`] for a frame and settings already checked
+    /// (`check_inputs`), as [`FaceLandmarker::detect`] and the tracker check them once a frame
+    /// rather than once a face.
+    fn landmarks_in_checked(
+        &self,
+        frame: &Frame,
+        detection: Detection,
+        r: NormRect,
+    ) -> Result<Option<Face>, TfliteError> {
         let (w, h) = (frame.width as f32, frame.height as f32);
         let rect = RotatedRect {
             cx: r.x * w,
@@ -494,12 +520,13 @@ impl FaceTracker {
                 "min_tracking_iou {min_iou} is not in [0, 1)"
             )));
         }
+        lm.check_inputs(frame)?;
         let (w, h) = (frame.width as f32, frame.height as f32);
         // As MediaPipe: the detector is skipped while as many faces as wanted are tracked.
         let found = if self.previous.len() >= lm.options.max_faces {
             Vec::new()
         } else {
-            lm.detect_regions(frame)?
+            lm.detect_regions_checked(frame)?
         };
         let mut regions: Vec<(Option<u32>, Option<Detection>, NormRect)> = Vec::new();
         for (id, prev) in &self.previous {
@@ -535,7 +562,7 @@ impl FaceTracker {
                 keypoints: [[r.x, r.y]; 6],
                 score: 1.0,
             });
-            let Some(face) = lm.landmarks_in(frame, d, r)? else {
+            let Some(face) = lm.landmarks_in_checked(frame, d, r)? else {
                 continue;
             };
             let next = region_from_landmarks(&face.landmarks, w, h, lm.options.region_scale);
