@@ -29,10 +29,10 @@ use signal_hook::consts::SIGTERM;
 /// Set while a forced stop removes the temporaries and ends the process.
 static STOPPING: AtomicBool = AtomicBool::new(false);
 
-/// Called by `main` before it returns: it claims the process's end, as a forced stop does, so
-/// that only one thread calls `exit` (two at once is undefined, and once killed the process by a
-/// signal instead of exit code 130 or 143). While a forced stop is ending the process, the main
-/// thread waits for it; a signal after the claim finds the process ending, and waits too.
+/// Claims the process's end, so that only one thread calls `exit` (two at once is undefined,
+/// and once killed the process by a signal instead of exit code 130 or 143): called by `main`
+/// before it returns and by a forced stop. A thread that finds the end already claimed waits
+/// for the one that claimed it to end the process.
 pub(crate) fn claim_the_exit() {
     if STOPPING.swap(true, Ordering::SeqCst) {
         loop {
@@ -120,11 +120,7 @@ fn first_signal() -> i32 {
 /// with the process. Only the first caller goes on: Ctrl-C and SIGTERM each have a thread, and
 /// two threads in `exit` at once is undefined.
 fn stop_at_once(signal: i32) -> ! {
-    if STOPPING.swap(true, Ordering::SeqCst) {
-        loop {
-            std::thread::park();
-        }
-    }
+    claim_the_exit();
     // Every output goes through `write_replacing`, whose temporary file only it knows: the
     // writes under way end first (a Ctrl-C during `detect --overlay` had left a hidden
     // `.myoface-*.partial` in one run of eight), and later ones write nothing.
